@@ -1,0 +1,165 @@
+"""Kalman filter of the CoM state, fusing kinematic CoM and FSR ZMP (DESIGN §3.1).
+
+Per horizontal axis the state is ``x = [c, ċ, c̈]`` ([m], [m/s], [m/s²]) with the
+cart-table process model of the preview controller (paper eq. 7)::
+
+    x⁺ = A x + b (u + w),        w ~ N(0, σ_j²)        (u: commanded jerk [m/s³])
+    Q_proc = b bᵀ σ_j²                                   (jerk noise held over one tick)
+
+and two measurements::
+
+    com:  z_c = [1, 0, 0] x + v_c,         v_c ~ N(0, σ_c²)  (forward kinematics)
+    zmp:  z_p = [1, 0, −z_c/g] x + v_p,    v_p ~ N(0, σ_p²)  (FSRs, paper eq. 5)
+
+Both axes use the same matrices and are filtered independently; because a
+measurement is used or skipped for both axes together, their covariances are equal
+and one (3, 3) covariance is kept.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Final
+
+import numpy as np
+import numpy.typing as npt
+
+from omnikick.balance.preview import cart_table_model
+from omnikick.balance.zmp import GRAVITY_MPS2
+from omnikick.errors import ParameterError
+
+FloatArray = npt.NDArray[np.float64]
+
+DEFAULT_COM_NOISE_M: Final[float] = 0.002
+"""Std of the kinematic CoM [m]: joint-encoder and model errors of a few millimetres."""
+DEFAULT_ZMP_NOISE_M: Final[float] = 0.005
+"""Std of the FSR ZMP [m]: the NAO's FSRs are noisy and badly calibrated."""
+DEFAULT_JERK_NOISE_MPS3: Final[float] = 50.0
+"""Std of the unmodelled jerk [m/s³]; the preview controller itself commands ~20 m/s³ for a 5 cm step."""
+DEFAULT_INITIAL_VEL_STD_MPS: Final[float] = 0.05
+"""Initial std of the CoM velocity after a reset [m/s]."""
+DEFAULT_INITIAL_ACC_STD_MPS2: Final[float] = 0.5
+"""Initial std of the CoM acceleration after a reset [m/s²]."""
+
+
+class ComKalmanFilter:
+    """Linear Kalman filter of the CoM state of both horizontal axes.
+
+    ``state`` has shape (3, 2): rows ``[c, ċ, c̈]``, columns the x and y axes.
+    Call :meth:`predict` with the jerk the controller applied, then :meth:`update`
+    with whichever measurements are available this tick.
+    """
+
+    def __init__(
+        self,
+        dt_s: float,
+        com_height_m: float,
+        gravity_mps2: float = GRAVITY_MPS2,
+        com_noise_m: float = DEFAULT_COM_NOISE_M,
+        zmp_noise_m: float = DEFAULT_ZMP_NOISE_M,
+        jerk_noise_mps3: float = DEFAULT_JERK_NOISE_MPS3,
+        initial_com_xy: npt.ArrayLike = (0.0, 0.0),
+        initial_vel_std_mps: float = DEFAULT_INITIAL_VEL_STD_MPS,
+        initial_acc_std_mps2: float = DEFAULT_INITIAL_ACC_STD_MPS2,
+    ) -> None:
+        """Build the filter; all noise figures are standard deviations in the units of their names."""
+        for field, value in (
+            ("dt_s", dt_s),
+            ("com_height_m", com_height_m),
+            ("gravity_mps2", gravity_mps2),
+            ("com_noise_m", com_noise_m),
+            ("zmp_noise_m", zmp_noise_m),
+            ("jerk_noise_mps3", jerk_noise_mps3),
+            ("initial_vel_std_mps", initial_vel_std_mps),
+            ("initial_acc_std_mps2", initial_acc_std_mps2),
+        ):
+            if not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(f"{field} must be positive and finite, got {value!r}", field=field)
+        self._a, self._b, c = cart_table_model(dt_s, com_height_m, gravity_mps2)
+        self._q_proc = np.outer(self._b, self._b) * jerk_noise_mps3**2
+        self._h_com = np.array([1.0, 0.0, 0.0])
+        self._h_zmp = c
+        self._r_com = com_noise_m**2
+        self._r_zmp = zmp_noise_m**2
+        self._p0 = np.diag([com_noise_m**2, initial_vel_std_mps**2, initial_acc_std_mps2**2])
+        self._x = np.zeros((3, 2))
+        self._p = self._p0.copy()
+        self.reset(initial_com_xy)
+
+    @property
+    def state(self) -> FloatArray:
+        """Estimated ``[c, ċ, c̈]`` per axis, shape (3, 2)."""
+        return self._x.copy()
+
+    @property
+    def com_xy(self) -> FloatArray:
+        """Estimated CoM position [m], shape (2,)."""
+        return self._x[0].copy()
+
+    @property
+    def com_vel_xy(self) -> FloatArray:
+        """Estimated CoM velocity [m/s], shape (2,)."""
+        return self._x[1].copy()
+
+    @property
+    def zmp_xy(self) -> FloatArray:
+        """ZMP of the estimated state, ``C x`` [m], shape (2,)."""
+        return np.asarray(self._h_zmp @ self._x)
+
+    @property
+    def covariance(self) -> FloatArray:
+        """Error covariance of ``[c, ċ, c̈]``, shape (3, 3), the same for both axes."""
+        return self._p.copy()
+
+    def reset(self, com_xy: npt.ArrayLike) -> None:
+        """Restart at rest at ``com_xy`` [m] (shape (2,)) with the initial covariance."""
+        com = np.asarray(com_xy, dtype=float)
+        if com.shape != (2,) or not np.all(np.isfinite(com)):
+            raise ParameterError(f"com_xy must be a finite (x, y) pair, got {com_xy!r}", field="com_xy")
+        self._x[...] = 0.0
+        self._x[0] = com
+        self._p = self._p0.copy()
+
+    def predict(self, jerk_xy: npt.ArrayLike) -> None:
+        """Time update ``x ← A x + b u``, ``P ← A P Aᵀ + Q_proc``; ``jerk_xy`` [m/s³] has shape (2,)."""
+        u = np.asarray(jerk_xy, dtype=float)
+        if u.shape != (2,) or not np.all(np.isfinite(u)):
+            raise ParameterError(f"jerk_xy must be a finite (x, y) pair, got {jerk_xy!r}", field="jerk_xy")
+        self._x = self._a @ self._x + np.outer(self._b, u)
+        self._p = self._a @ self._p @ self._a.T + self._q_proc
+
+    def update(self, com_xy: npt.ArrayLike | None, zmp_xy: npt.ArrayLike | None) -> None:
+        """Measurement update with the kinematic CoM and/or the FSR ZMP [m], each shape (2,) or ``None``.
+
+        A measurement that is ``None``, of the wrong shape, or not finite in either
+        axis is skipped; with both skipped the state stays the model's prediction.
+        """
+        rows: list[FloatArray] = []
+        noise: list[float] = []
+        values: list[FloatArray] = []
+        for measurement, h, r in ((com_xy, self._h_com, self._r_com), (zmp_xy, self._h_zmp, self._r_zmp)):
+            z = _usable(measurement)
+            if z is not None:
+                rows.append(h)
+                noise.append(r)
+                values.append(z)
+        if not rows:
+            return
+        h_mat = np.array(rows)  # (m, 3)
+        r_mat = np.diag(noise)  # (m, m)
+        innovation = np.array(values) - h_mat @ self._x  # (m, 2)
+        s = h_mat @ self._p @ h_mat.T + r_mat
+        gain = np.linalg.solve(s, h_mat @ self._p).T  # P Hᵀ S⁻¹, (3, m); S and P symmetric
+        self._x = self._x + gain @ innovation
+        i_kh = np.eye(3) - gain @ h_mat
+        p = i_kh @ self._p @ i_kh.T + gain @ r_mat @ gain.T  # Joseph form keeps P symmetric PSD
+        self._p = 0.5 * (p + p.T)
+
+
+def _usable(measurement: npt.ArrayLike | None) -> FloatArray | None:
+    if measurement is None:
+        return None
+    z = np.asarray(measurement, dtype=float)
+    if z.shape != (2,) or not np.all(np.isfinite(z)):
+        return None
+    return z

@@ -1,0 +1,30 @@
+"""The exception hierarchy: everything a user can get wrong is an :class:`OmnikickError`."""
+
+from __future__ import annotations
+
+
+class OmnikickError(Exception):
+    """Root of omnikick's errors; the CLI prints these as one line, without a traceback."""
+
+
+class ParameterError(OmnikickError, ValueError):
+    """A parameter (robot table, kick file, CLI option) is missing, unknown or out of range."""
+
+    def __init__(self, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+class OutOfReachError(OmnikickError):
+    """A requested ball position lies outside the kick limits.
+
+    ``distance_m`` is how far the ball is outside the reachable region.
+    """
+
+    def __init__(self, message: str, distance_m: float) -> None:
+        super().__init__(message)
+        self.distance_m = distance_m
+
+
+class SimulationError(OmnikickError):
+    """The simulator could not be built or stepped (missing optional dependency, bad model)."""

@@ -1,0 +1,291 @@
+"""The kick engine: ``KickEngine.step(sensors) -> command`` at a fixed control period.
+
+Pure: no simulator, no I/O, no global state; the same inputs give the same
+outputs. Per tick (DESIGN §2, §3):
+
+1. the phase machine gives the kick-foot target (sole pose in the ground frame G)
+   and the previewed ZMP reference;
+2. the observer (Kalman filter, :mod:`omnikick.balance.observer`) fuses the CoM
+   from forward kinematics of the measured joints with the FSR ZMP (paper eq. 5);
+3. the preview controller (paper §3.2) advances the planned CoM, partly fed back
+   with the observer's estimate (``balance.zmp_feedback_gain``);
+4. the CoM placement (``exact`` or ``two-link``, paper §4) finds the torso
+   position, upright at the stand height, that puts the CoM there;
+5. analytic leg IK for the kick leg (which sets the shared HipYawPitch) and the
+   support leg (HipYawPitch fixed), then clamping to joint and speed limits.
+
+The support sole stays where it stood; G is the stand pose's ground frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omnikick.balance.observer import ComKalmanFilter
+from omnikick.balance.preview import PreviewController, preview_gains
+from omnikick.balance.zmp import fsr_zmp
+from omnikick.errors import ParameterError
+from omnikick.interface import JointCommand, SensorReadings
+from omnikick.kick.parameters import KickParameters, default_parameters
+from omnikick.kick.phases import Phase, PhaseTimeline
+from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest
+from omnikick.kinematics.com_ik import TwoLinkModel
+from omnikick.kinematics.forward import Kinematics, leg_angles
+from omnikick.kinematics.leg_ik import LegIK
+from omnikick.kinematics.transforms import rot_z
+from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
+from omnikick.robot.posture import bent_knee_stand
+from omnikick.trajectory.via_spline import ViaPointTrajectory
+
+_HYP_L = JOINT_INDEX["LHipYawPitch"]
+_HYP_R = JOINT_INDEX["RHipYawPitch"]
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """What the engine computed at one tick, for metrics and plots (ground frame G, m)."""
+
+    time_s: float
+    phase: Phase
+    zmp_ref: np.ndarray  # (2,)
+    zmp_measured: np.ndarray | None  # FSR ZMP (2,), None when no foot force
+    zmp_model: np.ndarray  # preview model ZMP C x (2,)
+    com_target: np.ndarray  # (2,)
+    com_estimate: np.ndarray  # observer (2,)
+    com_commanded: np.ndarray  # CoM of the commanded joints (3,), model
+    kick_sole_target: np.ndarray  # (3,)
+    ik_reachable: bool
+
+
+def _smooth(s: float) -> float:
+    """Quintic smoothstep on [0, 1]: zero velocity and acceleration at both ends."""
+    s = min(1.0, max(0.0, s))
+    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+class KickEngine:
+    """One kick at a time; between kicks it holds the stand pose.
+
+    Args:
+        robot: the robot table (the controller's model; never the simulator's truth).
+        params: kick parameters (defaults from the packaged file).
+        control_dt_s: control period [s].
+        stand_q: the stand pose (26,) the kick starts from and returns to.
+        com_iterations: torso corrections per tick of the exact CoM method.
+
+    """
+
+    def __init__(self, robot: RobotModel | None = None, params: KickParameters | None = None,
+                 control_dt_s: float = 0.01, stand_q: np.ndarray | None = None, com_iterations: int = 1) -> None:
+        if not (math.isfinite(control_dt_s) and 0.001 <= control_dt_s <= 0.05):
+            raise ParameterError(f"control period {control_dt_s} s is outside [0.001, 0.05] s", field="control_dt_s")
+        if com_iterations < 1:
+            raise ParameterError(f"com_iterations must be >= 1, got {com_iterations}", field="com_iterations")
+        self.robot = robot or nao_h25()
+        self.params = params or default_parameters()
+        self.dt = control_dt_s
+        self.com_iterations = com_iterations
+        self.kin = Kinematics(self.robot)
+        self.ik = LegIK(self.kin)
+        self.stand_q = np.array(bent_knee_stand() if stand_q is None else stand_q, dtype=float)
+        self.planner = KickPlanner(self.robot, self.kin, self.ik, self.stand_q, self.params)
+        self.stand = self.planner.stand
+        b = self.params.balance
+        g = self.robot.gravity_mps2
+        self.gains = preview_gains(self.dt, b.com_height_m, b.q, b.r, b.preview_steps, g)
+        self._lower = self.robot.lower_limits_rad
+        self._upper = self.robot.upper_limits_rad
+        self._max_step = self.robot.max_speeds_radps * self.dt
+        self.fsr = self.robot.fsr_in_ankle_m
+        self.stand_com_g = self.stand.torso_xyz + self.stand.com_in_torso
+        self.preview = PreviewController(self.gains, self.stand_com_g[:2])
+        self.observer = ComKalmanFilter(self.dt, b.com_height_m, g, b.kalman_com_noise_m, b.kalman_zmp_noise_m,
+                                        b.kalman_jerk_noise_mps3, initial_com_xy=self.stand_com_g[:2])
+        self.plan: KickPlan | None = None
+        self.timeline: PhaseTimeline | None = None
+        self._spline: ViaPointTrajectory | None = None
+        self._zref = np.zeros((0, 2))
+        self._const = np.zeros(0, dtype=bool)
+        self._two_link: TwoLinkModel | None = None
+        self._tick = 0
+        self._torso = self.stand.torso_xyz.copy()
+        self._set_command(self.stand_q.copy())
+        self.last: Telemetry | None = None
+
+    # -- planning --------------------------------------------------------------
+    def start(self, request: KickRequest) -> KickPlan:
+        """Plan a kick from the stand pose; the next ``step`` calls execute it."""
+        plan = self.planner.plan(request)
+        p = self.params
+        self.plan = plan
+        self.timeline = PhaseTimeline.from_parameters(p)
+        self._spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, p.kick.duration_s,
+                                                         p.kick.percent, p.via_fractions)
+        n = int(math.ceil(self.timeline.total_s / self.dt)) + 1
+        n_prev = self.gains.n_preview
+        times = np.arange(n + n_prev) * self.dt
+        self._zref = np.array([self._zmp_reference(t) for t in times])
+        same = np.all(np.abs(np.diff(self._zref, axis=0)) < 1e-12, axis=1)
+        run = np.zeros(len(self._zref) + 1, dtype=int)  # length of the constant run starting at k
+        run[-2:] = n_prev  # past the end the reference stays where it ends
+        for k in range(len(same) - 1, -1, -1):
+            run[k] = run[k + 1] + 1 if same[k] else 0
+        self._const = run[: len(self._zref)] >= n_prev
+        self._tick = 0
+        self.preview.reset(self.stand_com_g[:2])
+        self.observer.reset(self.stand_com_g[:2])
+        self._torso = self.stand.torso_xyz.copy()
+        self._set_command(self.stand_q.copy())
+        sup = plan.support_side
+        q_sup = leg_angles(self.stand_q, sup)
+        r_a, p_a = self.kin.ankle_in_torso(sup, q_sup)
+        self._two_link = TwoLinkModel.from_pose(p_a, self.kin.hip_in_torso(sup), self.stand.com_in_torso)
+        return plan
+
+    def _zmp_reference(self, t: float) -> np.ndarray:
+        """Planned ZMP (2,) at kick time ``t``: to the support foot during the shift, back after."""
+        assert self.plan is not None and self.timeline is not None  # only called from start()
+        tl = self.timeline
+        home = self.stand_com_g[:2]
+        support = self.plan.zmp_support_m
+        shift, back = tl.durations_s[0], tl.durations_s[6]
+        t_back = tl.start_of(Phase.SHIFT_BACK)
+        if t < t_back:
+            s = _smooth((t - 0.1 * shift) / (0.5 * shift))
+        else:
+            s = 1.0 - _smooth((t - t_back - 0.1 * back) / (0.5 * back))
+        return home + s * (support - home)
+
+    # -- targets ------------------------------------------------------------------
+    def kick_sole_target(self, t: float) -> tuple[Phase, np.ndarray, float]:
+        """Phase, kick-sole position (3,) in G and its yaw [rad] at kick time ``t``."""
+        if self.plan is None or self.timeline is None or self._spline is None:
+            return Phase.IDLE, np.zeros(3), 0.0
+        plan = self.plan
+        phase, tau = self.timeline.at(t)
+        d = self.timeline.durations_s
+        yaw = plan.foot_yaw_rad
+        if phase is Phase.LIFT:
+            s = _smooth(tau / d[1])
+            return phase, plan.kick_start_m + s * (plan.lifted_m - plan.kick_start_m), 0.0
+        if phase is Phase.RETRACT:
+            s = _smooth(tau / d[2])
+            return phase, plan.lifted_m + s * (plan.retraction_m - plan.lifted_m), s * yaw
+        if phase is Phase.KICK:
+            return phase, self._spline.position(tau), yaw
+        if phase is Phase.RETURN:
+            s = _smooth(tau / d[4])
+            return phase, plan.end_m + s * (plan.lifted_m - plan.end_m), (1.0 - s) * yaw
+        if phase is Phase.PUT_DOWN:
+            s = _smooth(tau / d[5])
+            return phase, plan.lifted_m + s * (plan.kick_start_m - plan.lifted_m), 0.0
+        return phase, plan.kick_start_m.copy(), 0.0
+
+    # -- the tick -------------------------------------------------------------------
+    def step(self, sensors: SensorReadings) -> JointCommand:
+        """One control tick: sensors in, joint targets (within joint and speed limits) out."""
+        if self.plan is None or self.timeline is None:
+            return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.IDLE.value, done=False)
+        plan = self.plan
+        k = min(self._tick, len(self._zref) - 1)
+        t = self._tick * self.dt
+        phase, kick_sole, kick_yaw = self.kick_sole_target(t)
+        zref = self._zref[k]
+
+        # 2. observer
+        com_meas, zmp_meas = self._measure(sensors, plan.support_side)
+        self.observer.predict(self.preview.jerk_xy)
+        self.observer.update(com_meas, zmp_meas)
+
+        # 3. preview controller, partly fed back with the observer's estimate
+        gain = self.params.balance.zmp_feedback_gain
+        if gain > 0.0:
+            x = self.preview.state
+            self.preview.set_state(x + gain * (self.observer.state - x))
+        if self._const[k]:
+            self.preview.step_constant(zref)
+        else:
+            self.preview.step(self._zref[k + 1: k + 1 + self.gains.n_preview])
+        com_target = self.preview.com_xy
+
+        # 4.–5. CoM placement and leg IK
+        q, reachable = self._whole_body(plan, com_target, kick_sole, kick_yaw)
+        q = np.clip(q, self._cmd - self._max_step, self._cmd + self._max_step)
+        q = np.clip(q, self._lower, self._upper)
+        q[_HYP_R] = q[_HYP_L]
+        if np.all(np.isfinite(q)):
+            self._set_command(q)
+        com_cmd = self._torso + self._com_cmd_in_torso
+        self._tick += 1
+        self.last = Telemetry(t, phase, zref.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
+                              self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
+        return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
+
+    def _measure(self, sensors: SensorReadings, support: Side) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """CoM (2,) and FSR ZMP (2,) in G from the sensors; None where the readings are unusable."""
+        q = np.asarray(sensors.joint_positions_rad, dtype=float)
+        if q.shape != self._cmd.shape or not np.all(np.isfinite(q)):
+            return None, None
+        legs = {side: self.kin.leg_link_poses(side, leg_angles(q, side)) for side in ("left", "right")}
+        pos, rot = legs[support]
+        r_t = rot[5].T  # torso orientation in G, the support sole lying flat
+        sole_t = pos[5] - rot[5][:, 2] * self.kin.foot_height_m
+        p_t = self.stand.sole_xyz[support] - r_t @ sole_t
+        com = p_t + r_t @ self._com_in_torso(q, legs)
+        points, forces = [], []
+        for side, reading in (("left", sensors.fsr_left_n), ("right", sensors.fsr_right_n)):
+            f = np.asarray(reading, dtype=float)
+            if f.shape != (4,):
+                continue
+            lp, lr = legs[side]
+            points.append(p_t + (lp[5] + self.fsr[side] @ lr[5].T) @ r_t.T)
+            forces.append(f)
+        zmp = fsr_zmp(np.vstack(points), np.concatenate(forces)) if points else None
+        return com[:2], zmp
+
+    def _com_in_torso(self, q: np.ndarray, legs: dict[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """Whole-body CoM in the torso frame (3,): upper body from ``q``, legs from their link poses."""
+        return self.kin.com_in_torso_with_legs(q, legs)
+
+    def _whole_body(self, plan: KickPlan, com_target: np.ndarray, kick_sole: np.ndarray,
+                    kick_yaw: float) -> tuple[np.ndarray, bool]:
+        """Joint vector (26,) putting the CoM at ``com_target`` with the kick sole at its target."""
+        sup, kick = plan.support_side, plan.kick_side
+        z = self.stand.torso_xyz[2]
+        sup_sole = self.stand.sole_xyz[sup]
+        r_kick = rot_z(kick_yaw)
+        eye = np.eye(3)
+        q = self._cmd.copy()
+        reachable = True
+        if self.params.balance.com_method == "two-link" and self._two_link is not None:
+            ankle_g = sup_sole + np.array([0.0, 0.0, self.kin.foot_height_m])
+            com_rel = np.array([com_target[0] - ankle_g[0], com_target[1] - ankle_g[1],
+                                self.stand_com_g[2] - ankle_g[2]])
+            hip_xy = ankle_g[:2] + self._two_link.hip_for_com(com_rel)
+            torso = np.array([*(hip_xy - self.kin.hip_in_torso(sup)[:2]), z])
+            iterations = 1
+        else:
+            c_t = self._com_cmd_in_torso  # warm start: the CoM of the last command
+            torso = np.array([com_target[0] - c_t[0], com_target[1] - c_t[1], z])
+            iterations = self.com_iterations
+        for it in range(iterations):
+            res_k = self.ik.solve_sole(kick, r_kick, kick_sole - torso)
+            res_s = self.ik.solve_sole(sup, eye, sup_sole - torso, hip_yaw_pitch_rad=float(res_k.angles_rad[0]))
+            reachable = res_k.reachable and res_s.reachable
+            q[self.kin.leg_indices(kick)] = res_k.angles_rad
+            q[self.kin.leg_indices(sup)] = res_s.angles_rad
+            if it + 1 < iterations:
+                legs = {side: self.kin.leg_link_poses(side, leg_angles(q, side)) for side in ("left", "right")}
+                c_t = self._com_in_torso(q, legs)
+                torso[:2] = com_target - c_t[:2]
+        self._torso = torso
+        return q, reachable
+
+    def _set_command(self, q: np.ndarray) -> None:
+        """Keep ``q`` as the current command and the CoM it puts in the torso frame."""
+        self._cmd = q
+        legs = {side: self.kin.leg_link_poses(side, leg_angles(q, side)) for side in ("left", "right")}
+        self._com_cmd_in_torso = self._com_in_torso(q, legs)

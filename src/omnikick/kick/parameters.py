@@ -1,0 +1,435 @@
+"""Kick parameters: typed, nested, frozen, loaded from TOML in layers that fail on unknown keys.
+
+The values live in ONE place, the packaged ``default_params.toml``; a user or
+study file overrides some of them (:func:`load_parameters`). The valid range (or
+set of choices) of every field lives in ONE table as well: the ``Annotated``
+metadata of the section dataclasses below. Validation, the error messages and
+the optimizer's bounds (:data:`FIELD_RANGES`) are all derived from it.
+
+Fields are addressed by dotted names ``"<section>.<field>"``, e.g.
+``"kick.duration_s"``, in :func:`with_overrides`, :data:`FIELD_RANGES` and in the
+``field`` attribute of the :class:`~omnikick.errors.ParameterError` raised.
+
+Frames: offsets are in the support foot's sole frame (origin below the ankle on
+the floor, x forward, y left, z up) unless a field says otherwise.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, fields
+from functools import cache
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, ClassVar, TypeVar, get_args, get_type_hints
+
+import numpy as np
+import tomli_w
+
+from omnikick.errors import ParameterError
+
+#: Version of the parameter file format; written to every file, checked when a file states one.
+FORMAT_VERSION = 1
+_VERSION_KEY = "format_version"
+_DEFAULTS_RESOURCE = ("kick", "default_params.toml")
+
+
+@dataclass(frozen=True)
+class Range:
+    """Closed interval ``[low, high]`` of a numeric field, in the field's unit."""
+
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The allowed values of a string field."""
+
+    options: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """One parameter: dotted ``name``, Python ``kind`` (float, int or str) and its ``Range`` or ``Choice``."""
+
+    name: str
+    kind: type
+    constraint: Range | Choice
+
+    def describe(self) -> str:
+        """The valid values as text, e.g. ``"[0.05, 0.95]"`` or ``"one of 'exact', 'two-link'"``."""
+        if isinstance(self.constraint, Range):
+            return f"[{self.constraint.low:g}, {self.constraint.high:g}]"
+        return "one of " + ", ".join(repr(option) for option in self.constraint.options)
+
+    def check(self, value: object) -> float | int | str:
+        """``value`` converted to ``kind`` (an int is accepted for a float), or a :class:`ParameterError`.
+
+        Booleans are not numbers here, and an int field takes no float, not even 120.0.
+        """
+        constraint = self.constraint
+        if isinstance(constraint, Choice):
+            if not isinstance(value, str):
+                raise self._wrong_type(value, "a string")
+            if value not in constraint.options:
+                raise ParameterError(f"{self.name} = {value!r} is not valid; expected {self.describe()}", field=self.name)
+            return value
+        number: float | int
+        if self.kind is int and isinstance(value, int | np.integer) and not isinstance(value, bool):
+            number = int(value)
+        elif self.kind is float and isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool):
+            number = float(value)
+        else:
+            raise self._wrong_type(value, "an integer" if self.kind is int else "a number")
+        if not constraint.low <= number <= constraint.high:  # also rejects NaN
+            raise ParameterError(f"{self.name} = {number!r} is out of range {self.describe()}", field=self.name)
+        return number
+
+    def _wrong_type(self, value: object, expected: str) -> ParameterError:
+        return ParameterError(
+            f"{self.name} must be {expected} in {self.describe()}, got {type(value).__name__} {value!r}",
+            field=self.name,
+        )
+
+
+@dataclass(frozen=True)
+class _Section:
+    """Base of the parameter sections: validates and converts every field at construction, once."""
+
+    section: ClassVar[str]
+
+    def __post_init__(self) -> None:
+        for spec in _SPECS_BY_CLASS[type(self)].values():
+            key = spec.name.split(".", 1)[1]
+            object.__setattr__(self, key, spec.check(getattr(self, key)))
+
+
+_DURATION = Range(0.05, 5.0)
+
+
+@dataclass(frozen=True)
+class BalanceParams(_Section):
+    """The ZMP preview controller and the CoM/ZMP observer.
+
+    Attributes:
+        com_height_m: Height of the cart-table model's CoM above the floor [m].
+        preview_steps: Preview horizon in control cycles [-].
+        q: Weight of the ZMP tracking error in the preview cost [1/m²].
+        r: Weight of the CoM jerk in the preview cost [s⁶/m²].
+        zmp_offset_x_m: ZMP target ahead of the support ankle [m].
+        zmp_offset_y_m: Lateral ZMP target offset from the support ankle [m],
+            positive inward, i.e. towards the kick foot.
+        com_method: ``"exact"`` (all links) or ``"two-link"`` CoM model.
+        kalman_com_noise_m: Measurement noise of the observer's CoM [m].
+        kalman_zmp_noise_m: Measurement noise of the observer's ZMP [m].
+        kalman_jerk_noise_mps3: Process noise, CoM jerk [m/s³].
+        zmp_feedback_gain: Fraction of the measured ZMP error fed back [-].
+
+    """
+
+    section: ClassVar[str] = "balance"
+    com_height_m: Annotated[float, Range(0.15, 0.35)]
+    preview_steps: Annotated[int, Range(20, 400)]
+    q: Annotated[float, Range(1e-3, 1e3)]
+    r: Annotated[float, Range(1e-9, 1e-2)]
+    zmp_offset_x_m: Annotated[float, Range(-0.03, 0.05)]
+    zmp_offset_y_m: Annotated[float, Range(-0.03, 0.03)]
+    com_method: Annotated[str, Choice(("exact", "two-link"))]
+    kalman_com_noise_m: Annotated[float, Range(1e-5, 0.1)]
+    kalman_zmp_noise_m: Annotated[float, Range(1e-5, 0.1)]
+    kalman_jerk_noise_mps3: Annotated[float, Range(1e-3, 1e5)]
+    zmp_feedback_gain: Annotated[float, Range(0.0, 1.0)]
+
+
+@dataclass(frozen=True)
+class PhaseParams(_Section):
+    """Durations of the kick phases around the strike (DESIGN §3.5) [s]; the strike itself is ``kick.duration_s``.
+
+    Attributes:
+        shift_s: Shift the weight onto the support foot.
+        lift_s: Lift the kick foot.
+        retract_s: Move the kick foot to the retraction point.
+        return_s: Return from the end point to the lifted pose.
+        put_down_s: Put the kick foot down.
+        shift_back_s: Shift the weight back onto both feet.
+        settle_s: Stand still before reporting the kick done (may be 0).
+
+    """
+
+    section: ClassVar[str] = "phases"
+    shift_s: Annotated[float, _DURATION]
+    lift_s: Annotated[float, _DURATION]
+    retract_s: Annotated[float, _DURATION]
+    return_s: Annotated[float, _DURATION]
+    put_down_s: Annotated[float, _DURATION]
+    shift_back_s: Annotated[float, _DURATION]
+    settle_s: Annotated[float, Range(0.0, _DURATION.high)]
+
+    @property
+    def total_s(self) -> float:
+        """Sum of these phase durations, not counting the strike [s]."""
+        return sum(float(getattr(self, f.name)) for f in fields(self))
+
+
+@dataclass(frozen=True)
+class FootParams(_Section):
+    """Where the kick foot goes.
+
+    Attributes:
+        lift_height_m: Sole height above the floor in the lifted pose [m].
+        strike_height_m: Height above the floor of the foot point that strikes the
+            ball [m] (the SPL ball's centre is at 0.05 m).
+        retraction_m: Distance of the striking point behind the ball's surface along
+            the kick direction at the retraction point [m].
+        follow_through_m: Distance of the end point past the ball's centre along the
+            kick direction [m].
+        max_foot_yaw_deg: Largest yaw of the kick foot relative to the support foot [deg].
+
+    """
+
+    section: ClassVar[str] = "foot"
+    lift_height_m: Annotated[float, Range(0.01, 0.10)]
+    strike_height_m: Annotated[float, Range(0.0, 0.08)]
+    retraction_m: Annotated[float, Range(0.02, 0.20)]
+    follow_through_m: Annotated[float, Range(0.0, 0.25)]
+    max_foot_yaw_deg: Annotated[float, Range(0.0, 45.0)]
+
+
+@dataclass(frozen=True)
+class SplineParams(_Section):
+    """The paper's kick parameters (Table 1) of the via-point trajectory (DESIGN §3.4).
+
+    Attributes:
+        duration_s: Kick duration ``T`` from the retraction point to the end point [s].
+        percent: ``t_v / T``, when the via-point is passed [-].
+        via_x: Via-point as a fraction of the way from ``p0`` to ``p_f`` along x [-].
+        via_y: Same along y [-].
+        via_z: Same along z [-].
+
+    """
+
+    section: ClassVar[str] = "kick"
+    duration_s: Annotated[float, Range(0.08, 2.0)]
+    percent: Annotated[float, Range(0.05, 0.95)]
+    via_x: Annotated[float, Range(0.0, 1.0)]
+    via_y: Annotated[float, Range(0.0, 1.0)]
+    via_z: Annotated[float, Range(0.0, 1.0)]
+
+    @property
+    def via_fractions(self) -> np.ndarray:
+        """``v = (vx, vy, vz)``, (3,) [-]."""
+        return np.array([self.via_x, self.via_y, self.via_z])
+
+    @property
+    def via_time_s(self) -> float:
+        """``t_v = percent · T`` [s]."""
+        return self.percent * self.duration_s
+
+
+@dataclass(frozen=True)
+class LimitParams(_Section):
+    """Margins of the kick limits (DESIGN §3.6).
+
+    Attributes:
+        margin_m: Clearance kept between the kick foot and the support leg [m].
+        reach_margin_m: Distance kept inside the kinematic reach of the kick leg [m].
+
+    """
+
+    section: ClassVar[str] = "limits"
+    margin_m: Annotated[float, Range(0.0, 0.05)]
+    reach_margin_m: Annotated[float, Range(0.0, 0.05)]
+
+
+_SECTIONS: tuple[type[_Section], ...] = (BalanceParams, PhaseParams, FootParams, SplineParams, LimitParams)
+
+
+@dataclass(frozen=True)
+class KickParameters:
+    """All kick parameters; attribute names are the TOML section names."""
+
+    balance: BalanceParams
+    phases: PhaseParams
+    foot: FootParams
+    kick: SplineParams
+    limits: LimitParams
+
+    @property
+    def via_fractions(self) -> np.ndarray:
+        """``(vx, vy, vz)`` of the kick trajectory, (3,) [-]."""
+        return self.kick.via_fractions
+
+
+def _section_specs(cls: type[_Section]) -> dict[str, FieldSpec]:
+    """Field specs of one section class, by dotted name, in declaration order, read from its annotations."""
+    hints = get_type_hints(cls, include_extras=True)
+    specs: dict[str, FieldSpec] = {}
+    for f in fields(cls):
+        kind, constraint = get_args(hints[f.name])[:2]
+        specs[f"{cls.section}.{f.name}"] = FieldSpec(f"{cls.section}.{f.name}", kind, constraint)
+    return specs
+
+
+_SPECS_BY_CLASS: dict[type[_Section], dict[str, FieldSpec]] = {cls: _section_specs(cls) for cls in _SECTIONS}
+#: Every field's spec by dotted name, e.g. ``FIELD_SPECS["kick.percent"]``.
+FIELD_SPECS: dict[str, FieldSpec] = {name: spec for specs in _SPECS_BY_CLASS.values() for name, spec in specs.items()}
+#: ``(low, high)`` of every numeric field by dotted name: the optimizer's bounds.
+FIELD_RANGES: dict[str, tuple[float, float]] = {
+    name: (spec.constraint.low, spec.constraint.high)
+    for name, spec in FIELD_SPECS.items()
+    if isinstance(spec.constraint, Range)
+}
+_SECTION_CLASSES: dict[str, type[_Section]] = {cls.section: cls for cls in _SECTIONS}
+
+
+_SectionT = TypeVar("_SectionT", bound=_Section)
+
+
+def _valid(names: Iterable[str]) -> str:
+    return ", ".join(names)
+
+
+def _prefixed(source: str | None, message: str) -> str:
+    return f"{source}: {message}" if source else message
+
+
+def _section(cls: type[_SectionT], table: object, source: str | None) -> _SectionT:
+    """One section from its COMPLETE table; errors name the first bad key or value."""
+    section = cls.section
+    if not isinstance(table, Mapping):
+        raise ParameterError(_prefixed(source, f"[{section}] must be a table, got {type(table).__name__}"), field=section)
+    keys = [f.name for f in fields(cls)]
+    for key in table:
+        if key not in keys:
+            raise ParameterError(
+                _prefixed(source, f"unknown key '{section}.{key}'; valid keys in [{section}]: {_valid(keys)}"),
+                field=f"{section}.{key}",
+            )
+    missing = [key for key in keys if key not in table]
+    if missing:
+        raise ParameterError(_prefixed(source, f"missing key '{section}.{missing[0]}'"), field=f"{section}.{missing[0]}")
+    try:
+        return cls(**table)
+    except ParameterError as error:
+        raise ParameterError(_prefixed(source, str(error)), field=error.field) from None
+
+
+def _build(data: Mapping[str, Any], source: str | None) -> KickParameters:
+    """Parameters from a COMPLETE nested mapping ``{section: {field: value}}``."""
+    for key in data:
+        if key != _VERSION_KEY and key not in _SECTION_CLASSES:
+            raise ParameterError(
+                _prefixed(source, f"unknown section [{key}]; valid sections: {_valid(_SECTION_CLASSES)}"), field=key
+            )
+    version = data.get(_VERSION_KEY, FORMAT_VERSION)
+    if isinstance(version, bool) or version != FORMAT_VERSION:
+        raise ParameterError(
+            _prefixed(source, f"{_VERSION_KEY} = {version!r} is not supported; expected {FORMAT_VERSION}"),
+            field=_VERSION_KEY,
+        )
+    return KickParameters(
+        balance=_section(BalanceParams, data.get("balance"), source),
+        phases=_section(PhaseParams, data.get("phases"), source),
+        foot=_section(FootParams, data.get("foot"), source),
+        kick=_section(SplineParams, data.get("kick"), source),
+        limits=_section(LimitParams, data.get("limits"), source),
+    )
+
+
+def _merge(base: KickParameters, overrides: Mapping[str, Any], source: str | None) -> dict[str, Any]:
+    """``parameters_to_dict(base)`` with the tables of ``overrides`` laid over it, key by key.
+
+    Unknown sections and non-table sections are left for :func:`_build` to report.
+    """
+    merged = parameters_to_dict(base)
+    for section, table in overrides.items():
+        if isinstance(table, Mapping) and isinstance(merged.get(section), Mapping):
+            merged[section] = {**merged[section], **table}
+        else:
+            merged[section] = table
+    return merged
+
+
+@cache
+def default_parameters() -> KickParameters:
+    """The package defaults, read from ``omnikick/kick/default_params.toml``."""
+    resource = resources.files("omnikick").joinpath(*_DEFAULTS_RESOURCE)
+    source = "/".join(("omnikick",) + _DEFAULTS_RESOURCE)
+    try:
+        data = tomllib.loads(resource.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as error:
+        raise ParameterError(f"cannot read the package defaults {source}: {error}") from error
+    return _build(data, source)
+
+
+def parameters_from_dict(data: Mapping[str, Any], base: KickParameters | None = None) -> KickParameters:
+    """Parameters from a nested mapping ``{section: {field: value}}`` laid over ``base`` (default: package defaults).
+
+    Keys missing from ``data`` keep ``base``'s values; unknown sections or keys,
+    wrong types and out-of-range values raise :class:`ParameterError`.
+    """
+    return _build(_merge(base or default_parameters(), data, None), None)
+
+
+def parameters_to_dict(params: KickParameters) -> dict[str, Any]:
+    """Nested plain dict ``{"format_version": 1, section: {field: value}}`` of ``params``."""
+    data: dict[str, Any] = {_VERSION_KEY: FORMAT_VERSION}
+    for section in _SECTION_CLASSES:
+        values = getattr(params, section)
+        data[section] = {f.name: getattr(values, f.name) for f in fields(values)}
+    return data
+
+
+def load_parameters(path: str | os.PathLike[str], base: KickParameters | None = None) -> KickParameters:
+    """Parameters from the TOML file ``path`` laid over ``base`` (default: package defaults).
+
+    A missing or unreadable file, invalid TOML and every invalid entry raise
+    :class:`ParameterError` whose message starts with the path.
+    """
+    file = Path(path)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ParameterError(f"parameter file {file} not found") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ParameterError(f"cannot read parameter file {file}: {error}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ParameterError(f"{file}: invalid TOML: {error}") from None
+    return _build(_merge(base or default_parameters(), data, str(file)), str(file))
+
+
+def save_parameters(params: KickParameters, path: str | os.PathLike[str]) -> None:
+    """Write all of ``params`` to the TOML file ``path``, atomically (temp file in the same directory, then rename).
+
+    Floats are written by ``repr`` and so read back bit for bit.
+    """
+    file = Path(path)
+    text = "# omnikick kick parameters (see omnikick/kick/default_params.toml for the meaning of each field)\n"
+    text += tomli_w.dumps(parameters_to_dict(params))
+    descriptor, temporary = tempfile.mkstemp(prefix=f".{file.name}.", suffix=".tmp", dir=file.parent)
+    try:
+        with os.fdopen(descriptor, "w", encoding="utf-8") as stream:
+            stream.write(text)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, file)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def with_overrides(params: KickParameters, overrides: Mapping[str, object]) -> KickParameters:
+    """A new validated copy of ``params`` with dotted fields replaced, e.g. ``{"kick.duration_s": 0.3}``."""
+    nested: dict[str, dict[str, object]] = {}
+    for name, value in overrides.items():
+        if name not in FIELD_SPECS:
+            raise ParameterError(f"unknown parameter '{name}'; valid names: {_valid(FIELD_SPECS)}", field=name)
+        section, key = name.split(".", 1)
+        nested.setdefault(section, {})[key] = value
+    return _build(_merge(params, nested, None), None)

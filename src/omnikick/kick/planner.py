@@ -1,0 +1,328 @@
+"""Omni-directional kick planning (DESIGN §3.6): foot, striking surface, yaw, path, limits.
+
+Frames: the ground frame G has its origin on the floor midway between the soles
+of the stand pose, x forward, y left. A sole pose is the sole frame (ankle
+orientation, origin on the sole plane below the ankle). The kick foot's path is
+planned for the sole origin; the *strike point* is the middle of the striking
+surface, fixed in the foot frame.
+
+Kick limits: the set of sole positions (x, y) in G, at the kick height and foot
+yaw, that the kick leg reaches (analytic IK within joint limits, the torso placed
+with the CoM over the support foot) without the kick sole overlapping the
+support sole grown by ``limits.margin_m``. They are computed from the kinematics
+on a grid and cached per (side, yaw, height).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Literal
+
+import numpy as np
+
+from omnikick.errors import OutOfReachError, ParameterError
+from omnikick.kick.parameters import KickParameters
+from omnikick.kinematics.forward import Kinematics, leg_angles
+from omnikick.kinematics.leg_ik import LegIK
+from omnikick.kinematics.transforms import rot_z
+from omnikick.robot.nao import RobotModel, Side, Sole, mirror_side
+
+BALL_RADIUS_M = 0.05  # SPL ball, 100 mm diameter
+Surface = Literal["front", "inner", "outer", "heel"]
+FootChoice = Literal["left", "right", "auto"]
+_GRID_STEP_M = 0.005
+
+
+@dataclass(frozen=True)
+class KickRequest:
+    """What a user asks: a kick towards ``direction_deg`` (0 ahead, +90 left) with a foot.
+
+    ``ball_xy_m`` is the ball in the ground frame, or None for the planner's natural
+    spot for that direction in front of the chosen foot.
+    """
+
+    direction_deg: float
+    ball_xy_m: tuple[float, float] | None = None
+    foot: FootChoice = "auto"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.direction_deg, int | float) or not math.isfinite(self.direction_deg):
+            raise ParameterError(f"kick direction must be a finite number of degrees, got {self.direction_deg!r}",
+                                 field="direction_deg")
+        if self.foot not in ("left", "right", "auto"):
+            raise ParameterError(f"foot must be left, right or auto, got {self.foot!r}", field="foot")
+        if self.ball_xy_m is not None and not all(math.isfinite(v) for v in self.ball_xy_m):
+            raise ParameterError(f"ball position must be finite, got {self.ball_xy_m!r}", field="ball_xy_m")
+
+    @property
+    def direction_rad(self) -> float:
+        return math.radians(math.remainder(self.direction_deg, 360.0))
+
+
+@dataclass(frozen=True)
+class StandGeometry:
+    """The stand pose seen from the ground frame: both soles (3,) and the torso position (3,)."""
+
+    sole_xyz: dict[str, np.ndarray]
+    torso_xyz: np.ndarray
+    com_in_torso: np.ndarray
+
+    @classmethod
+    def from_joints(cls, kin: Kinematics, q: np.ndarray) -> StandGeometry:
+        """Place the ground frame midway between the soles of joint vector ``q`` (26,)."""
+        soles = {side: kin.sole_in_torso(side, leg_angles(q, side))[1] for side in ("left", "right")}
+        mid = (soles["left"] + soles["right"]) / 2.0
+        torso = -mid
+        return cls({s: p - mid for s, p in soles.items()}, torso, kin.com_in_torso(q))
+
+
+@dataclass(frozen=True)
+class KickLimits:
+    """Reachable kick-sole positions in G on a grid: ``xs`` (nx,), ``ys`` (ny,), ``ok`` (nx, ny) bool."""
+
+    side: Side
+    xs: np.ndarray
+    ys: np.ndarray
+    ok: np.ndarray
+
+    def contains(self, xy: np.ndarray) -> bool:
+        i = int(round((xy[0] - self.xs[0]) / _GRID_STEP_M))
+        j = int(round((xy[1] - self.ys[0]) / _GRID_STEP_M))
+        return 0 <= i < len(self.xs) and 0 <= j < len(self.ys) and bool(self.ok[i, j])
+
+    def distance_outside(self, xy: np.ndarray) -> float:
+        """Distance from ``xy`` to the nearest reachable grid point [m] (0 if inside)."""
+        if self.contains(xy):
+            return 0.0
+        gx, gy = np.meshgrid(self.xs, self.ys, indexing="ij")
+        d = np.hypot(gx[self.ok] - xy[0], gy[self.ok] - xy[1])
+        return float(d.min()) if d.size else math.inf
+
+    def clip_segment(self, inside: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The point of the segment inside → target farthest towards target that is still reachable."""
+        for f in np.linspace(1.0, 0.0, 41):
+            p = inside + f * (target - inside)
+            if self.contains(p):
+                return p
+        return inside
+
+    def outline(self) -> np.ndarray:
+        """Boundary grid points of the reachable region (n, 2), for plots."""
+        ok = self.ok
+        edge = ok & ~(np.roll(ok, 1, 0) & np.roll(ok, -1, 0) & np.roll(ok, 1, 1) & np.roll(ok, -1, 1))
+        i, j = np.nonzero(edge)
+        return np.column_stack([self.xs[i], self.ys[j]])
+
+
+@dataclass(frozen=True)
+class KickPlan:
+    """Everything the engine needs to execute one kick, in the ground frame."""
+
+    request: KickRequest
+    kick_side: Side
+    support_side: Side
+    surface: Surface
+    foot_yaw_rad: float
+    ball_xy_m: np.ndarray
+    direction_rad: float
+    strike_offset_m: np.ndarray  # strike point in the (yawed) sole frame (3,)
+    support_sole_m: np.ndarray  # (3,)
+    kick_start_m: np.ndarray  # kick sole at rest (3,)
+    lifted_m: np.ndarray  # kick sole lifted above its rest position (3,)
+    retraction_m: np.ndarray  # spline start p0 (3,)
+    contact_m: np.ndarray  # sole position when the strike point reaches the ball (3,)
+    end_m: np.ndarray  # spline end p_f (3,)
+    zmp_support_m: np.ndarray  # ZMP reference during single support (2,)
+    limits: KickLimits
+    clipped: tuple[str, ...]
+
+    @property
+    def foot_rotation(self) -> np.ndarray:
+        return rot_z(self.foot_yaw_rad)
+
+
+def _surface_normal(surface: Surface, side: Side) -> float:
+    """Heading [rad] of the outward normal of a striking surface for an unyawed foot."""
+    inner = -math.pi / 2 if side == "left" else math.pi / 2
+    return {"front": 0.0, "heel": math.pi, "inner": inner, "outer": -inner}[surface]
+
+
+class KickPlanner:
+    """Plans kicks for one robot, stand pose and parameter set."""
+
+    def __init__(self, robot: RobotModel, kin: Kinematics, ik: LegIK, stand_q: np.ndarray,
+                 params: KickParameters) -> None:
+        self.robot = robot
+        self.kin = kin
+        self.ik = ik
+        self.params = params
+        self.stand = StandGeometry.from_joints(kin, stand_q)
+        self.sole = robot.sole
+
+    # -- geometry ---------------------------------------------------------------
+    def strike_offset(self, surface: Surface, side: Side) -> np.ndarray:
+        """Middle of a striking surface in the sole frame (3,) [m], at the strike height above the sole."""
+        s = self.sole
+        y_mid = (s.outer_m - s.inner_m) / 2.0 * (1.0 if side == "left" else -1.0)
+        inner_y = -s.inner_m if side == "left" else s.inner_m
+        outer_y = s.outer_m if side == "left" else -s.outer_m
+        x_mid = (s.front_m - s.back_m) / 2.0
+        h = self.params.foot.strike_height_m
+        return {
+            "front": np.array([s.front_m, y_mid, h]),
+            "heel": np.array([-s.back_m, y_mid, h]),
+            "inner": np.array([x_mid + 0.02, inner_y, h]),
+            "outer": np.array([x_mid + 0.02, outer_y, h]),
+        }[surface]
+
+    def support_zmp(self, support: Side) -> np.ndarray:
+        """ZMP reference on the support sole during single support (2,) [m]."""
+        b = self.params.balance
+        inward = 1.0 if support == "left" else -1.0  # towards the kick foot is −y for a left support
+        p = self.stand.sole_xyz[support]
+        return np.array([p[0] + b.zmp_offset_x_m, p[1] - inward * b.zmp_offset_y_m])
+
+    def limits(self, side: Side, yaw_rad: float) -> KickLimits:
+        """The kick limits for a kick foot, yaw and this parameter set (cached)."""
+        p = self.params
+        return _limits_cached(self, side, round(yaw_rad, 3), round(p.foot.strike_height_m, 4))
+
+    def compute_limits(self, side: Side, yaw_rad: float, height_m: float) -> KickLimits:
+        """Grid test of reachability and clearance for kick-sole positions (see module docstring)."""
+        support = mirror_side(side)
+        zmp = self.support_zmp(support)
+        torso = np.array([zmp[0] - self.stand.com_in_torso[0], zmp[1] - self.stand.com_in_torso[1],
+                          self.stand.torso_xyz[2]])
+        sup = self.stand.sole_xyz[support]
+        xs = np.arange(-0.20, 0.30 + 1e-9, _GRID_STEP_M)
+        ys = np.arange(-0.25, 0.25 + 1e-9, _GRID_STEP_M)
+        ok = np.zeros((len(xs), len(ys)), dtype=bool)
+        r = rot_z(yaw_rad)
+        support_rect = _rect(self.sole, support, sup, 0.0, self.params.limits.margin_m)
+        reach = self.params.limits.reach_margin_m
+        for i, x in enumerate(xs):
+            for j, y in enumerate(ys):
+                sole = np.array([x, y, height_m])
+                if _rects_overlap(_rect(self.sole, side, sole, yaw_rad, 0.0), support_rect):
+                    continue
+                res = self.ik.solve_sole(side, r, sole - torso)
+                if not res.reachable:
+                    continue
+                hip = self.kin.hip_in_torso(side) + torso
+                ankle = sole + r[:, 2] * self.kin.foot_height_m
+                if np.linalg.norm(hip - ankle) > self.ik.max_reach_m - reach:
+                    continue
+                ok[i, j] = True
+        return KickLimits(side, xs, ys, ok)
+
+    # -- planning -----------------------------------------------------------------
+    def plan(self, request: KickRequest) -> KickPlan:
+        """Plan a kick; raises :class:`OutOfReachError` if the ball cannot be reached."""
+        sides: tuple[Side, ...] = ("left", "right") if request.foot == "auto" else (request.foot,)  # type: ignore[assignment]
+        best: KickPlan | None = None
+        best_score = math.inf
+        nearest: OutOfReachError | None = None
+        for side in sides:
+            try:
+                plan = self._plan_side(request, side)
+            except OutOfReachError as err:
+                if nearest is None or err.distance_m < nearest.distance_m:
+                    nearest = err
+                continue
+            score = abs(plan.foot_yaw_rad) + 2.0 * len(plan.clipped) + float(
+                np.linalg.norm(plan.contact_m[:2] - plan.kick_start_m[:2]))
+            if score < best_score:
+                best, best_score = plan, score
+        if best is None:
+            if nearest is None:  # no side was tried; cannot happen with a validated request
+                raise ParameterError("no kick foot to plan with")
+            raise nearest
+        return best
+
+    def _choose_surface(self, direction: float, side: Side) -> tuple[Surface, float]:
+        """The surface whose outward normal needs the least foot yaw, and that yaw (clipped) [rad]."""
+        max_yaw = math.radians(self.params.foot.max_foot_yaw_deg)
+        surfaces: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
+
+        def cost(surface: Surface) -> float:
+            yaw = abs(math.remainder(direction - _surface_normal(surface, side), 2 * math.pi))
+            return max(0.0, yaw - max_yaw) + 0.05 * yaw + (0.02 if surface == "heel" else 0.0)
+
+        surface = min(surfaces, key=cost)
+        yaw = math.remainder(direction - _surface_normal(surface, side), 2 * math.pi)
+        return surface, max(-max_yaw, min(max_yaw, yaw))
+
+    def _plan_side(self, request: KickRequest, side: Side) -> KickPlan:
+        p = self.params
+        d = request.direction_rad
+        u = np.array([math.cos(d), math.sin(d), 0.0])
+        surface, yaw = self._choose_surface(d, side)
+        r = rot_z(yaw)
+        offset = self.strike_offset(surface, side)
+        start = self.stand.sole_xyz[side].copy()
+        h = p.foot.strike_height_m
+        if request.ball_xy_m is None:
+            strike_rest = start + r @ offset
+            ball = strike_rest[:2] + u[:2] * (BALL_RADIUS_M + p.foot.retraction_m * 0.5 + 0.01)
+        else:
+            ball = np.array(request.ball_xy_m, dtype=float)
+        ball3 = np.array([ball[0], ball[1], 0.0])
+        # the strike point touches the ball on the side facing away from the direction
+        contact_strike = ball3 - u * BALL_RADIUS_M
+        contact = contact_strike - r @ offset
+        contact[2] = 0.0
+        limits = self.limits(side, yaw)
+        outside = limits.distance_outside(contact[:2])
+        if outside > 0.0:
+            raise OutOfReachError(
+                f"ball at ({ball[0]:.2f}, {ball[1]:.2f}) m is {outside:.2f} m outside the {side} foot's kick limits"
+                f" for a kick towards {request.direction_deg:.0f}°", distance_m=outside)
+        clipped: list[str] = []
+        retraction = contact - u * p.foot.retraction_m
+        end = contact + u * (BALL_RADIUS_M + p.foot.follow_through_m)
+        r_clip = limits.clip_segment(contact[:2], retraction[:2])
+        if np.linalg.norm(r_clip - retraction[:2]) > 1e-9:
+            clipped.append("retraction")
+        e_clip = limits.clip_segment(contact[:2], end[:2])
+        if np.linalg.norm(e_clip - end[:2]) > 1e-9:
+            clipped.append("end")
+        retraction = np.array([r_clip[0], r_clip[1], p.foot.lift_height_m])
+        end = np.array([e_clip[0], e_clip[1], h])
+        contact[2] = h
+        lifted = start + np.array([0.0, 0.0, p.foot.lift_height_m])
+        return KickPlan(
+            request=request, kick_side=side, support_side=mirror_side(side), surface=surface,
+            foot_yaw_rad=yaw, ball_xy_m=ball, direction_rad=d, strike_offset_m=offset,
+            support_sole_m=self.stand.sole_xyz[mirror_side(side)].copy(), kick_start_m=start,
+            lifted_m=lifted, retraction_m=retraction, contact_m=contact, end_m=end,
+            zmp_support_m=self.support_zmp(mirror_side(side)), limits=limits, clipped=tuple(clipped))
+
+
+@lru_cache(maxsize=64)
+def _limits_cached(planner: KickPlanner, side: Side, yaw_rad: float, height_m: float) -> KickLimits:
+    return planner.compute_limits(side, yaw_rad, height_m)
+
+
+def _rect(s: Sole, side: Side, origin: np.ndarray, yaw: float, grow: float) -> np.ndarray:
+    """Corners (4, 2) of a sole outline at ``origin`` (3,) with heading ``yaw``, grown by ``grow``."""
+    front, back = s.front_m + grow, s.back_m + grow
+    left = (s.outer_m if side == "left" else s.inner_m) + grow
+    right = (s.inner_m if side == "left" else s.outer_m) + grow
+    local = np.array([[front, left], [front, -right], [-back, -right], [-back, left]])
+    c, sn = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, -sn], [sn, c]])
+    return local @ rot.T + origin[:2]
+
+
+def _rects_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test for two convex quadrilaterals (4, 2)."""
+    for poly in (a, b):
+        for k in range(4):
+            edge = poly[(k + 1) % 4] - poly[k]
+            axis = np.array([-edge[1], edge[0]])
+            pa, pb = a @ axis, b @ axis
+            if pa.max() < pb.min() or pb.max() < pa.min():
+                return False
+    return True

@@ -1,0 +1,169 @@
+"""One kick episode in the simulator and its metrics (DESIGN §4, §5).
+
+The robot starts standing with the ball where the plan puts it; the engine runs
+the kick; the simulation goes on, the robot holding its stand pose, until the
+ball stops and at least ``STAND_AFTER_S`` after the kick (or a time cap).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from omnikick.interface import JointCommand
+from omnikick.kick.engine import KickEngine, Telemetry
+from omnikick.kick.parameters import KickParameters
+from omnikick.kick.phases import Phase
+from omnikick.kick.planner import KickPlan, KickRequest
+from omnikick.robot.nao import RobotModel, nao_h25
+from omnikick.sim.simulation import GroundTruth, Simulation
+
+STAND_AFTER_S = 2.0  # the robot must still stand this long after the kick (DESIGN §3.5)
+SETTLE_S = 0.2  # stand still before the kick starts
+BALL_STOPPED_MPS = 0.01
+MAX_ROLL_S = 12.0  # cap on the time the ball may roll after the kick
+
+
+@dataclass
+class Trace:
+    """Per control tick, for plots: ground truth and the engine's telemetry."""
+
+    time_s: list[float] = field(default_factory=list)
+    telemetry: list[Telemetry] = field(default_factory=list)
+    com_true: list[np.ndarray] = field(default_factory=list)
+    cop_true: list[np.ndarray | None] = field(default_factory=list)
+    kick_sole_true: list[np.ndarray] = field(default_factory=list)
+    ball: list[np.ndarray] = field(default_factory=list)
+
+
+@dataclass
+class EpisodeResult:
+    """Metrics of §5 (``metrics``, JSON-ready), the plan, and the trace when recorded."""
+
+    metrics: dict[str, float | bool | str]
+    plan: KickPlan
+    trace: Trace | None
+
+
+def wrap_deg(a: float) -> float:
+    """Angle wrapped to (−180, 180] [deg]."""
+    return -math.remainder(-a, 360.0)
+
+
+def run_kick(request: KickRequest, params: KickParameters | None = None, robot: RobotModel | None = None,
+             sim_robot: RobotModel | None = None, seed: int = 0, record: bool = False,
+             on_tick: Callable[[Simulation], None] | None = None,
+             sim_factory: Callable[..., Simulation] | None = None) -> EpisodeResult:
+    """Run one kick episode and measure it.
+
+    Args:
+        request: the kick to make.
+        params: kick parameters (package defaults if None).
+        robot: the controller's robot table.
+        sim_robot: the simulator's robot table (may differ from ``robot``: model error).
+        seed: seed of the simulator.
+        record: keep a per-tick :class:`Trace` for plots.
+        on_tick: called after every control tick (e.g. to render video frames).
+        sim_factory: builds the :class:`Simulation` (for perturbed simulators); same arguments.
+
+    """
+    robot = robot or nao_h25()
+    engine = KickEngine(robot, params)
+    plan = engine.start(request)
+    factory = sim_factory or Simulation
+    sim = factory(sim_robot or robot, control_dt_s=engine.dt, ball_xy=tuple(plan.ball_xy_m), seed=seed)
+    sim.reset(engine.stand_q)
+    stand = JointCommand(engine.stand_q.copy(), np.ones_like(engine.stand_q), Phase.IDLE.value)
+    sim.apply(stand)
+    for _ in range(int(round(SETTLE_S / engine.dt))):
+        sim.step()
+    ball_start = sim.truth().ball_pos_m
+    assert ball_start is not None  # the episode always has a ball
+    trace = Trace() if record else None
+    kick, dt = plan.kick_side, engine.dt
+    fell = False
+    ground_strike = False
+    energy = 0.0
+    contact_speed: float | None = None
+    kick_end_s: float | None = None
+    zmp_err: list[float] = []
+    com_err: list[float] = []
+    prev_sole = sim.truth().sole_pos_m[kick]
+    t0 = sim.time_s
+    done_at: float | None = None
+    while True:
+        sensors = sim.read_sensors()
+        command = engine.step(sensors)
+        sim.apply(command)
+        sim.step()
+        truth = sim.truth()
+        if on_tick is not None:
+            on_tick(sim)
+        tel = engine.last
+        fell = fell or sim.fell()
+        energy += float(np.sum(np.abs(truth.joint_torques_nm * truth.joint_velocities_radps))) * dt
+        sole = truth.sole_pos_m[kick]
+        if contact_speed is None and truth.ball_foot_contact:
+            contact_speed = float(np.linalg.norm(sole - prev_sole) / dt)
+        prev_sole = sole
+        if tel is not None:
+            if tel.phase in (Phase.RETRACT, Phase.KICK, Phase.RETURN) and _foot_on_floor(sim, truth, kick):
+                ground_strike = True
+            if tel.phase.single_support and tel.zmp_measured is not None:
+                zmp_err.append(float(np.linalg.norm(tel.zmp_measured - tel.zmp_ref)))
+            com_err.append(float(np.linalg.norm(truth.com_m[:2] - tel.com_target)))
+            if kick_end_s is None and tel.phase in (Phase.SHIFT_BACK, Phase.STAND, Phase.DONE):
+                kick_end_s = sim.time_s - t0
+        if trace is not None and tel is not None:
+            _record(trace, sim.time_s - t0, tel, truth, kick)
+        if command.done and done_at is None:
+            done_at = sim.time_s
+        if done_at is not None:
+            after = sim.time_s - done_at
+            ball_speed = float(np.linalg.norm(truth.ball_vel_mps[:2])) if truth.ball_vel_mps is not None else 0.0
+            if (after >= STAND_AFTER_S and ball_speed < BALL_STOPPED_MPS) or after >= MAX_ROLL_S:
+                break
+            if fell and after >= STAND_AFTER_S:
+                break
+    ball_end = sim.truth().ball_pos_m
+    assert ball_end is not None
+    disp = ball_end[:2] - ball_start[:2]
+    distance = float(np.linalg.norm(disp))
+    direction = math.degrees(math.atan2(disp[1], disp[0])) if distance > 1e-6 else float("nan")
+    error = abs(wrap_deg(direction - request.direction_deg)) if distance > 1e-6 else 180.0
+    metrics: dict[str, float | bool | str] = {
+        "ball_distance_m": distance,
+        "ball_direction_deg": direction,
+        "direction_error_deg": error,
+        "fell": bool(fell),
+        "zmp_error_max_m": max(zmp_err) if zmp_err else float("nan"),
+        "zmp_error_rms_m": float(np.sqrt(np.mean(np.square(zmp_err)))) if zmp_err else float("nan"),
+        "com_error_max_m": max(com_err) if com_err else float("nan"),
+        "kick_duration_s": kick_end_s if kick_end_s is not None else float("nan"),
+        "foot_speed_at_contact_mps": contact_speed if contact_speed is not None else 0.0,
+        "energy_j": energy,
+        "ground_strike": bool(ground_strike),
+        "kick_foot": plan.kick_side,
+        "surface": plan.surface,
+        "ball_x_m": float(plan.ball_xy_m[0]),
+        "ball_y_m": float(plan.ball_xy_m[1]),
+        "direction_deg": float(request.direction_deg),
+    }
+    return EpisodeResult(metrics, plan, trace)
+
+
+def _foot_on_floor(sim: Simulation, truth: GroundTruth, side: str) -> bool:
+    """The kick foot presses on the floor (more than 2 N)."""
+    return sim.foot_contacts()[side].normal_force_n > 2.0
+
+
+def _record(trace: Trace, t: float, tel: Telemetry, truth: GroundTruth, kick: str) -> None:
+    trace.time_s.append(t)
+    trace.telemetry.append(tel)
+    trace.com_true.append(truth.com_m.copy())
+    trace.cop_true.append(None if truth.cop_m is None else truth.cop_m.copy())
+    trace.kick_sole_true.append(truth.sole_pos_m[kick].copy())
+    trace.ball.append(np.zeros(3) if truth.ball_pos_m is None else truth.ball_pos_m.copy())

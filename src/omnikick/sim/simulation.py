@@ -1,0 +1,427 @@
+"""The MuJoCo adapter: sensors in, joint targets out, ground truth kept apart (DESIGN §4, §5).
+
+Frames: the world frame of the simulation is the robot's ground frame at
+:meth:`Simulation.reset` — origin on the floor midway between the soles, x forward,
+y left, z up. Ground-truth quantities are in that frame.
+
+The controller sees only :meth:`Simulation.read_sensors` (what the real NAO
+reports); :meth:`Simulation.truth` is for metrics and tests.
+
+FSR model. The real NAO has 4 force sensors at the corners of a quadrilateral
+under each sole. Here each foot's floor contacts (``mj_contactForce``) are reduced
+to the total normal force ``F`` [N] and the centre of pressure ``c`` in the ankle
+frame. ``c`` is written in bilinear coordinates (u, v) ∈ [0, 1]² of the FSR
+quadrilateral, ``c = (1−u)(1−v) p_RR + (1−u) v p_RL + u (1−v) p_FR + u v p_FL``
+(inverse map by Newton steps; clamping (u, v) to [0, 1]² clips ``c`` to the
+quadrilateral), and each FSR reads ``F`` times its bilinear weight. So the four
+readings sum to ``F`` and their force-weighted centre is ``c`` — the same ZMP an
+ideal FSR array would give — before the 0–25 N clip of the real sensors.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from omnikick.errors import ParameterError, SimulationError
+from omnikick.interface import JointCommand, SensorReadings
+from omnikick.robot.nao import COUPLED_JOINTS, JOINT_NAMES, RobotModel, Side, nao_h25
+from omnikick.robot.posture import bent_knee_stand
+from omnikick.sim.mjcf import build_model, foot_geom_names
+
+_SIDES: tuple[Side, Side] = ("left", "right")
+_NEWTON_STEPS = 6
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """What the simulator knows and the controller must not, in the ground frame at reset.
+
+    Attributes:
+        time_s: simulation time [s].
+        torso_pos_m: torso origin, shape (3,) [m].
+        torso_rot: torso orientation (columns = torso axes in the ground frame), shape (3, 3).
+        com_m: whole-body centre of mass, shape (3,) [m].
+        sole_pos_m: side → sole frame origin (on the sole plane below the ankle), shape (3,) [m].
+        sole_rot: side → sole (= ankle) orientation, shape (3, 3).
+        cop_m: centre of pressure of all robot–floor contact forces on the floor, shape (3,) [m], or None.
+        contact_force_z_n: total vertical floor contact force on the robot [N].
+        ball_pos_m, ball_vel_mps: ball centre and linear velocity, shape (3,) [m], [m/s], or None (no ball).
+        joint_positions_rad, joint_velocities_radps, joint_torques_nm: shape (26,), JOINT_NAMES order;
+            the torque is the servo's (actuator) torque, 0 for RHipYawPitch (driven by the L motor).
+        ball_foot_contact: a foot geom of the robot touches the ball.
+
+    """
+
+    time_s: float
+    torso_pos_m: np.ndarray
+    torso_rot: np.ndarray
+    com_m: np.ndarray
+    sole_pos_m: dict[str, np.ndarray]
+    sole_rot: dict[str, np.ndarray]
+    cop_m: np.ndarray | None
+    contact_force_z_n: float
+    ball_pos_m: np.ndarray | None
+    ball_vel_mps: np.ndarray | None
+    joint_positions_rad: np.ndarray
+    joint_velocities_radps: np.ndarray
+    joint_torques_nm: np.ndarray
+    ball_foot_contact: bool
+
+
+@dataclass(frozen=True)
+class FootContact:
+    """One foot's floor contact wrench reduced to what FSRs can see, in the ankle frame.
+
+    Attributes:
+        normal_force_n: total force along the sole normal (ankle z) [N], ≥ 0.
+        cop_in_ankle_m: centre of pressure (x, y) in the ankle frame, shape (2,) [m]; zeros if no force.
+
+    """
+
+    normal_force_n: float
+    cop_in_ankle_m: np.ndarray
+
+
+@dataclass(frozen=True)
+class StandResult:
+    """Outcome of :func:`run_stand`: ``fell`` at any time, torso height [m] and CoM xy [m] at the end."""
+
+    fell: bool
+    torso_height_m: float
+    com_xy_m: np.ndarray
+    sim_seconds_per_wall_second: float
+
+
+def bilinear_fsr_weights(quad_xy: np.ndarray, point_xy: np.ndarray) -> np.ndarray:
+    """Weights (4,) in FL, FR, RL, RR order with Σ w = 1 and Σ w_i p_i = point, clipped to the quad.
+
+    ``quad_xy`` are the FSR positions, shape (4, 2) [m], order FL, FR, RL, RR;
+    ``point_xy`` shape (2,) [m]. Bilinear coordinates: u from rear (0) to front (1),
+    v from right (0) to left (1); ``p(u, v)`` is inverted by Newton steps from the
+    centre (scalar arithmetic: this runs every control tick).
+    """
+    quad = tuple(float(c) for c in np.asarray(quad_xy, dtype=float).ravel())
+    return _bilinear_weights(quad, float(point_xy[0]), float(point_xy[1]))
+
+
+def _bilinear_weights(quad: tuple[float, ...], px: float, py: float) -> np.ndarray:
+    """:func:`bilinear_fsr_weights` with the quad as 8 floats (FL x, y, FR x, y, RL x, y, RR x, y)."""
+    flx, fly, frx, fry, rlx, rly, rrx, rry = quad
+    u = v = 0.5
+    for _ in range(_NEWTON_STEPS):
+        a, b, c, e = (1 - u) * (1 - v), (1 - u) * v, u * (1 - v), u * v  # RR, RL, FR, FL
+        rx = px - (a * rrx + b * rlx + c * frx + e * flx)
+        ry = py - (a * rry + b * rly + c * fry + e * fly)
+        if rx * rx + ry * ry < 1e-24:
+            break
+        dux, duy = (1 - v) * (frx - rrx) + v * (flx - rlx), (1 - v) * (fry - rry) + v * (fly - rly)
+        dvx, dvy = (1 - u) * (rlx - rrx) + u * (flx - frx), (1 - u) * (rly - rry) + u * (fly - fry)
+        det = dux * dvy - duy * dvx
+        u += (rx * dvy - ry * dvx) / det
+        v += (dux * ry - duy * rx) / det
+    u = min(max(u, 0.0), 1.0)
+    v = min(max(v, 0.0), 1.0)
+    return np.array([u * v, u * (1 - v), (1 - u) * v, (1 - u) * (1 - v)])
+
+
+class Simulation:
+    """The NAO in MuJoCo, stepped at the control period with servo-like position actuators.
+
+    Args:
+        robot: the parameter table the model is generated from (the simulator's copy).
+        physics_dt_s: MuJoCo time step [s].
+        control_dt_s: period of :meth:`step` [s], an integer multiple of ``physics_dt_s``.
+        ball_xy: ball position on the floor in the ground frame [m], or None for no ball.
+        seed: seed of the simulator's random generator (for noise and perturbations).
+
+    """
+
+    def __init__(self, robot: RobotModel | None = None, physics_dt_s: float = 0.002, control_dt_s: float = 0.01,
+                 ball_xy: tuple[float, float] | None = (0.15, 0.05), seed: int = 0) -> None:
+        self.robot = robot if robot is not None else nao_h25()
+        ratio = control_dt_s / physics_dt_s
+        if physics_dt_s <= 0 or ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
+            raise ParameterError(f"control_dt_s {control_dt_s} s must be a positive integer multiple of "
+                                 f"physics_dt_s {physics_dt_s} s", field="control_dt_s")
+        self.physics_dt_s = physics_dt_s
+        self.control_dt_s = control_dt_s
+        self.substeps = int(round(ratio))
+        self.ball_xy = ball_xy
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.model = build_model(self.robot, ball_xy=ball_xy, physics_dt_s=physics_dt_s)
+        self.data = mujoco.MjData(self.model)
+        self._cache_indices()
+        self._target = np.zeros(self.model.nu)
+        self._setpoint = np.zeros(self.model.nu)
+        self._max_step = self._act_speed * physics_dt_s
+        self.reset()
+
+    # -- construction -------------------------------------------------------------------------
+    def _cache_indices(self) -> None:
+        m = self.model
+        names = tuple(j.name for j in self.robot.joints)
+        if names != JOINT_NAMES:
+            raise ParameterError("the robot table's joints are not in JOINT_NAMES order")
+        self._qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in names])
+        self._dadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in names])
+        act_names = [n for n in names if n not in COUPLED_JOINTS]
+        self._act_joint = np.array([names.index(n) for n in act_names])  # actuator → joint index
+        if [m.actuator(i).name for i in range(m.nu)] != act_names:
+            raise ParameterError("actuator order differs from the joint table")
+        self._act_speed = np.array([self.robot.joints[i].max_speed_radps for i in self._act_joint])
+        self._act_force_range = m.actuator_forcerange.copy()
+        self._torso = m.body("Torso").id
+        root = m.joint("root")
+        self._root_q = int(m.jnt_qposadr[root.id])
+        self._root_v = int(m.jnt_dofadr[root.id])
+        self._floor = m.geom("floor").id
+        self._foot_body = {s: m.body(f"{s[0].upper()}AnkleRoll").id for s in _SIDES}
+        self._foot_body_ids = np.array([self._foot_body[s] for s in _SIDES])
+        self._sole_site = {s: m.site(f"{s[0].upper()}Sole").id for s in _SIDES}
+        self._foot_geoms = {s: frozenset(m.geom(g).id for g in foot_geom_names(s)) for s in _SIDES}
+        self._geom_side_code = np.full(m.ngeom, -1)
+        for code, s in enumerate(_SIDES):
+            self._geom_side_code[list(self._foot_geoms[s])] = code
+        self._is_foot_geom = self._geom_side_code >= 0
+        self._is_robot_geom = m.body_rootid[m.geom_bodyid] == self._torso
+        self._xyz = np.arange(3)
+        if m.opt.cone != mujoco.mjtCone.mjCONE_ELLIPTIC:
+            raise SimulationError("the contact reading assumes elliptic friction cones (see mjcf.IMPRATIO)")
+        self._fsr_quad: dict[str, tuple[float, ...]] = {s: tuple(float(c) for c in self.robot.fsr_in_ankle_m[s][:, :2].ravel()) for s in _SIDES}
+        sens = {n: int(m.sensor_adr[m.sensor(n).id]) for n in ("accelerometer", "gyrometer")}
+        self._acc_adr, self._gyro_adr = sens["accelerometer"], sens["gyrometer"]
+        if self.ball_xy is not None:
+            ball = m.body("ball").id
+            self._ball_body: int | None = ball
+            self._ball_geom: int | None = m.geom("ball").id
+            self._ball_v = int(m.jnt_dofadr[m.body_jntadr[ball]])
+        else:
+            self._ball_body = self._ball_geom = None
+            self._ball_v = -1
+
+    # -- episode ------------------------------------------------------------------------------
+    def reset(self, q_stand: np.ndarray | None = None) -> None:
+        """Set the joints to ``q_stand`` (26,) [rad] and put both soles flat on the floor, at rest.
+
+        The torso is oriented so that the left sole is level and the soles' mean heading is
+        +x, then placed so that the point midway between the sole frames is at the
+        origin and the lower sole touches the floor (z = 0). Nothing is settled here.
+        """
+        q = bent_knee_stand() if q_stand is None else np.asarray(q_stand, dtype=float)
+        if q.shape != (len(JOINT_NAMES),):
+            raise ParameterError(f"q_stand must have shape ({len(JOINT_NAMES)},), got {q.shape}")
+        q = q.copy()
+        for follower, leader in COUPLED_JOINTS.items():
+            q[JOINT_NAMES.index(follower)] = q[JOINT_NAMES.index(leader)]
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[self._qadr] = q
+        d.qpos[self._root_q:self._root_q + 3] = 0.0
+        d.qpos[self._root_q + 3:self._root_q + 7] = (1.0, 0.0, 0.0, 0.0)
+        mujoco.mj_kinematics(m, d)
+        # Sole orientations relative to the torso (the torso is at the identity now).
+        rot_l = d.site_xmat[self._sole_site["left"]].reshape(3, 3).copy()
+        torso_rot = rot_l.T  # left sole level
+        rot_r = torso_rot @ d.site_xmat[self._sole_site["right"]].reshape(3, 3)
+        yaw = 0.5 * np.arctan2(rot_r[1, 0], rot_r[0, 0])  # mean heading of the two soles
+        cz, sz = np.cos(-yaw), np.sin(-yaw)
+        torso_rot = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]]) @ torso_rot
+        soles = np.array([torso_rot @ d.site_xpos[self._sole_site[s]] for s in _SIDES])
+        pos = -np.array([soles[:, 0].mean(), soles[:, 1].mean(), soles[:, 2].min()])
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, torso_rot.ravel())
+        d.qpos[self._root_q:self._root_q + 3] = pos
+        d.qpos[self._root_q + 3:self._root_q + 7] = quat
+        if self._ball_body is not None and self.ball_xy is not None:
+            ball_q = int(m.jnt_qposadr[m.body_jntadr[self._ball_body]])
+            d.qpos[ball_q:ball_q + 7] = (self.ball_xy[0], self.ball_xy[1], m.geom_size[self._ball_geom, 0],
+                                         1.0, 0.0, 0.0, 0.0)
+        self._target[:] = q[self._act_joint]
+        self._setpoint[:] = self._target
+        d.ctrl[:] = self._setpoint
+        m.actuator_forcerange[:] = self._act_force_range
+        self._stiffness: np.ndarray | None = None
+        self._ball_foot_latched = False
+        mujoco.mj_forward(m, d)
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def apply(self, command: JointCommand) -> None:
+        """Store the targets of ``command`` (RHipYawPitch ignored: it follows L via the equality).
+
+        ``stiffness`` (0..1 per joint) scales each servo's torque limit, as the NAO's
+        stiffness scales the motor's maximum current.
+        """
+        q = command.positions_rad
+        self._target[:] = np.clip(q[self._act_joint], self.model.actuator_ctrlrange[:, 0],
+                                  self.model.actuator_ctrlrange[:, 1])
+        stiffness = command.stiffness
+        if self._stiffness is None or not np.array_equal(stiffness, self._stiffness):
+            self._stiffness = np.array(stiffness, dtype=float)
+            scale = np.clip(self._stiffness[self._act_joint], 0.0, 1.0)
+            self.model.actuator_forcerange[:] = self._act_force_range * scale[:, None]
+
+    def step(self) -> None:
+        """Advance one control period; each servo setpoint moves towards its target at ≤ max speed.
+
+        A foot–ball contact at any physics substep is latched for :meth:`truth` (a
+        bouncy ball may touch the foot for less than one control period).
+        """
+        m, d = self.model, self.data
+        setpoint, target, max_step = self._setpoint, self._target, self._max_step
+        latch = False
+        for _ in range(self.substeps):
+            setpoint += np.clip(target - setpoint, -max_step, max_step)
+            d.ctrl[:] = setpoint
+            mujoco.mj_step(m, d)
+            if self._ball_geom is not None and not latch:
+                latch = self._ball_foot_now()
+        self._ball_foot_latched = latch
+
+    def _ball_foot_now(self) -> bool:
+        """A foot geom touches the ball in the current MuJoCo state."""
+        d = self.data
+        if self._ball_geom is None or not d.ncon:
+            return False
+        g1, g2 = d.contact.geom1, d.contact.geom2
+        return bool(np.any(((g1 == self._ball_geom) & self._is_foot_geom[g2])
+                           | ((g2 == self._ball_geom) & self._is_foot_geom[g1])))
+
+    # -- sensors ------------------------------------------------------------------------------
+    def _floor_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Robot–floor contacts: robot geom ids (k,), positions (k, 3) [m], floor-on-robot forces (k, 3) [N].
+
+        With the model's elliptic cones, ``efc_force`` of a contact holds its force in
+        the contact frame (normal, tangent 1, tangent 2), which is what
+        ``mj_contactForce`` returns; reading it for all contacts at once avoids a
+        Python loop per contact.
+        """
+        d = self.data
+        con = d.contact
+        g1, g2 = con.geom1, con.geom2
+        floor1 = g1 == self._floor
+        other = np.where(floor1, g2, g1)
+        sel = (floor1 | (g2 == self._floor)) & self._is_robot_geom[other] & (con.efc_address >= 0)
+        adr = con.efc_address[sel]
+        force = d.efc_force[adr[:, None] + self._xyz]  # (k, 3) in the contact frame
+        frame = con.frame[sel].reshape(-1, 3, 3)        # rows: normal, tangent 1, tangent 2
+        sign = np.where(floor1[sel], 1.0, -1.0)         # the normal points from geom1 to geom2
+        f_world = np.einsum("kij,ki->kj", frame, force) * sign[:, None]
+        return other[sel], con.pos[sel], f_world
+
+    def foot_contacts(self) -> dict[str, FootContact]:
+        """Each foot's floor contact reduced to normal force and CoP in its ankle frame."""
+        d = self.data
+        geoms, pos, f_world = self._floor_contacts()
+        side_of = self._geom_side_code[geoms]
+        feet = side_of >= 0
+        side_of, pos, f_world = side_of[feet], pos[feet], f_world[feet]
+        bodies = self._foot_body_ids[side_of]
+        rot = d.xmat[bodies].reshape(-1, 3, 3)                          # ankle orientation per contact
+        f_n = np.einsum("kj,kj->k", f_world, rot[:, :, 2])              # along the sole normal
+        p = np.einsum("kj,kji->ki", pos - d.xpos[bodies], rot[:, :, :2])  # ankle-frame x, y
+        total = np.bincount(side_of, weights=f_n, minlength=2)
+        moment_x = np.bincount(side_of, weights=f_n * p[:, 0], minlength=2)
+        moment_y = np.bincount(side_of, weights=f_n * p[:, 1], minlength=2)
+        out: dict[str, FootContact] = {}
+        for code, s in enumerate(_SIDES):
+            f = float(total[code])
+            cop = np.array([moment_x[code] / f, moment_y[code] / f]) if f > 1e-9 else np.zeros(2)
+            out[s] = FootContact(max(f, 0.0), cop)
+        return out
+
+    def fsr_forces(self) -> dict[str, np.ndarray]:
+        """Ideal FSR readings per foot, shape (4,) [N] in FL, FR, RL, RR order, before clipping."""
+        out = {}
+        for s, c in self.foot_contacts().items():
+            if c.normal_force_n <= 0.0:
+                out[s] = np.zeros(4)
+            else:
+                cop = c.cop_in_ankle_m
+                out[s] = c.normal_force_n * _bilinear_weights(self._fsr_quad[s], float(cop[0]), float(cop[1]))
+        return out
+
+    def read_sensors(self) -> SensorReadings:
+        """What the NAO would report now: encoders, FSRs (0..fsr_max_n), gyro, accelerometer, torso tilt."""
+        d = self.data
+        fsr = self.fsr_forces()
+        rot = d.xmat[self._torso].reshape(3, 3)
+        roll = np.arctan2(rot[2, 1], rot[2, 2])
+        pitch = np.arctan2(-rot[2, 0], np.hypot(rot[2, 1], rot[2, 2]))
+        fmax = self.robot.fsr_max_n
+        return SensorReadings(
+            time_s=float(d.time),
+            joint_positions_rad=d.qpos[self._qadr].copy(),
+            fsr_left_n=np.clip(fsr["left"], 0.0, fmax),
+            fsr_right_n=np.clip(fsr["right"], 0.0, fmax),
+            gyro_radps=d.sensordata[self._gyro_adr:self._gyro_adr + 3].copy(),
+            accel_mps2=d.sensordata[self._acc_adr:self._acc_adr + 3].copy(),
+            torso_roll_pitch_rad=np.array([roll, pitch]),
+        )
+
+    # -- ground truth -------------------------------------------------------------------------
+    def truth(self) -> GroundTruth:
+        """Ground truth for metrics and tests (never given to the controller)."""
+        d = self.data
+        _, pos, f_world = self._floor_contacts()
+        fz_sum = float(f_world[:, 2].sum())
+        cop = np.array([*(f_world[:, 2] @ pos[:, :2]) / fz_sum, 0.0]) if fz_sum > 1e-9 else None
+        ball_foot = self._ball_foot_latched or self._ball_foot_now()
+        torque = np.zeros(len(JOINT_NAMES))
+        torque[self._act_joint] = d.actuator_force
+        ball_pos = ball_vel = None
+        if self._ball_body is not None:
+            ball_pos = d.xpos[self._ball_body].copy()
+            ball_vel = d.qvel[self._ball_v:self._ball_v + 3].copy()
+        return GroundTruth(
+            time_s=float(d.time),
+            torso_pos_m=d.xpos[self._torso].copy(),
+            torso_rot=d.xmat[self._torso].reshape(3, 3).copy(),
+            com_m=d.subtree_com[self._torso].copy(),
+            sole_pos_m={s: d.site_xpos[self._sole_site[s]].copy() for s in _SIDES},
+            sole_rot={s: d.site_xmat[self._sole_site[s]].reshape(3, 3).copy() for s in _SIDES},
+            cop_m=cop,
+            contact_force_z_n=fz_sum,
+            ball_pos_m=ball_pos,
+            ball_vel_mps=ball_vel,
+            joint_positions_rad=d.qpos[self._qadr].copy(),
+            joint_velocities_radps=d.qvel[self._dadr].copy(),
+            joint_torques_nm=torque,
+            ball_foot_contact=ball_foot,
+        )
+
+    def torso_tilt_rad(self) -> float:
+        """Angle between the torso's z axis and the vertical [rad]."""
+        return float(np.arccos(np.clip(self.data.xmat[self._torso, 8], -1.0, 1.0)))
+
+    def fell(self, max_tilt_rad: float = np.pi / 4, min_height_m: float = 0.20) -> bool:
+        """DESIGN §5: torso tilt > 45° or torso height < 0.20 m."""
+        return self.torso_tilt_rad() > max_tilt_rad or float(self.data.xpos[self._torso, 2]) < min_height_m
+
+
+def run_stand(seconds: float, robot: RobotModel | None = None, seed: int = 0) -> StandResult:
+    """Reset to :func:`bent_knee_stand`, hold it with constant commands for ``seconds`` [s]."""
+    if seconds < 0:
+        raise ParameterError(f"seconds must be ≥ 0, got {seconds}", field="seconds")
+    sim = Simulation(robot, ball_xy=None, seed=seed)
+    q = bent_knee_stand()
+    sim.reset(q)
+    command = JointCommand(positions_rad=q, stiffness=np.ones(len(JOINT_NAMES)), phase="stand")
+    sim.apply(command)
+    fell = False
+    steps = int(round(seconds / sim.control_dt_s))
+    start = time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+        fell = fell or sim.fell()
+    wall = time.perf_counter() - start
+    truth = sim.truth()
+    return StandResult(fell=fell, torso_height_m=float(truth.torso_pos_m[2]), com_xy_m=truth.com_m[:2].copy(),
+                       sim_seconds_per_wall_second=sim.time_s / wall if wall > 0 else float("inf"))
