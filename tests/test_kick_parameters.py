@@ -30,17 +30,17 @@ def _default_toml() -> dict[str, object]:
     return tomllib.loads(text)
 
 
-def test_defaults_load_with_the_documented_values() -> None:
+def test_defaults_load_with_the_values_of_the_packaged_file() -> None:
     p = default_parameters()
-    assert p.kick.duration_s == 0.30
-    assert p.kick.percent == 0.5
-    np.testing.assert_array_equal(p.via_fractions, [0.5, 0.5, 0.5])
-    assert p.balance.preview_steps == 120 and isinstance(p.balance.preview_steps, int)
-    assert p.balance.com_method == "exact"
-    assert p.foot.strike_height_m == 0.045
-    assert p.phases.settle_s == 0.3
-    assert p.limits.reach_margin_m == 0.005
-    assert p.kick.via_time_s == pytest.approx(0.15)
+    data = _default_toml()  # parsed independently with tomllib
+    for section, table in data.items():
+        if section == "format_version":
+            continue
+        for key, value in table.items():  # type: ignore[attr-defined]
+            assert getattr(getattr(p, section), key) == value, f"{section}.{key}"
+    assert isinstance(p.balance.preview_steps, int)
+    np.testing.assert_array_equal(p.via_fractions, [p.kick.via_x, p.kick.via_y, p.kick.via_z])
+    assert p.kick.via_time_s == pytest.approx(p.kick.percent * p.kick.duration_s)
 
 
 def test_the_default_file_sets_every_field_and_nothing_else() -> None:
@@ -188,11 +188,12 @@ def test_format_version_is_written_and_checked(tmp_path: Path) -> None:
 
 def test_with_overrides_returns_a_new_validated_object() -> None:
     base = default_parameters()
+    original = base.kick.duration_s
     changed = with_overrides(base, {"kick.duration_s": 1.18, "kick.via_z": 0.25})
     assert changed.kick.duration_s == 1.18 and changed.kick.via_z == 0.25
-    assert base.kick.duration_s == 0.30  # the original is untouched
+    assert base.kick.duration_s == original != 1.18  # the original is untouched
     assert changed.foot == base.foot
-    np.testing.assert_array_equal(changed.via_fractions, [0.5, 0.5, 0.25])
+    np.testing.assert_array_equal(changed.via_fractions, [base.kick.via_x, base.kick.via_y, 0.25])
     with pytest.raises(ParameterError, match="unknown parameter 'kick.T'") as error:
         with_overrides(base, {"kick.T": 1.0})
     assert error.value.field == "kick.T"

@@ -31,7 +31,7 @@ from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand, SensorReadings
 from omnikick.kick.parameters import KickParameters, default_parameters
 from omnikick.kick.phases import Phase, PhaseTimeline
-from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest
+from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
 from omnikick.kinematics.com_ik import TwoLinkModel
 from omnikick.kinematics.forward import Kinematics, leg_angles
 from omnikick.kinematics.leg_ik import LegIK
@@ -42,6 +42,7 @@ from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 _HYP_L = JOINT_INDEX["LHipYawPitch"]
 _HYP_R = JOINT_INDEX["RHipYawPitch"]
+_EYE = np.eye(3)
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,7 @@ class Telemetry:
 
     time_s: float
     phase: Phase
-    zmp_ref: np.ndarray  # (2,)
+    zmp_ref: np.ndarray  # desired ZMP (2,); the preview may track a compensated reference
     zmp_measured: np.ndarray | None  # FSR ZMP (2,), None when no foot force
     zmp_model: np.ndarray  # preview model ZMP C x (2,)
     com_target: np.ndarray  # (2,)
@@ -108,6 +109,7 @@ class KickEngine:
         self.timeline: PhaseTimeline | None = None
         self._spline: ViaPointTrajectory | None = None
         self._zref = np.zeros((0, 2))
+        self._zdesired = np.zeros((0, 2))
         self._const = np.zeros(0, dtype=bool)
         self._two_link: TwoLinkModel | None = None
         self._tick = 0
@@ -127,7 +129,11 @@ class KickEngine:
         n = int(math.ceil(self.timeline.total_s / self.dt)) + 1
         n_prev = self.gains.n_preview
         times = np.arange(n + n_prev) * self.dt
-        self._zref = np.array([self._zmp_reference(t) for t in times])
+        self._zdesired = np.array([self._zmp_reference(t) for t in times])
+        self._zref = self._zdesired.copy()  # what the preview tracks
+        self._two_link = self._make_two_link(plan.support_side)
+        if p.balance.multibody_compensation > 0.0:
+            self._zref[:n] -= p.balance.multibody_compensation * self._multibody_deviation(self._zref, n)
         same = np.all(np.abs(np.diff(self._zref, axis=0)) < 1e-12, axis=1)
         run = np.zeros(len(self._zref) + 1, dtype=int)  # length of the constant run starting at k
         run[-2:] = n_prev  # past the end the reference stays where it ends
@@ -139,11 +145,53 @@ class KickEngine:
         self.observer.reset(self.stand_com_g[:2])
         self._torso = self.stand.torso_xyz.copy()
         self._set_command(self.stand_q.copy())
-        sup = plan.support_side
-        q_sup = leg_angles(self.stand_q, sup)
-        r_a, p_a = self.kin.ankle_in_torso(sup, q_sup)
-        self._two_link = TwoLinkModel.from_pose(p_a, self.kin.hip_in_torso(sup), self.stand.com_in_torso)
         return plan
+
+    def _make_two_link(self, support: Side) -> TwoLinkModel:
+        """The paper's two-link CoM model of the support leg, measured at the stand pose."""
+        _, ankle = self.kin.ankle_in_torso(support, leg_angles(self.stand_q, support))
+        return TwoLinkModel.from_pose(ankle, self.kin.hip_in_torso(support), self.stand.com_in_torso)
+
+    def _multibody_deviation(self, zref: np.ndarray, n: int) -> np.ndarray:
+        """Whole-body ZMP minus cart-table ZMP (n, 2) of the planned motion, from a dry run.
+
+        The plan is executed open loop on the model (preview on ``zref``, CoM placement,
+        IK); the whole-body ZMP of the link CoMs is
+        ``p = Σ m_i (x_i (z̈_i + g) − z_i ẍ_i) / Σ m_i (z̈_i + g)`` (rotational inertia
+        neglected), accelerations by central differences.
+        """
+        assert self.plan is not None  # called from start()
+        plan, g, dt = self.plan, self.robot.gravity_mps2, self.dt
+        preview = PreviewController(self.gains, self.stand_com_g[:2])
+        q, c_t = self.stand_q.copy(), self.stand.com_in_torso
+        links = np.zeros((n, len(self.kin.mass), 3))
+        for k in range(n):
+            if k + 1 < len(zref):
+                preview.step(zref[k + 1: k + 1 + self.gains.n_preview])
+            _, sole, yaw = self.kick_sole_target(k * dt)
+            q_new, torso, _ = self._whole_body(plan, preview.com_xy, sole, yaw, q, c_t)
+            q = self._limit(q_new, q)
+            poses = self.kin.link_poses(q)
+            r_t = rot_z(torso_yaw(yaw))
+            local = poses.positions + np.einsum("nij,nj->ni", poses.rotations, self.kin.com_local)
+            links[k] = torso + local @ r_t.T
+            c_t = self._com_of(q)
+        acc = np.zeros_like(links)
+        acc[1:-1] = (links[2:] - 2.0 * links[1:-1] + links[:-2]) / (dt * dt)
+        m = self.kin.mass
+        weight = m[None, :] * (acc[:, :, 2] + g)  # (n, links)
+        p = np.einsum("nl,nld->nd", weight, links[:, :, :2]) - np.einsum(
+            "nl,nl,nld->nd", m[None, :] * np.ones_like(weight), links[:, :, 2], acc[:, :, :2])
+        p /= weight.sum(axis=1)[:, None]
+        com = np.einsum("l,nld->nd", m, links) / m.sum()
+        com_acc = np.einsum("l,nld->nd", m, acc) / m.sum()
+        cart = com[:, :2] - (self.params.balance.com_height_m / g) * com_acc[:, :2]
+        deviation = p - cart
+        deviation[0] = deviation[-1] = 0.0
+        # the servos cannot follow single-tick spikes (phase joints, clamps): smooth over ~50 ms
+        kernel = np.hanning(7)
+        kernel /= kernel.sum()
+        return np.column_stack([np.convolve(deviation[:, i], kernel, mode="same") for i in range(2)])
 
     def _zmp_reference(self, t: float) -> np.ndarray:
         """Planned ZMP (2,) at kick time ``t``: to the support foot during the shift, back after."""
@@ -194,17 +242,25 @@ class KickEngine:
         t = self._tick * self.dt
         phase, kick_sole, kick_yaw = self.kick_sole_target(t)
         zref = self._zref[k]
+        zdesired = self._zdesired[k]
 
         # 2. observer
         com_meas, zmp_meas = self._measure(sensors, plan.support_side)
         self.observer.predict(self.preview.jerk_xy)
         self.observer.update(com_meas, zmp_meas)
 
-        # 3. preview controller, partly fed back with the observer's estimate
+        # 3. ZMP feedback: the plan's CoM acceleration is pulled towards the one that
+        # explains the observer's ZMP, c̈ = (c − p) g / z_c (cart-table, eq. 7); the preview
+        # gains then steer the ZMP back to the reference. Only in single support with the
+        # kick foot off the floor: there the ZMP is the support foot's alone.
         gain = self.params.balance.zmp_feedback_gain
-        if gain > 0.0:
-            x = self.preview.state
-            self.preview.set_state(x + gain * (self.observer.state - x))
+        kick_fsr = sensors.fsr_left_n if plan.kick_side == "left" else sensors.fsr_right_n
+        if gain > 0.0 and phase.single_support and zmp_meas is not None and float(np.sum(kick_fsr)) < 2.0:
+            x = self.preview.state.copy()
+            b = self.params.balance
+            implied = (x[0] - self.observer.zmp_xy) * self.robot.gravity_mps2 / b.com_height_m
+            x[2] += gain * (implied - x[2])
+            self.preview.set_state(x)
         if self._const[k]:
             self.preview.step_constant(zref)
         else:
@@ -212,15 +268,14 @@ class KickEngine:
         com_target = self.preview.com_xy
 
         # 4.–5. CoM placement and leg IK
-        q, reachable = self._whole_body(plan, com_target, kick_sole, kick_yaw)
-        q = np.clip(q, self._cmd - self._max_step, self._cmd + self._max_step)
-        q = np.clip(q, self._lower, self._upper)
-        q[_HYP_R] = q[_HYP_L]
+        q, self._torso, reachable = self._whole_body(plan, com_target, kick_sole, kick_yaw, self._cmd,
+                                                     self._com_cmd_in_torso)
+        q = self._limit(q, self._cmd)
         if np.all(np.isfinite(q)):
             self._set_command(q)
-        com_cmd = self._torso + self._com_cmd_in_torso
+        com_cmd = self._torso + rot_z(torso_yaw(kick_yaw)) @ self._com_cmd_in_torso
         self._tick += 1
-        self.last = Telemetry(t, phase, zref.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
+        self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
         return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
 
@@ -250,15 +305,19 @@ class KickEngine:
         """Whole-body CoM in the torso frame (3,): upper body from ``q``, legs from their link poses."""
         return self.kin.com_in_torso_with_legs(q, legs)
 
-    def _whole_body(self, plan: KickPlan, com_target: np.ndarray, kick_sole: np.ndarray,
-                    kick_yaw: float) -> tuple[np.ndarray, bool]:
-        """Joint vector (26,) putting the CoM at ``com_target`` with the kick sole at its target."""
+    def _whole_body(self, plan: KickPlan, com_target: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
+                    q_prev: np.ndarray, com_prev_in_torso: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Joints (26,) and torso position (3,) in G putting the CoM at ``com_target`` (2,).
+
+        ``q_prev`` and ``com_prev_in_torso`` (the CoM of ``q_prev`` in the torso frame)
+        warm-start the exact method.
+        """
         sup, kick = plan.support_side, plan.kick_side
         z = self.stand.torso_xyz[2]
         sup_sole = self.stand.sole_xyz[sup]
-        r_kick = rot_z(kick_yaw)
-        eye = np.eye(3)
-        q = self._cmd.copy()
+        r_t = rot_z(torso_yaw(kick_yaw))  # torso orientation in G, upright
+        r_kick = r_t.T @ rot_z(kick_yaw)  # kick sole in the torso frame
+        q = q_prev.copy()
         reachable = True
         if self.params.balance.com_method == "two-link" and self._two_link is not None:
             ankle_g = sup_sole + np.array([0.0, 0.0, self.kin.foot_height_m])
@@ -268,24 +327,33 @@ class KickEngine:
             torso = np.array([*(hip_xy - self.kin.hip_in_torso(sup)[:2]), z])
             iterations = 1
         else:
-            c_t = self._com_cmd_in_torso  # warm start: the CoM of the last command
-            torso = np.array([com_target[0] - c_t[0], com_target[1] - c_t[1], z])
+            c_g = r_t @ com_prev_in_torso
+            torso = np.array([com_target[0] - c_g[0], com_target[1] - c_g[1], z])
             iterations = self.com_iterations
         for it in range(iterations):
-            res_k = self.ik.solve_sole(kick, r_kick, kick_sole - torso)
-            res_s = self.ik.solve_sole(sup, eye, sup_sole - torso, hip_yaw_pitch_rad=float(res_k.angles_rad[0]))
+            res_k = self.ik.solve_sole(kick, r_kick, r_t.T @ (kick_sole - torso))
+            res_s = self.ik.solve_sole(sup, r_t.T, r_t.T @ (sup_sole - torso),
+                                       hip_yaw_pitch_rad=float(res_k.angles_rad[0]))
             reachable = res_k.reachable and res_s.reachable
             q[self.kin.leg_indices(kick)] = res_k.angles_rad
             q[self.kin.leg_indices(sup)] = res_s.angles_rad
             if it + 1 < iterations:
-                legs = {side: self.kin.leg_link_poses(side, leg_angles(q, side)) for side in ("left", "right")}
-                c_t = self._com_in_torso(q, legs)
-                torso[:2] = com_target - c_t[:2]
-        self._torso = torso
-        return q, reachable
+                torso[:2] = com_target - (r_t @ self._com_of(q))[:2]
+        return q, torso, reachable
+
+    def _com_of(self, q: np.ndarray) -> np.ndarray:
+        """CoM of joint vector ``q`` in the torso frame (3,) [m]."""
+        legs = {side: self.kin.leg_link_poses(side, leg_angles(q, side)) for side in ("left", "right")}
+        return self._com_in_torso(q, legs)
+
+    def _limit(self, q: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
+        """``q`` clamped to the speed limits from ``q_prev`` and to the joint limits; HipYawPitch shared."""
+        q = np.clip(q, q_prev - self._max_step, q_prev + self._max_step)
+        q = np.clip(q, self._lower, self._upper)
+        q[_HYP_R] = q[_HYP_L]
+        return q
 
     def _set_command(self, q: np.ndarray) -> None:
         """Keep ``q`` as the current command and the CoM it puts in the torso frame."""
         self._cmd = q
-        legs = {side: self.kin.leg_link_poses(side, leg_angles(q, side)) for side in ("left", "right")}
-        self._com_cmd_in_torso = self._com_in_torso(q, legs)
+        self._com_cmd_in_torso = self._com_of(q)

@@ -128,6 +128,9 @@ class BalanceParams(_Section):
         kalman_zmp_noise_m: Measurement noise of the observer's ZMP [m].
         kalman_jerk_noise_mps3: Process noise, CoM jerk [m/s³].
         zmp_feedback_gain: Fraction of the measured ZMP error fed back [-].
+        multibody_compensation: Fraction of the whole-body ZMP deviation from the
+            cart-table model (mostly the swinging leg) subtracted from the preview
+            reference at planning time [-]; 0 is the paper's plain cart-table method.
 
     """
 
@@ -143,6 +146,7 @@ class BalanceParams(_Section):
     kalman_zmp_noise_m: Annotated[float, Range(1e-5, 0.1)]
     kalman_jerk_noise_mps3: Annotated[float, Range(1e-3, 1e5)]
     zmp_feedback_gain: Annotated[float, Range(0.0, 1.0)]
+    multibody_compensation: Annotated[float, Range(0.0, 1.0)]
 
 
 @dataclass(frozen=True)
@@ -181,10 +185,11 @@ class FootParams(_Section):
 
     Attributes:
         lift_height_m: Sole height above the floor in the lifted pose [m].
-        strike_height_m: Height above the floor of the foot point that strikes the
-            ball [m] (the SPL ball's centre is at 0.05 m).
-        retraction_m: Distance of the striking point behind the ball's surface along
-            the kick direction at the retraction point [m].
+        strike_height_m: Sole height above the floor at the end point of the kick [m]
+            (the foot's face meets the ball between 0 and 0.04 m above the sole; the
+            SPL ball's centre is at 0.05 m).
+        retraction_m: Distance of the sole behind its position at ball contact, along
+            the kick direction, at the retraction point [m].
         follow_through_m: Distance of the end point past the ball's centre along the
             kick direction [m].
         max_foot_yaw_deg: Largest yaw of the kick foot relative to the support foot [deg].
@@ -193,7 +198,7 @@ class FootParams(_Section):
 
     section: ClassVar[str] = "foot"
     lift_height_m: Annotated[float, Range(0.01, 0.10)]
-    strike_height_m: Annotated[float, Range(0.0, 0.08)]
+    strike_height_m: Annotated[float, Range(0.0, 0.05)]
     retraction_m: Annotated[float, Range(0.02, 0.20)]
     follow_through_m: Annotated[float, Range(0.0, 0.25)]
     max_foot_yaw_deg: Annotated[float, Range(0.0, 45.0)]

@@ -33,6 +33,8 @@ BALL_RADIUS_M = 0.05  # SPL ball, 100 mm diameter
 Surface = Literal["front", "inner", "outer", "heel"]
 FootChoice = Literal["left", "right", "auto"]
 _GRID_STEP_M = 0.005
+CONTACT_FRACTION = 0.7  # where on its free path the foot meets a ball placed by the planner
+FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
 
 
 @dataclass(frozen=True)
@@ -137,10 +139,20 @@ class KickPlan:
     zmp_support_m: np.ndarray  # ZMP reference during single support (2,)
     limits: KickLimits
     clipped: tuple[str, ...]
+    free_path_m: float = 0.0  # reachable path length along the direction (natural ball placement)
 
     @property
     def foot_rotation(self) -> np.ndarray:
         return rot_z(self.foot_yaw_rad)
+
+
+def torso_yaw(foot_yaw_rad: float) -> float:
+    """Torso yaw in G that lets both legs share one HipYawPitch angle [rad].
+
+    HipYawPitch yaws each foot outward by about the same angle relative to the
+    torso, so a kick foot at yaw φ and a support foot at yaw 0 need the torso at φ/2.
+    """
+    return 0.5 * foot_yaw_rad
 
 
 def _surface_normal(surface: Surface, side: Side) -> float:
@@ -163,13 +175,13 @@ class KickPlanner:
 
     # -- geometry ---------------------------------------------------------------
     def strike_offset(self, surface: Surface, side: Side) -> np.ndarray:
-        """Middle of a striking surface in the sole frame (3,) [m], at the strike height above the sole."""
+        """Middle of a striking surface in the sole frame (3,) [m]."""
         s = self.sole
         y_mid = (s.outer_m - s.inner_m) / 2.0 * (1.0 if side == "left" else -1.0)
         inner_y = -s.inner_m if side == "left" else s.inner_m
         outer_y = s.outer_m if side == "left" else -s.outer_m
         x_mid = (s.front_m - s.back_m) / 2.0
-        h = self.params.foot.strike_height_m
+        h = FACE_HEIGHT_M
         return {
             "front": np.array([s.front_m, y_mid, h]),
             "heel": np.array([-s.back_m, y_mid, h]),
@@ -200,6 +212,7 @@ class KickPlanner:
         ys = np.arange(-0.25, 0.25 + 1e-9, _GRID_STEP_M)
         ok = np.zeros((len(xs), len(ys)), dtype=bool)
         r = rot_z(yaw_rad)
+        r_torso = rot_z(torso_yaw(yaw_rad))
         support_rect = _rect(self.sole, support, sup, 0.0, self.params.limits.margin_m)
         reach = self.params.limits.reach_margin_m
         for i, x in enumerate(xs):
@@ -207,8 +220,9 @@ class KickPlanner:
                 sole = np.array([x, y, height_m])
                 if _rects_overlap(_rect(self.sole, side, sole, yaw_rad, 0.0), support_rect):
                     continue
-                res = self.ik.solve_sole(side, r, sole - torso)
-                if not res.reachable:
+                res = self.ik.solve_sole(side, r_torso.T @ r, r_torso.T @ (sole - torso))
+                # an airborne foot may roll a little: only the ankle roll may hit its limit
+                if res.clamped_m > 0.0 or any(not name.endswith("AnkleRoll") for name in res.limited_joints):
                     continue
                 hip = self.kin.hip_in_torso(side) + torso
                 ankle = sole + r[:, 2] * self.kin.foot_height_m
@@ -231,8 +245,8 @@ class KickPlanner:
                 if nearest is None or err.distance_m < nearest.distance_m:
                     nearest = err
                 continue
-            score = abs(plan.foot_yaw_rad) + 2.0 * len(plan.clipped) + float(
-                np.linalg.norm(plan.contact_m[:2] - plan.kick_start_m[:2]))
+            score = abs(plan.foot_yaw_rad) + float(np.linalg.norm(plan.contact_m[:2] - plan.kick_start_m[:2])) - (
+                10.0 * plan.free_path_m)
             if score < best_score:
                 best, best_score = plan, score
         if best is None:
@@ -254,6 +268,54 @@ class KickPlanner:
         yaw = math.remainder(direction - _surface_normal(surface, side), 2 * math.pi)
         return surface, max(-max_yaw, min(max_yaw, yaw))
 
+    def _natural_ball(self, start: np.ndarray, strike_offset: np.ndarray, u: np.ndarray,
+                      limits: KickLimits, side: Side) -> tuple[np.ndarray, float]:
+        """Ball position (2,) for a request without one, and the length of the foot's free path [m].
+
+        Among lines along the kick direction near the foot's rest position, take the one
+        with the longest reachable stretch (the free path) whose ball clears the feet; the
+        foot meets the ball ``CONTACT_FRACTION`` of the way along it, where the planned
+        foot is fast (the servos lag the plan).
+        """
+        normal = np.array([-u[1], u[0]])
+        steps = np.arange(-0.25, 0.2501, _GRID_STEP_M)
+        best: tuple[float, np.ndarray] | None = None
+        for w in np.arange(-0.08, 0.0801, _GRID_STEP_M):
+            inside = [limits.contains(start[:2] + w * normal + s * u[:2]) for s in steps]
+            run_start, run_len, best_run = 0, 0, (0, -1)
+            for i, ok in enumerate(inside):
+                if ok:
+                    if run_len == 0:
+                        run_start = i
+                    run_len += 1
+                    if run_len > best_run[1] - best_run[0] + 1:
+                        best_run = (run_start, i)
+                else:
+                    run_len = 0
+            if best_run[1] < best_run[0]:
+                continue
+            s_min, s_max = steps[best_run[0]], steps[best_run[1]]
+            contact = start[:2] + w * normal + (s_min + CONTACT_FRACTION * (s_max - s_min)) * u[:2]
+            ball = contact + strike_offset[:2] + u[:2] * BALL_RADIUS_M
+            if self._ball_clearance(ball, side) > 0.0:
+                continue
+            score = (s_max - s_min) - 0.2 * abs(w)
+            if best is None or score > best[0]:
+                best = (score, ball)
+        if best is None:
+            return start[:2] + strike_offset[:2] + u[:2] * BALL_RADIUS_M, 0.0
+        return best[1], best[0]
+
+    def _ball_clearance(self, ball: np.ndarray, side: Side) -> float:
+        """How far the ball (2,) overlaps either sole at rest, grown by the margin [m] (0 if clear)."""
+        worst = 0.0
+        for s in ("left", "right"):
+            rect = _rect(self.sole, s, self.stand.sole_xyz[s], 0.0, self.params.limits.margin_m)  # type: ignore[arg-type]
+            lo, hi = rect.min(axis=0), rect.max(axis=0)
+            nearest = np.clip(ball, lo, hi)
+            worst = max(worst, BALL_RADIUS_M - float(np.linalg.norm(ball - nearest)))
+        return max(0.0, worst)
+
     def _plan_side(self, request: KickRequest, side: Side) -> KickPlan:
         p = self.params
         d = request.direction_rad
@@ -263,17 +325,21 @@ class KickPlanner:
         offset = self.strike_offset(surface, side)
         start = self.stand.sole_xyz[side].copy()
         h = p.foot.strike_height_m
+        limits = self.limits(side, yaw)
         if request.ball_xy_m is None:
-            strike_rest = start + r @ offset
-            ball = strike_rest[:2] + u[:2] * (BALL_RADIUS_M + p.foot.retraction_m * 0.5 + 0.01)
+            ball, free_path = self._natural_ball(start, r @ offset, u, limits, side)
         else:
-            ball = np.array(request.ball_xy_m, dtype=float)
+            ball, free_path = np.array(request.ball_xy_m, dtype=float), 0.0
+        overlap = self._ball_clearance(ball, side)
+        if overlap > 0.0:
+            raise OutOfReachError(
+                f"ball at ({ball[0]:.2f}, {ball[1]:.2f}) m is {overlap:.3f} m too close to the feet"
+                f" (it must clear the soles by {self.params.limits.margin_m:.3f} m)", distance_m=overlap)
         ball3 = np.array([ball[0], ball[1], 0.0])
         # the strike point touches the ball on the side facing away from the direction
         contact_strike = ball3 - u * BALL_RADIUS_M
         contact = contact_strike - r @ offset
         contact[2] = 0.0
-        limits = self.limits(side, yaw)
         outside = limits.distance_outside(contact[:2])
         if outside > 0.0:
             raise OutOfReachError(
@@ -297,7 +363,8 @@ class KickPlanner:
             foot_yaw_rad=yaw, ball_xy_m=ball, direction_rad=d, strike_offset_m=offset,
             support_sole_m=self.stand.sole_xyz[mirror_side(side)].copy(), kick_start_m=start,
             lifted_m=lifted, retraction_m=retraction, contact_m=contact, end_m=end,
-            zmp_support_m=self.support_zmp(mirror_side(side)), limits=limits, clipped=tuple(clipped))
+            zmp_support_m=self.support_zmp(mirror_side(side)), limits=limits, clipped=tuple(clipped),
+            free_path_m=free_path)
 
 
 @lru_cache(maxsize=64)

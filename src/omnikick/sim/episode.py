@@ -25,6 +25,7 @@ STAND_AFTER_S = 2.0  # the robot must still stand this long after the kick (DESI
 SETTLE_S = 0.2  # stand still before the kick starts
 BALL_STOPPED_MPS = 0.01
 MAX_ROLL_S = 12.0  # cap on the time the ball may roll after the kick
+SINGLE_SUPPORT_N = 2.0  # the kick foot's FSRs read less than this in single support
 
 
 @dataclass
@@ -112,7 +113,8 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         if tel is not None:
             if tel.phase in (Phase.RETRACT, Phase.KICK, Phase.RETURN) and _foot_on_floor(sim, truth, kick):
                 ground_strike = True
-            if tel.phase.single_support and tel.zmp_measured is not None:
+            kick_load = float(np.sum(sensors.fsr_left_n if kick == "left" else sensors.fsr_right_n))
+            if tel.phase.single_support and tel.zmp_measured is not None and kick_load < SINGLE_SUPPORT_N:
                 zmp_err.append(float(np.linalg.norm(tel.zmp_measured - tel.zmp_ref)))
             com_err.append(float(np.linalg.norm(truth.com_m[:2] - tel.com_target)))
             if kick_end_s is None and tel.phase in (Phase.SHIFT_BACK, Phase.STAND, Phase.DONE):

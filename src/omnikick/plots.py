@@ -1,0 +1,252 @@
+"""Plots of a kick episode (the paper's Fig. 6) and of a direction sweep (a polar kick map).
+
+matplotlib is an optional dependency (``pip install 'omnikick[plot]'``), imported
+when a plot is drawn. Figures are built with the object-oriented API on an Agg
+canvas (no pyplot, no global figure state, no display needed) and returned, so
+callers and tests can inspect them. All positions are in the ground frame G
+(origin on the floor midway between the soles, x forward, y left) [m].
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from omnikick._optional import require
+from omnikick.errors import OmnikickError, ParameterError
+from omnikick.kick.parameters import KickParameters, default_parameters
+from omnikick.kick.planner import BALL_RADIUS_M
+from omnikick.robot.nao import RobotModel, Side, Sole, nao_h25
+from omnikick.trajectory.via_spline import ViaPointTrajectory
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from omnikick.sim.episode import EpisodeResult
+
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+_SEGMENT_SAMPLES = 60
+
+
+def check_plot_path(path: str | Path) -> Path:
+    """``path`` as a Path if its extension is a supported format and matplotlib is installed."""
+    file = Path(path)
+    if file.suffix.lower() not in PLOT_FORMATS:
+        raise ParameterError(f"plot file {file} must end in one of {', '.join(PLOT_FORMATS)}", field="plot")
+    require("matplotlib", "plot", "plotting (--plot)")
+    return file
+
+
+def _new_figure(width_in: float, height_in: float) -> Figure:
+    """A pyplot-free figure on an Agg canvas."""
+    require("matplotlib", "plot", "plotting (--plot)")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width_in, height_in), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Figure, path: str | Path | None) -> None:
+    if path is None:
+        return
+    file = check_plot_path(path)
+    try:
+        fig.savefig(file, dpi=110)
+    except OSError as error:
+        raise OmnikickError(f"cannot write plot file {file}: {error}") from None
+
+
+def sole_outline(sole: Sole, side: Side, origin: np.ndarray, yaw_rad: float = 0.0) -> np.ndarray:
+    """Closed outline (5, 2) of a sole rectangle in G, the sole frame at ``origin`` (≥2,) with heading ``yaw_rad``.
+
+    The left sole spans x ∈ [−back, front], y ∈ [−inner, outer] in its own frame;
+    the right sole is its mirror image.
+    """
+    left = sole.outer_m if side == "left" else sole.inner_m
+    right = sole.inner_m if side == "left" else sole.outer_m
+    local = np.array([[sole.front_m, left], [sole.front_m, -right], [-sole.back_m, -right],
+                      [-sole.back_m, left], [sole.front_m, left]])
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return local @ np.array([[c, s], [-s, c]]) + np.asarray(origin, dtype=float)[:2]
+
+
+def _single_support_spans(times: np.ndarray, single: np.ndarray) -> list[tuple[float, float]]:
+    """Time intervals [s] where ``single`` (n,) bool is true."""
+    spans: list[tuple[float, float]] = []
+    start: float | None = None
+    for t, flag in zip(times, single, strict=True):
+        if flag and start is None:
+            start = float(t)
+        elif not flag and start is not None:
+            spans.append((start, float(t)))
+            start = None
+    if start is not None:
+        spans.append((start, float(times[-1])))
+    return spans
+
+
+def _shade(ax: Axes, spans: Sequence[tuple[float, float]]) -> None:
+    for k, (a, b) in enumerate(spans):
+        ax.axvspan(a, b, color="0.85", zorder=0, label="single support" if k == 0 else None)
+
+
+def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path: str | Path | None = None,
+              robot: RobotModel | None = None) -> Figure:
+    """Draw the paper's Fig. 6 for one recorded episode and save it to ``path`` (format by extension).
+
+    Subplots: (a) ZMP x measured (FSR) vs reference over time, single support
+    shaded; (b) the same for y; (c) CoM x, y: the controller's target vs ground
+    truth; (d) CoM velocity by finite differences of both; (e) the kick-foot
+    trajectory in 3-D: the two cubic segments, the via-point, the true sole path
+    and the ball; (f) the floor seen from above: kick limits, both soles, the ball
+    and the planned path.
+
+    Args:
+        result: an episode run with ``record=True``.
+        params: the kick parameters the episode ran with (package defaults if None).
+        path: where to save (.png, .pdf, .svg), or None to only return the figure.
+        robot: the robot table for the sole outlines (NAO H25 V6 if None).
+
+    Returns:
+        The figure (6 axes, in the order a–f).
+
+    """
+    trace = result.trace
+    if trace is None or not trace.time_s:
+        raise OmnikickError("the episode has no trace to plot; run it with run_kick(..., record=True)")
+    params = params or default_parameters()
+    robot = robot or nao_h25()
+    plan = result.plan
+    t = np.asarray(trace.time_s)
+    tel = trace.telemetry
+    zmp_ref = np.array([x.zmp_ref for x in tel])
+    zmp_meas = np.array([x.zmp_measured if x.zmp_measured is not None else (np.nan, np.nan) for x in tel])
+    com_target = np.array([x.com_target for x in tel])
+    com_true = np.asarray(trace.com_true)[:, :2]
+    sole_true = np.asarray(trace.kick_sole_true)
+    ball = np.asarray(trace.ball)
+    single = np.array([x.phase.single_support for x in tel])
+    spans = _single_support_spans(t, single)
+
+    fig = _new_figure(16.0, 9.5)
+    m = result.metrics
+    fig.suptitle(f"Kick towards {float(m.get('direction_deg', plan.request.direction_deg)):.0f}° with the "
+                 f"{plan.kick_side} foot ({plan.surface}): ball {float(m['ball_distance_m']):.2f} m at "
+                 f"{float(m['ball_direction_deg']):.1f}°, fell: {'yes' if m['fell'] else 'no'}")
+
+    for index, (axis, label) in enumerate((("x", "(a)"), ("y", "(b)"))):
+        ax = fig.add_subplot(2, 3, index + 1)
+        _shade(ax, spans)
+        ax.plot(t, zmp_ref[:, index], "k--", label="reference")
+        ax.plot(t, zmp_meas[:, index], color="tab:blue", lw=1.0, label="measured (FSR)")
+        ax.set(title=f"{label} ZMP {axis}", xlabel="time [s]", ylabel=f"ZMP {axis} [m]")
+        ax.legend(loc="best", fontsize="small")
+
+    ax = fig.add_subplot(2, 3, 3)
+    for index, (axis, colour) in enumerate((("x", "tab:red"), ("y", "tab:green"))):
+        ax.plot(t, com_target[:, index], "--", color=colour, label=f"target {axis}")
+        ax.plot(t, com_true[:, index], color=colour, lw=1.0, label=f"ground truth {axis}")
+    ax.set(title="(c) CoM position", xlabel="time [s]", ylabel="CoM [m]")
+    ax.legend(loc="best", fontsize="small")
+
+    ax = fig.add_subplot(2, 3, 4)
+    if len(t) >= 2:
+        v_target = np.gradient(com_target, t, axis=0)
+        v_true = np.gradient(com_true, t, axis=0)
+        for index, (axis, colour) in enumerate((("x", "tab:red"), ("y", "tab:green"))):
+            ax.plot(t, v_target[:, index], "--", color=colour, label=f"target {axis}")
+            ax.plot(t, v_true[:, index], color=colour, lw=1.0, label=f"ground truth {axis}")
+    ax.set(title="(d) CoM velocity (finite differences)", xlabel="time [s]", ylabel="CoM velocity [m/s]")
+    ax.legend(loc="best", fontsize="small")
+
+    spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, params.kick.duration_s,
+                                               params.kick.percent, params.via_fractions)
+    seg1 = spline.position(np.linspace(0.0, spline.via_time_s, _SEGMENT_SAMPLES))
+    seg2 = spline.position(np.linspace(spline.via_time_s, spline.duration_s, _SEGMENT_SAMPLES))
+    ball0 = np.array([plan.ball_xy_m[0], plan.ball_xy_m[1], BALL_RADIUS_M])
+
+    ax3: Any = fig.add_subplot(2, 3, 5, projection="3d")
+    ax3.plot(*seg1.T, color="tab:orange", lw=2.0, label="cubic 1 (p0 → via)")
+    ax3.plot(*seg2.T, color="tab:purple", lw=2.0, label="cubic 2 (via → pf)")
+    ax3.scatter(*spline.pv, color="k", marker="D", s=30, label="via-point")
+    ax3.plot(*sole_true.T, color="tab:blue", lw=0.8, label="true sole path")
+    ax3.scatter(*ball0, color="0.3", s=80, label="ball (start)")
+    ax3.plot(*ball.T, color="0.5", lw=0.8, ls=":", label="ball path")
+    reach = np.vstack([seg1, seg2, sole_true, ball0[None, :]])
+    centre = (reach.min(axis=0) + reach.max(axis=0)) / 2.0
+    half = float(np.max(reach.max(axis=0) - reach.min(axis=0))) / 2.0 + 0.02
+    ax3.set_xlim(centre[0] - half, centre[0] + half)
+    ax3.set_ylim(centre[1] - half, centre[1] + half)
+    ax3.set_zlim(0.0, 2.0 * half)
+    ax3.set(title="(e) kick-foot trajectory", xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
+    ax3.legend(loc="upper left", fontsize="x-small")
+
+    ax = fig.add_subplot(2, 3, 6)
+    outline = plan.limits.outline()
+    ax.scatter(outline[:, 0], outline[:, 1], s=2, color="tab:gray", label=f"kick limits ({plan.kick_side} foot)")
+    for side, origin in ((plan.support_side, plan.support_sole_m), (plan.kick_side, plan.kick_start_m)):
+        rect = sole_outline(robot.sole, side, origin)
+        ax.plot(rect[:, 0], rect[:, 1], color="k" if side == plan.support_side else "tab:blue",
+                label=f"{side} sole ({'support' if side == plan.support_side else 'kick'})")
+    contact = sole_outline(robot.sole, plan.kick_side, plan.contact_m, plan.foot_yaw_rad)
+    ax.plot(contact[:, 0], contact[:, 1], color="tab:blue", ls="--", lw=0.8, label="kick sole at contact")
+    path_xy = np.vstack([plan.lifted_m, plan.retraction_m, seg1, seg2, plan.lifted_m])[:, :2]
+    ax.plot(path_xy[:, 0], path_xy[:, 1], color="tab:orange", lw=1.2, label="planned sole path")
+    ax.add_patch(_circle(plan.ball_xy_m, BALL_RADIUS_M))
+    d = plan.direction_rad
+    ax.annotate("", xy=(plan.ball_xy_m[0] + 0.12 * math.cos(d), plan.ball_xy_m[1] + 0.12 * math.sin(d)),
+                xytext=(plan.ball_xy_m[0], plan.ball_xy_m[1]), arrowprops={"arrowstyle": "->", "color": "tab:red"})
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set(title="(f) kick limits and soles (floor, ground frame)", xlabel="x [m]", ylabel="y [m]")
+    ax.legend(loc="best", fontsize="x-small")
+    _save(fig, path)
+    return fig
+
+
+def _circle(centre: np.ndarray, radius: float) -> Any:
+    from matplotlib.patches import Circle
+
+    return Circle((float(centre[0]), float(centre[1])), radius, facecolor="0.9", edgecolor="0.3", label="ball")
+
+
+def plot_sweep(results: Sequence[Mapping[str, Any]], path: str | Path | None = None) -> Figure:
+    """Polar kick map of a sweep: ball distance [m] and direction error [deg] by requested direction.
+
+    ``results`` are the metric dicts of :func:`omnikick.sim.episode.run_kick` (keys
+    ``direction_deg``, ``ball_distance_m``, ``direction_error_deg``, ``fell``);
+    entries without a distance (failed episodes) are left out. Direction 0 (ahead)
+    points up and +90 (left) to the left, as seen from above the robot.
+    """
+    rows = [r for r in results if isinstance(r.get("ball_distance_m"), int | float)]
+    rows.sort(key=lambda r: float(r["direction_deg"]))
+    theta = np.radians([float(r["direction_deg"]) for r in rows])
+    distance = np.array([float(r["ball_distance_m"]) for r in rows])
+    error = np.array([np.nan if r.get("direction_error_deg") is None else float(r["direction_error_deg"])
+                      for r in rows])
+    fell = np.array([bool(r.get("fell")) for r in rows], dtype=bool)
+    fig = _new_figure(11.0, 5.5)
+    fig.suptitle("Kick map")
+    for index, (values, title) in enumerate(((distance, "ball distance [m]"), (error, "|direction error| [deg]"))):
+        ax: Any = fig.add_subplot(1, 2, index + 1, projection="polar")
+        ax.set_theta_zero_location("N")
+        ax.set_theta_direction(1)
+        grid = np.arange(-135, 181, 45)
+        ax.set_thetagrids(grid % 360, [f"{g:+d}°" if g not in (0, 180) else f"{g}°" for g in grid])
+        if len(theta):
+            closed_t, closed_v = np.append(theta, theta[0]), np.append(values, values[0])
+            ax.plot(closed_t, closed_v, color="tab:blue", lw=1.0)
+            if (~fell).any():
+                ax.scatter(theta[~fell], values[~fell], color="tab:blue", s=18, label="stood")
+            if fell.any():
+                ax.scatter(theta[fell], values[fell], color="tab:red", marker="x", s=40, label="fell")
+            ax.legend(loc="lower right", fontsize="small")
+        ax.set_title(title)
+    _save(fig, path)
+    return fig

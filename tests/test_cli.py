@@ -1,0 +1,179 @@
+"""The command line contract (DESIGN §7): JSON keys, exit codes, one-line errors, plots and sweep files."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from omnikick import cli, plots, sweep
+
+# DESIGN §5, written out here so that a key dropped anywhere fails this test.
+DESIGN_METRICS = (
+    "ball_distance_m", "ball_direction_deg", "direction_error_deg", "fell", "zmp_error_max_m",
+    "zmp_error_rms_m", "com_error_max_m", "kick_duration_s", "foot_speed_at_contact_mps", "energy_j",
+)
+
+
+def run_cli(argv: Sequence[str]) -> tuple[int, str, str]:
+    """Exit code, stdout and stderr of ``omnikick argv``, run in this process."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli.main(list(argv))
+    return code, out.getvalue(), err.getvalue()
+
+
+def strict_json(text: str) -> Any:
+    """Parse JSON, failing on the non-standard NaN/Infinity tokens."""
+    def reject(token: str) -> None:
+        raise AssertionError(f"non-standard JSON token {token}")
+
+    return json.loads(text, parse_constant=reject)
+
+
+@pytest.fixture(scope="module")
+def kick_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
+    """One ``kick --direction 0 --json --plot`` run, shared; the figure plot_kick returned is captured."""
+    png = tmp_path_factory.mktemp("kick") / "kick.png"
+    figures: list[Any] = []
+    original = plots.plot_kick
+
+    def capture(*args: Any, **kwargs: Any) -> Any:
+        figure = original(*args, **kwargs)
+        figures.append(figure)
+        return figure
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(plots, "plot_kick", capture)
+        code, out, err = run_cli(["kick", "--direction", "0", "--json", "--plot", str(png)])
+    yield {"code": code, "out": out, "err": err, "png": png, "figures": figures}
+
+
+def test_stand_json_reports_standing_robot() -> None:
+    code, out, err = run_cli(["stand", "--seconds", "10", "--json"])
+    assert code == 0, err
+    data = strict_json(out)
+    assert data["fell"] is False
+    assert data["torso_height_m"] > 0.28
+    assert len(data["com_xy_m"]) == 2
+
+
+def test_kick_json_has_every_design_metric(kick_run: dict[str, Any]) -> None:
+    assert kick_run["code"] == 0, kick_run["err"]
+    assert kick_run["out"].count("\n") == 1, "--json prints exactly one line, one object"
+    data = strict_json(kick_run["out"])
+    missing = [key for key in DESIGN_METRICS if key not in data]
+    assert not missing
+    assert isinstance(data["fell"], bool)
+    assert data["ball_distance_m"] >= 0.0
+    assert data["direction_deg"] == 0.0
+    for key in DESIGN_METRICS:
+        assert data[key] is None or isinstance(data[key], bool | int | float), key
+
+
+def test_json_writes_nan_as_null() -> None:
+    text = cli.dumps_json({"a": math.nan, "b": [math.inf, 1.5], "c": True})
+    assert strict_json(text) == {"a": None, "b": [None, 1.5], "c": True}
+
+
+def test_plot_writes_png_with_the_six_panels_of_fig6(kick_run: dict[str, Any]) -> None:
+    png: Path = kick_run["png"]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert png.stat().st_size > 10_000
+    (figure,) = kick_run["figures"]
+    titles = [ax.get_title() for ax in figure.axes]
+    assert len(figure.axes) == 6, titles
+    assert [t[:3] for t in titles] == ["(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
+    assert figure.axes[4].name == "3d"
+    zmp_x = {line.get_label(): line.get_ydata() for line in figure.axes[0].get_lines()}
+    assert len(zmp_x["reference"]) > 100  # one sample per control tick of the episode
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["kick", "--direction", "0", "--params", "{tmp}/missing.toml"], "not found"),
+        (["kick", "--direction", "0", "--params", "{tmp}/unknown_key.toml"], "kick.bogus"),
+        (["kick", "--direction", "nan"], "finite"),
+        (["kick", "--direction", "inf"], "finite"),
+        (["kick", "--direction", "0", "--ball", "3", "0"], "outside"),
+        (["kick", "--direction", "0", "--foot", "middle"], "middle"),
+        (["kick", "--direction", "0", "--plot", "{tmp}/plot.jpg"], ".png"),
+        (["stand", "--seconds", "-1"], "-1"),
+        (["sweep", "--step", "0"], "> 0"),
+    ],
+    ids=["missing-params", "unknown-key", "nan-direction", "inf-direction", "ball-out-of-reach", "unknown-foot",
+         "plot-format", "negative-seconds", "zero-step"],
+)
+def test_user_errors_are_one_line_with_exit_code_2(argv: list[str], expected: str, tmp_path: Path) -> None:
+    (tmp_path / "unknown_key.toml").write_text("[kick]\nbogus = 1.0\n", encoding="utf-8")
+    code, out, err = run_cli([a.replace("{tmp}", str(tmp_path)) for a in argv])
+    assert code == 2
+    assert out == ""
+    assert "Traceback" not in err
+    assert err.count("\n") == 1 and err.startswith("omnikick: error: "), err
+    assert expected in err
+
+
+def test_missing_matplotlib_gives_the_pip_extra(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setitem(__import__("sys").modules, "matplotlib", None)  # makes `import matplotlib` fail
+    code, _, err = run_cli(["kick", "--direction", "0", "--plot", str(tmp_path / "k.png")])
+    assert code == 2
+    assert "pip install 'omnikick[plot]'" in err
+    assert err.count("\n") == 1
+
+
+def test_help_states_units_and_frame() -> None:
+    code, out, _ = run_cli(["kick", "--help"])
+    assert code == 0
+    text = " ".join(out.split())
+    assert "degrees" in text and "metres" in text and "midway between the soles" in text
+
+
+def test_sweep_directions_cover_the_circle_once() -> None:
+    assert sweep.sweep_directions(120) == [-180.0, -60.0, 60.0]
+    directions = sweep.sweep_directions(7)
+    assert directions[0] == -180.0 and directions[-1] == pytest.approx(177.0) and len(directions) == 52
+
+
+def test_sweep_writes_every_direction_to_out(tmp_path: Path) -> None:
+    out_file = tmp_path / "sweep.json"
+    code, out, err = run_cli(["sweep", "--step", "120", "--workers", "2", "--json", "--out", str(out_file)])
+    assert code == 0, err
+    saved = strict_json(out_file.read_text(encoding="utf-8"))
+    assert saved["complete"] is True
+    assert [row["direction_deg"] for row in saved["directions"]] == [-180.0, -60.0, 60.0]
+    assert all(key in row for row in saved["directions"] for key in DESIGN_METRICS)
+    printed = strict_json(out)
+    assert printed["directions"] == saved["directions"]
+    assert printed["summary"]["kicks"] == 3
+    assert printed["summary"]["falls"] == sum(row["fell"] for row in saved["directions"])
+    distances = [row["ball_distance_m"] for row in saved["directions"]]
+    assert printed["summary"]["min_distance_m"] == pytest.approx(min(distances))
+    assert printed["summary"]["mean_distance_m"] == pytest.approx(sum(distances) / 3)
+
+
+def test_interrupted_sweep_keeps_finished_kicks(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    calls: list[float] = []
+
+    def fake_kick(direction_deg: float, params: Any, seed: int) -> dict[str, Any]:
+        if calls:
+            raise KeyboardInterrupt
+        calls.append(direction_deg)
+        return {"direction_deg": direction_deg, "ball_distance_m": 1.0, "direction_error_deg": 2.0, "fell": False}
+
+    monkeypatch.setattr(sweep, "kick_one", fake_kick)
+    out_file = tmp_path / "partial.json"
+    code, out, err = run_cli(["sweep", "--step", "90", "--workers", "1", "--out", str(out_file)])
+    assert code == 130
+    assert "Traceback" not in err
+    saved = strict_json(out_file.read_text(encoding="utf-8"))
+    assert saved["complete"] is False
+    assert [row["direction_deg"] for row in saved["directions"]] == [-180.0]
+    assert list(tmp_path.iterdir()) == [out_file], "no temporary file is left behind"

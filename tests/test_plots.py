@@ -1,0 +1,89 @@
+"""Plots (kick map, sole outlines) and offscreen video: what they draw, not only that they ran."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from omnikick._optional import MissingDependencyError, require
+from omnikick.errors import OmnikickError, ParameterError, SimulationError
+from omnikick.kick.planner import KickRequest
+from omnikick.plots import check_plot_path, plot_kick, plot_sweep, sole_outline
+from omnikick.robot.nao import nao_h25
+from omnikick.sim.episode import EpisodeResult
+
+
+def _rows() -> list[dict[str, object]]:
+    return [
+        {"direction_deg": 90.0, "ball_distance_m": 0.8, "direction_error_deg": 4.0, "fell": False},
+        {"direction_deg": -90.0, "ball_distance_m": 0.5, "direction_error_deg": 6.0, "fell": True},
+        {"direction_deg": 0.0, "ball_distance_m": 1.5, "direction_error_deg": 1.0, "fell": False},
+        {"direction_deg": 180.0, "error": "planner failed"},
+    ]
+
+
+def test_kick_map_draws_distance_and_error_by_direction(tmp_path: Path) -> None:
+    path = tmp_path / "map.svg"
+    figure = plot_sweep(_rows(), path)
+    assert path.read_text(encoding="utf-8").lstrip().startswith("<?xml")
+    assert [ax.name for ax in figure.axes] == ["polar", "polar"]
+    distance_line = figure.axes[0].get_lines()[0]
+    theta, radius = distance_line.get_xdata(), distance_line.get_ydata()
+    # sorted by direction, closed, the failed episode left out
+    np.testing.assert_allclose(theta, np.radians([-90.0, 0.0, 90.0, -90.0]))
+    np.testing.assert_allclose(radius, [0.5, 1.5, 0.8, 0.5])
+    np.testing.assert_allclose(figure.axes[1].get_lines()[0].get_ydata(), [6.0, 1.0, 4.0, 6.0])
+    labels = [c.get_label() for c in figure.axes[0].collections]
+    assert labels == ["stood", "fell"]
+    assert figure.axes[0].get_theta_offset() == pytest.approx(math.pi / 2)  # 0 deg (ahead) points up
+
+
+def test_sole_outlines_match_the_robot_table() -> None:
+    sole = nao_h25().sole
+    left = sole_outline(sole, "left", np.zeros(3))
+    assert left[:, 0].max() == pytest.approx(sole.front_m) and left[:, 0].min() == pytest.approx(-sole.back_m)
+    assert left[:, 1].max() == pytest.approx(sole.outer_m) and left[:, 1].min() == pytest.approx(-sole.inner_m)
+    right = sole_outline(sole, "right", np.array([0.0, -0.1, 0.0]))
+    np.testing.assert_allclose(np.sort(right[:, 1] + 0.1), np.sort(-left[:, 1]))  # mirror image
+    turned = sole_outline(sole, "left", np.zeros(3), yaw_rad=math.pi / 2)
+    assert turned[:, 1].max() == pytest.approx(sole.front_m)  # the toes now point along +y
+    np.testing.assert_allclose(left[0], left[-1])  # closed
+
+
+def test_plot_rejects_unknown_format_and_missing_trace(tmp_path: Path) -> None:
+    with pytest.raises(ParameterError, match=r"\.png"):
+        check_plot_path(tmp_path / "plot.bmp")
+    result = EpisodeResult(metrics={}, plan=None, trace=None)  # type: ignore[arg-type]
+    with pytest.raises(OmnikickError, match="record=True"):
+        plot_kick(result, None, tmp_path / "plot.png")
+
+
+def test_missing_optional_dependency_names_the_extra() -> None:
+    with pytest.raises(MissingDependencyError, match=r"pip install 'omnikick\[video\]'") as info:
+        require("omnikick_no_such_module", "video", "writing video")
+    assert info.value.extra == "video"
+
+
+def test_kick_video_gif_shows_the_robot_moving(tmp_path: Path) -> None:
+    pytest.importorskip("imageio")
+    from omnikick.sim.render import render_kick_video, select_gl_backend
+
+    try:
+        select_gl_backend()
+    except SimulationError as error:
+        pytest.skip(f"no offscreen OpenGL here: {error}")
+    import imageio.v3 as iio
+
+    path = tmp_path / "kick.gif"
+    fps = 10.0
+    result = render_kick_video(KickRequest(0.0), None, path, fps=fps, width=96, height=72)
+    frames = iio.imread(path, index=None)
+    assert frames.shape[1:3] == (72, 96)
+    # the episode lasts at least the kick plus the 2 s the robot must stand after it
+    assert len(frames) >= math.floor((float(result.metrics["kick_duration_s"]) + 2.0) * fps) - 1
+    assert frames.mean() > 20.0, "frames are not black"
+    moved = np.abs(frames[len(frames) // 3].astype(int) - frames[0].astype(int)).mean()
+    assert moved > 0.5, "the robot or the ball moves between frames"
