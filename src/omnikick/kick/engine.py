@@ -110,6 +110,7 @@ class KickEngine:
         self._spline: ViaPointTrajectory | None = None
         self._zref = np.zeros((0, 2))
         self._zdesired = np.zeros((0, 2))
+        self._psi = np.zeros(1)
         self._const = np.zeros(0, dtype=bool)
         self._two_link: TwoLinkModel | None = None
         self._tick = 0
@@ -132,8 +133,8 @@ class KickEngine:
         self._zdesired = np.array([self._zmp_reference(t) for t in times])
         self._zref = self._zdesired.copy()  # what the preview tracks
         self._two_link = self._make_two_link(plan.support_side)
-        if p.balance.multibody_compensation > 0.0:
-            self._zref[:n] -= p.balance.multibody_compensation * self._multibody_deviation(self._zref, n)
+        deviation, self._psi = self._dry_run(self._zref, n)
+        self._zref[:n] -= p.balance.multibody_compensation * deviation
         same = np.all(np.abs(np.diff(self._zref, axis=0)) < 1e-12, axis=1)
         run = np.zeros(len(self._zref) + 1, dtype=int)  # length of the constant run starting at k
         run[-2:] = n_prev  # past the end the reference stays where it ends
@@ -152,11 +153,12 @@ class KickEngine:
         _, ankle = self.kin.ankle_in_torso(support, leg_angles(self.stand_q, support))
         return TwoLinkModel.from_pose(ankle, self.kin.hip_in_torso(support), self.stand.com_in_torso)
 
-    def _multibody_deviation(self, zref: np.ndarray, n: int) -> np.ndarray:
-        """Whole-body ZMP minus cart-table ZMP (n, 2) of the planned motion, from a dry run.
+    def _dry_run(self, zref: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Execute the plan open loop on the model: whole-body ZMP deviation (n, 2), torso yaw (n,).
 
-        The plan is executed open loop on the model (preview on ``zref``, CoM placement,
-        IK); the whole-body ZMP of the link CoMs is
+        Per tick: preview on ``zref``, the torso yaw that lets both legs share one
+        HipYawPitch angle (:meth:`_torso_yaw_for`), CoM placement and IK. The deviation
+        is the whole-body ZMP minus the cart-table ZMP; the whole-body ZMP of the link CoMs is
         ``p = Σ m_i (x_i (z̈_i + g) − z_i ẍ_i) / Σ m_i (z̈_i + g)`` (rotational inertia
         neglected), accelerations by central differences.
         """
@@ -165,14 +167,17 @@ class KickEngine:
         preview = PreviewController(self.gains, self.stand_com_g[:2])
         q, c_t = self.stand_q.copy(), self.stand.com_in_torso
         links = np.zeros((n, len(self.kin.mass), 3))
+        psi = np.zeros(n)
+        torso = self.stand.torso_xyz.copy()
         for k in range(n):
             if k + 1 < len(zref):
                 preview.step(zref[k + 1: k + 1 + self.gains.n_preview])
             _, sole, yaw = self.kick_sole_target(k * dt)
-            q_new, torso, _ = self._whole_body(plan, preview.com_xy, sole, yaw, q, c_t)
+            psi[k] = self._torso_yaw_for(plan, torso, sole, yaw, psi[k - 1] if k else torso_yaw(yaw))
+            q_new, torso, _ = self._whole_body(plan, preview.com_xy, sole, yaw, q, c_t, psi[k])
             q = self._limit(q_new, q)
             poses = self.kin.link_poses(q)
-            r_t = rot_z(torso_yaw(yaw))
+            r_t = rot_z(psi[k])
             local = poses.positions + np.einsum("nij,nj->ni", poses.rotations, self.kin.com_local)
             links[k] = torso + local @ r_t.T
             c_t = self._com_of(q)
@@ -191,7 +196,35 @@ class KickEngine:
         # the servos cannot follow single-tick spikes (phase joints, clamps): smooth over ~50 ms
         kernel = np.hanning(7)
         kernel /= kernel.sum()
-        return np.column_stack([np.convolve(deviation[:, i], kernel, mode="same") for i in range(2)])
+        smooth = np.column_stack([np.convolve(deviation[:, i], kernel, mode="same") for i in range(2)])
+        return smooth, psi
+
+    def _torso_yaw_for(self, plan: KickPlan, torso: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
+                       guess: float) -> float:
+        """Torso yaw ψ [rad] at which the free IK of both legs asks for the same HipYawPitch.
+
+        Secant iterations on f(ψ) = q0_kick(ψ) − q0_support(ψ), started at ``guess``
+        (about half the kick foot's yaw, :func:`omnikick.kick.planner.torso_yaw`).
+        """
+        if abs(kick_yaw) < 1e-9:
+            return 0.0
+        sup_sole = self.stand.sole_xyz[plan.support_side]
+        r_kick_g = rot_z(kick_yaw)
+
+        def f(psi: float) -> float:
+            r_t = rot_z(psi)
+            k = self.ik.solve_sole(plan.kick_side, r_t.T @ r_kick_g, r_t.T @ (kick_sole - torso))
+            s = self.ik.solve_sole(plan.support_side, r_t.T, r_t.T @ (sup_sole - torso))
+            return float(k.angles_rad[0] - s.angles_rad[0])
+
+        x0, x1 = guess, guess + 0.02
+        f0, f1 = f(x0), f(x1)
+        for _ in range(4):
+            if abs(f1) < 1e-6 or abs(f1 - f0) < 1e-12:
+                break
+            x0, x1 = x1, x1 - f1 * (x1 - x0) / (f1 - f0)
+            f0, f1 = f1, f(x1)
+        return x1 if abs(x1 - torso_yaw(kick_yaw)) < abs(kick_yaw) else torso_yaw(kick_yaw)
 
     def _zmp_reference(self, t: float) -> np.ndarray:
         """Planned ZMP (2,) at kick time ``t``: to the support foot during the shift, back after."""
@@ -268,12 +301,13 @@ class KickEngine:
         com_target = self.preview.com_xy
 
         # 4.–5. CoM placement and leg IK
+        psi = float(self._psi[min(k, len(self._psi) - 1)])
         q, self._torso, reachable = self._whole_body(plan, com_target, kick_sole, kick_yaw, self._cmd,
-                                                     self._com_cmd_in_torso)
+                                                     self._com_cmd_in_torso, psi)
         q = self._limit(q, self._cmd)
         if np.all(np.isfinite(q)):
             self._set_command(q)
-        com_cmd = self._torso + rot_z(torso_yaw(kick_yaw)) @ self._com_cmd_in_torso
+        com_cmd = self._torso + rot_z(psi) @ self._com_cmd_in_torso
         self._tick += 1
         self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
@@ -289,7 +323,8 @@ class KickEngine:
         r_t = rot[5].T  # torso orientation in G, the support sole lying flat
         sole_t = pos[5] - rot[5][:, 2] * self.kin.foot_height_m
         p_t = self.stand.sole_xyz[support] - r_t @ sole_t
-        com = p_t + r_t @ self._com_in_torso(q, legs)
+        # the arms and head hold their posture: their share comes from the command (cached)
+        com = p_t + r_t @ self._com_in_torso(self._cmd, legs)
         points, forces = [], []
         for side, reading in (("left", sensors.fsr_left_n), ("right", sensors.fsr_right_n)):
             f = np.asarray(reading, dtype=float)
@@ -306,16 +341,17 @@ class KickEngine:
         return self.kin.com_in_torso_with_legs(q, legs)
 
     def _whole_body(self, plan: KickPlan, com_target: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
-                    q_prev: np.ndarray, com_prev_in_torso: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+                    q_prev: np.ndarray, com_prev_in_torso: np.ndarray,
+                    psi: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """Joints (26,) and torso position (3,) in G putting the CoM at ``com_target`` (2,).
 
         ``q_prev`` and ``com_prev_in_torso`` (the CoM of ``q_prev`` in the torso frame)
-        warm-start the exact method.
+        warm-start the exact method; ``psi`` is the torso yaw in G [rad].
         """
         sup, kick = plan.support_side, plan.kick_side
         z = self.stand.torso_xyz[2]
         sup_sole = self.stand.sole_xyz[sup]
-        r_t = rot_z(torso_yaw(kick_yaw))  # torso orientation in G, upright
+        r_t = rot_z(psi)  # torso orientation in G, upright
         r_kick = r_t.T @ rot_z(kick_yaw)  # kick sole in the torso frame
         q = q_prev.copy()
         reachable = True

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -170,6 +169,7 @@ class KickPlanner:
         self.kin = kin
         self.ik = ik
         self.params = params
+        self.stand_q = np.array(stand_q, dtype=float)
         self.stand = StandGeometry.from_joints(kin, stand_q)
         self.sole = robot.sole
 
@@ -197,9 +197,22 @@ class KickPlanner:
         return np.array([p[0] + b.zmp_offset_x_m, p[1] - inward * b.zmp_offset_y_m])
 
     def limits(self, side: Side, yaw_rad: float) -> KickLimits:
-        """The kick limits for a kick foot, yaw and this parameter set (cached)."""
+        """The kick limits for a kick foot, yaw and this parameter set.
+
+        They are a pure function of the robot, the stand pose and a few parameters, so
+        they are memoised across planners on exactly those (an optimizer builds many).
+        """
         p = self.params
-        return _limits_cached(self, side, round(yaw_rad, 3), round(p.foot.strike_height_m, 4))
+        yaw, height = round(yaw_rad, 3), round(p.foot.strike_height_m, 4)
+        key = (self.robot.name, self.robot.joints, self.robot.sole, self.stand_q.tobytes(), side, yaw, height, p.limits,
+               p.balance.zmp_offset_x_m, p.balance.zmp_offset_y_m)
+        limits = _LIMITS_MEMO.get(key)
+        if limits is None:
+            limits = self.compute_limits(side, yaw, height)
+            if len(_LIMITS_MEMO) >= 256:
+                _LIMITS_MEMO.clear()
+            _LIMITS_MEMO[key] = limits
+        return limits
 
     def compute_limits(self, side: Side, yaw_rad: float, height_m: float) -> KickLimits:
         """Grid test of reachability and clearance for kick-sole positions (see module docstring)."""
@@ -367,9 +380,7 @@ class KickPlanner:
             free_path_m=free_path)
 
 
-@lru_cache(maxsize=64)
-def _limits_cached(planner: KickPlanner, side: Side, yaw_rad: float, height_m: float) -> KickLimits:
-    return planner.compute_limits(side, yaw_rad, height_m)
+_LIMITS_MEMO: dict[tuple[object, ...], KickLimits] = {}
 
 
 def _rect(s: Sole, side: Side, origin: np.ndarray, yaw: float, grow: float) -> np.ndarray:

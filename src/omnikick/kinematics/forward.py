@@ -43,6 +43,7 @@ class Kinematics:
         for i, (x, y, z) in enumerate(axes):
             self._k[i] = [[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]
         self._k2 = self._k @ self._k
+        self._eye6 = np.broadcast_to(np.eye(3), (6, 3, 3))
         self.mass = np.array([link.mass_kg for link in robot.links])
         self.total_mass_kg = float(self.mass.sum())
         self.com_local = np.array([link.com_m for link in robot.links])
@@ -55,10 +56,6 @@ class Kinematics:
         self.thigh_m = robot.thigh_length_m
         self.tibia_m = robot.tibia_length_m
         self.foot_height_m = robot.sole.foot_height_m
-
-    def _rot(self, i: int, angle: float) -> np.ndarray:
-        s, c = np.sin(angle), np.cos(angle)
-        return np.eye(3) + s * self._k[i] + (1.0 - c) * self._k2[i]
 
     def link_poses(self, q: np.ndarray) -> LinkPoses:
         """All 27 link frames in the torso frame for joint angles ``q`` (26,) [rad]."""
@@ -108,16 +105,19 @@ class Kinematics:
     def leg_link_poses(self, side: Side, q_leg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The 6 link frames of one leg in the torso frame: positions (6, 3), rotations (6, 3, 3)."""
         idx = self._leg_idx[side]
-        pos = np.zeros((6, 3))
-        rot = np.zeros((6, 3, 3))
-        r = np.eye(3)
-        p = np.zeros(3)
-        for k in range(6):
-            i = idx[k]
-            p = p + r @ self._offset[i]
-            r = r @ self._rot(i, float(q_leg[k]))
-            pos[k] = p
-            rot[k] = r
+        angles = np.asarray(q_leg, dtype=float)
+        local = (self._eye6 + np.sin(angles)[:, None, None] * self._k[idx]
+                 + (1.0 - np.cos(angles))[:, None, None] * self._k2[idx])
+        offsets = self._offset[idx]
+        pos = np.empty((6, 3))
+        rot = np.empty((6, 3, 3))
+        r = local[0]
+        p = offsets[0]
+        pos[0], rot[0] = p, r
+        for k in range(1, 6):
+            p = p + r @ offsets[k]
+            r = r @ local[k]
+            pos[k], rot[k] = p, r
         return pos, rot
 
     def ankle_in_torso(self, side: Side, q_leg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,238 @@
+"""The kick engine: purity, planning, limits, and behaviour in the simulator."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from omnikick.errors import OutOfReachError, ParameterError
+from omnikick.interface import SensorReadings
+from omnikick.kick import KickEngine, KickRequest, Phase, default_parameters
+from omnikick.kick.parameters import with_overrides
+from omnikick.kick.planner import BALL_RADIUS_M
+from omnikick.kinematics.transforms import rot_z
+from omnikick.trajectory.via_spline import ViaPointTrajectory
+
+
+@pytest.fixture(scope="module")
+def engine() -> KickEngine:
+    return KickEngine()
+
+
+def test_importing_the_engine_does_not_import_mujoco() -> None:
+    code = ("import sys, omnikick.kick, omnikick.kick.engine, omnikick.balance, omnikick.kinematics, "
+            "omnikick.trajectory; sys.exit(1 if 'mujoco' in sys.modules else 0)")
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
+@pytest.mark.parametrize(("direction", "ball", "side", "surface"), [
+    (0.0, (0.21, 0.06), "left", "front"),
+    (0.0, (0.21, -0.06), "right", "front"),
+    (90.0, None, "left", "outer"),
+    (-90.0, None, "right", "outer"),
+    (180.0, None, None, "heel"),
+])
+def test_planner_picks_foot_and_surface(engine: KickEngine, direction: float, ball: tuple[float, float] | None,
+                                        side: str | None, surface: str) -> None:
+    plan = engine.planner.plan(KickRequest(direction, ball_xy_m=ball))
+    if side is not None:
+        assert plan.kick_side == side
+    assert plan.surface == surface
+    assert plan.support_side != plan.kick_side
+
+
+def test_requested_foot_is_obeyed(engine: KickEngine) -> None:
+    plan = engine.planner.plan(KickRequest(0.0, foot="right"))
+    assert plan.kick_side == "right" and plan.ball_xy_m[1] < 0.0
+
+
+def test_ball_out_of_reach_is_a_typed_error_saying_how_far(engine: KickEngine) -> None:
+    with pytest.raises(OutOfReachError, match="outside the") as err:
+        engine.planner.plan(KickRequest(0.0, ball_xy_m=(3.0, 0.0)))
+    assert 2.5 < err.value.distance_m < 3.0
+
+
+def test_ball_touching_the_feet_is_refused(engine: KickEngine) -> None:
+    with pytest.raises(OutOfReachError, match="too close to the feet"):
+        engine.planner.plan(KickRequest(0.0, ball_xy_m=(0.12, 0.05)))
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_non_finite_direction_is_a_parameter_error(bad: float) -> None:
+    with pytest.raises(ParameterError):
+        KickRequest(bad)
+
+
+def test_path_is_clipped_to_the_kick_limits(engine: KickEngine) -> None:
+    far_ahead = with_overrides(default_parameters(), {"foot.follow_through_m": 0.25})
+    plan = KickEngine(params=far_ahead).planner.plan(KickRequest(0.0, ball_xy_m=(0.21, 0.06)))
+    assert "end" in plan.clipped
+    assert plan.limits.contains(plan.end_m[:2]) and plan.limits.contains(plan.retraction_m[:2])
+    # clipped along the kick direction: the end point stays on the line through the contact point
+    d = plan.end_m[:2] - plan.contact_m[:2]
+    assert abs(d[1]) < 1e-9 and d[0] > 0.0
+
+
+def test_kick_limits_come_from_the_kinematics(engine: KickEngine) -> None:
+    limits = engine.planner.limits("left", 0.0)
+    gx, gy = np.meshgrid(limits.xs, limits.ys, indexing="ij")
+    ok = np.column_stack([gx[limits.ok], gy[limits.ok]])
+    assert len(ok) > 50
+    # nothing reachable overlaps the support (right) sole: x in [-back, front], |y + 0.05| small
+    sole = engine.robot.sole
+    support = engine.stand.sole_xyz["right"]
+    inside_support = (np.abs(ok[:, 0] - support[0]) < 0.02) & (np.abs(ok[:, 1] - support[1]) < 0.02)
+    assert not inside_support.any()
+    # a reachable point is reachable by the leg IK (ankle roll may clip); one far away is not
+    rng = np.random.default_rng(0)
+    zmp = engine.planner.support_zmp("right")
+    torso = np.array([zmp[0] - engine.stand.com_in_torso[0], zmp[1] - engine.stand.com_in_torso[1],
+                      engine.stand.torso_xyz[2]])
+    for x, y in ok[rng.choice(len(ok), 20, replace=False)]:
+        res = engine.ik.solve_sole("left", np.eye(3), np.array([x, y, default_parameters().foot.strike_height_m]) - torso)
+        assert res.clamped_m == 0.0
+    assert not limits.contains(np.array([0.3, 0.3]))
+    assert sole.length_m > 0.1  # the outline the clearance check used
+
+
+@pytest.mark.parametrize("direction", [0.0, 45.0, 90.0, -90.0, 135.0, 180.0])
+def test_planned_foot_never_goes_below_the_floor(engine: KickEngine, direction: float) -> None:
+    engine.start(KickRequest(direction))
+    assert engine.timeline is not None and engine._spline is not None
+    times = np.arange(0.0, engine.timeline.total_s, 0.005)
+    heights = [engine.kick_sole_target(t)[1][2] for t in times]
+    assert min(heights) >= -1e-12
+    assert engine._spline.min_height_m() >= 0.0
+
+
+def test_spline_of_the_plan_joins_retraction_and_end_points(engine: KickEngine) -> None:
+    plan = engine.start(KickRequest(0.0))
+    p = engine.params
+    spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, p.kick.duration_s, p.kick.percent,
+                                               p.via_fractions)
+    t_kick = engine.timeline.start_of(Phase.KICK) if engine.timeline else 0.0
+    np.testing.assert_allclose(engine.kick_sole_target(t_kick + 1e-9)[1], spline.position(1e-9), atol=1e-6)
+    np.testing.assert_allclose(engine.kick_sole_target(t_kick + p.kick.duration_s - 1e-9)[1], plan.end_m, atol=1e-6)
+
+
+def test_commands_stay_within_joint_and_speed_limits_with_perfect_servos(engine: KickEngine) -> None:
+    engine.start(KickRequest(30.0))
+    robot = engine.robot
+    q = engine.stand_q.copy()
+    weight = robot.total_mass_kg * robot.gravity_mps2 / 8.0
+    for k in range(int(engine.timeline.total_s / engine.dt) + 20):  # type: ignore[union-attr]
+        command = engine.step(SensorReadings(k * engine.dt, q, np.full(4, weight), np.full(4, weight)))
+        new = command.positions_rad
+        assert np.all(np.isfinite(new))
+        assert np.all(new >= robot.lower_limits_rad - 1e-12) and np.all(new <= robot.upper_limits_rad + 1e-12)
+        assert np.all(np.abs(new - q) <= robot.max_speeds_radps * engine.dt + 1e-9)
+        assert new[8] == new[14]  # LHipYawPitch == RHipYawPitch: one motor
+        q = new
+    assert command.done
+
+
+def test_standing_still_gives_a_constant_command(engine: KickEngine) -> None:
+    idle = KickEngine()
+    q = idle.stand_q.copy()
+    for k in range(5):
+        command = idle.step(SensorReadings(k * idle.dt, q))
+        np.testing.assert_array_equal(command.positions_rad, idle.stand_q)
+        assert command.phase == "idle"
+
+
+def test_torso_yaw_lets_both_legs_share_hip_yaw_pitch(engine: KickEngine) -> None:
+    plan = engine.start(KickRequest(45.0))
+    assert abs(plan.foot_yaw_rad) > 0.5
+    t = engine.timeline.start_of(Phase.KICK) + engine.params.kick.via_time_s  # type: ignore[union-attr]
+    _, sole, yaw = engine.kick_sole_target(t)
+    com = plan.zmp_support_m  # the CoM over the support foot, as in single support
+    _, torso, _ = engine._whole_body(plan, com, sole, yaw, engine.stand_q, engine.stand.com_in_torso, yaw / 2)
+    psi = engine._torso_yaw_for(plan, torso, sole, yaw, yaw / 2)
+    assert 0.3 * yaw < psi < 0.7 * yaw  # about half the foot's yaw
+    q, torso2, reachable = engine._whole_body(plan, com, sole, yaw, engine.stand_q, engine.stand.com_in_torso, psi)
+    assert np.linalg.norm(torso2 - torso) < 3e-3  # the torso barely moves with its yaw
+    from omnikick.kinematics import leg_angles
+
+    r_t = rot_z(psi)
+    r_k, p_k = engine.kin.sole_in_torso(plan.kick_side, leg_angles(q, plan.kick_side))
+    r_s, p_s = engine.kin.sole_in_torso(plan.support_side, leg_angles(q, plan.support_side))
+    # both soles land where asked, in the ground frame, with the shared HipYawPitch (the airborne
+    # kick foot may roll at its ankle-roll limit, which moves its sole point by a few mm)
+    assert q[8] == q[14]
+    assert np.linalg.norm(torso2 + r_t @ p_s - engine.stand.sole_xyz[plan.support_side]) < 2e-3
+    assert np.linalg.norm(torso2 + r_t @ p_k - sole) < 6e-3
+    assert abs(math.degrees(math.atan2((r_t @ r_k)[1, 0], (r_t @ r_k)[0, 0]) - yaw)) < 2.0
+
+
+# -- in the simulator --------------------------------------------------------------------------------
+sim = pytest.importorskip("omnikick.sim.episode")
+
+
+def test_fsr_zmp_matches_the_contact_centre_of_pressure_in_simulation() -> None:
+    from omnikick.sim.simulation import Simulation
+
+    engine = KickEngine()
+    plan = engine.start(KickRequest(0.0))
+    s = Simulation(ball_xy=tuple(plan.ball_xy_m))
+    s.reset(engine.stand_q)
+    errors = []
+    for _ in range(int(engine.timeline.end_of(Phase.RETRACT) / engine.dt)):  # type: ignore[union-attr]
+        command = engine.step(s.read_sensors())
+        s.apply(command)
+        s.step()
+        truth = s.truth()
+        tel = engine.last
+        if tel is not None and tel.zmp_measured is not None and truth.cop_m is not None:
+            errors.append(float(np.linalg.norm(tel.zmp_measured - truth.cop_m[:2])))
+    # the FSR ZMP goes through the measured leg kinematics; the contact CoP is MuJoCo's own
+    assert len(errors) > 50
+    assert float(np.median(errors)) < 0.005
+
+
+@pytest.fixture(scope="module")
+def forward_kick() -> dict:
+    return sim.run_kick(KickRequest(0.0)).metrics
+
+
+def test_forward_kick_stands_and_goes_straight_and_far(forward_kick: dict) -> None:
+    m = forward_kick
+    assert m["fell"] is False  # at any time until 2 s after the kick
+    assert m["ground_strike"] is False
+    assert m["direction_error_deg"] <= 5.0
+    assert m["ball_distance_m"] >= 2.0
+    assert m["foot_speed_at_contact_mps"] > 0.5
+
+
+@pytest.mark.parametrize("direction", [90.0, -90.0, -135.0])
+def test_other_directions_stand_and_go_where_asked(direction: float) -> None:
+    m = sim.run_kick(KickRequest(direction)).metrics
+    assert m["fell"] is False
+    assert m["direction_error_deg"] <= 10.0
+    assert m["ball_distance_m"] >= 0.5
+
+
+def test_com_placement_exact_beats_the_two_link_approximation() -> None:
+    """Both CoM methods put the model's CoM near the target; the exact one within a millimetre."""
+    errors: dict[str, float] = {}
+    for method in ("exact", "two-link"):
+        params = with_overrides(default_parameters(), {"balance.com_method": method})
+        eng = KickEngine(params=params, com_iterations=6)
+        plan = eng.start(KickRequest(0.0))
+        t = eng.timeline.start_of(Phase.KICK)  # type: ignore[union-attr]
+        _, sole, yaw = eng.kick_sole_target(t)  # kick foot lifted and retracted
+        worst = 0.0
+        for dx, dy in [(0.0, 0.0), (0.01, 0.0), (-0.01, 0.005), (0.0, -0.01)]:
+            target = plan.zmp_support_m + np.array([dx, dy])
+            q, torso, _ = eng._whole_body(plan, target, sole, yaw, eng.stand_q, eng.stand.com_in_torso, 0.0)
+            worst = max(worst, float(np.linalg.norm(torso[:2] + eng.kin.com_in_torso(q)[:2] - target)))
+        errors[method] = worst
+    assert errors["exact"] < 1e-3
+    assert errors["exact"] < errors["two-link"] < 0.03
+
+
+def test_ball_radius_is_the_spl_ball() -> None:
+    assert BALL_RADIUS_M == 0.05
