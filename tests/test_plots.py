@@ -47,7 +47,9 @@ def test_sole_outlines_match_the_robot_table() -> None:
     assert left[:, 0].max() == pytest.approx(sole.front_m) and left[:, 0].min() == pytest.approx(-sole.back_m)
     assert left[:, 1].max() == pytest.approx(sole.outer_m) and left[:, 1].min() == pytest.approx(-sole.inner_m)
     right = sole_outline(sole, "right", np.array([0.0, -0.1, 0.0]))
-    np.testing.assert_allclose(np.sort(right[:, 1] + 0.1), np.sort(-left[:, 1]))  # mirror image
+    # the mirror image: the inner edge (towards the left foot) is now on +y
+    assert right[:, 1].max() == pytest.approx(-0.1 + sole.inner_m)
+    assert right[:, 1].min() == pytest.approx(-0.1 - sole.outer_m)
     turned = sole_outline(sole, "left", np.zeros(3), yaw_rad=math.pi / 2)
     assert turned[:, 1].max() == pytest.approx(sole.front_m)  # the toes now point along +y
     np.testing.assert_allclose(left[0], left[-1])  # closed

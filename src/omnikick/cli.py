@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import IO, Any, NoReturn
@@ -159,9 +160,8 @@ def _cmd_kick(args: argparse.Namespace, out: IO[str]) -> int:
 
     params = _load_params(args.params)
     request = KickRequest(args.direction, None if args.ball is None else (args.ball[0], args.ball[1]), args.foot)
-    plot_kick = None
-    if args.plot:  # fail on a missing matplotlib before the episode runs, not after
-        from omnikick.plots import check_plot_path, plot_kick
+    if args.plot:  # fail on a bad file name or a missing matplotlib before the episode runs, not after
+        from omnikick.plots import check_plot_path
 
         check_plot_path(args.plot)
     if args.video:
@@ -173,7 +173,9 @@ def _cmd_kick(args: argparse.Namespace, out: IO[str]) -> int:
         from omnikick.sim.episode import run_kick
 
         result = run_kick(request, params, seed=args.seed, record=bool(args.plot))
-    if plot_kick is not None:
+    if args.plot:
+        from omnikick.plots import plot_kick
+
         plot_kick(result, params, args.plot)
     _emit(result.metrics, args.json, out, METRIC_KEYS)
     return 0
@@ -253,12 +255,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _import_mujoco() -> None:
+    """Import mujoco, turning a failure of its OpenGL set-up (a bad ``MUJOCO_GL``) into a one-line error.
+
+    mujoco chooses its OpenGL platform from ``MUJOCO_GL`` when it is first
+    imported and fails there (with whatever exception the platform library
+    raises) if that platform is not installed.
+    """
+    try:
+        import mujoco  # noqa: F401
+    except Exception as error:  # the GL libraries raise AttributeError, OSError, ImportError, RuntimeError
+        gl = os.environ.get("MUJOCO_GL")
+        hint = f" with MUJOCO_GL={gl}; unset it or choose another platform (egl, osmesa)" if gl else ""
+        raise OmnikickError(f"cannot import mujoco{hint}: {type(error).__name__}: {error}") from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         handler: Callable[[argparse.Namespace, IO[str]], int] = args.handler
+        _import_mujoco()
         return handler(args, sys.stdout)
     except SystemExit as exit_:  # --help and --version
         return exit_.code if isinstance(exit_.code, int) else 0

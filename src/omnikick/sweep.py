@@ -2,7 +2,7 @@
 
 Episodes run in worker processes (``concurrent.futures.ProcessPoolExecutor``);
 results are kept in direction order. With ``--out`` the results file is rewritten
-atomically (temporary file in the same directory, then ``os.replace``) after
+atomically (:func:`omnikick.atomic.write_json_atomic`: temporary file, then ``os.replace``) after
 every finished kick, so a sweep stopped by Ctrl-C or a crash keeps all it had
 finished. Workers ignore SIGINT: Ctrl-C reaches the parent only, which writes
 the file, cancels the kicks not yet started and exits with code 130.
@@ -14,12 +14,12 @@ import argparse
 import math
 import os
 import signal
-import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import IO, Any
 
+from omnikick.atomic import write_json_atomic
 from omnikick.errors import OmnikickError, ParameterError
 from omnikick.kick.parameters import KickParameters
 
@@ -82,24 +82,6 @@ def summarize(results: Sequence[Metrics]) -> dict[str, Any]:
     }
 
 
-def write_json_atomic(path: Path, payload: Any) -> None:
-    """Write ``payload`` as strict JSON to ``path`` via a temporary file in the same directory and ``os.replace``."""
-    from omnikick.cli import dumps_json
-
-    text = dumps_json(payload, indent=1) + "\n"
-    directory = path.parent if str(path.parent) else Path(".")
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-
-
 def _parallel(directions: Sequence[float], params: KickParameters | None, seed: int,
               workers: int) -> Iterator[tuple[int, Metrics]]:
     """(index, metrics) of each kick as it finishes; on exit (also by Ctrl-C) pending kicks are cancelled."""
@@ -153,11 +135,8 @@ def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int =
     def save(complete: bool) -> None:
         if file is not None:
             rows = ordered()
-            try:
-                write_json_atomic(file, {"step_deg": step_deg, "complete": complete, "directions": rows,
-                                         "summary": summarize(rows)})
-            except OSError as error:
-                raise OmnikickError(f"cannot write sweep results to {file}: {error}") from None
+            write_json_atomic(file, {"step_deg": step_deg, "complete": complete, "directions": rows,
+                                     "summary": summarize(rows)})
 
     save(complete=False)  # an unwritable --out fails now, not after the first kick
     results = _serial(directions, params, seed) if workers == 1 or len(directions) == 1 else \

@@ -166,7 +166,12 @@ class KickEngine:
         plan, g, dt = self.plan, self.robot.gravity_mps2, self.dt
         preview = PreviewController(self.gains, self.stand_com_g[:2])
         q, c_t = self.stand_q.copy(), self.stand.com_in_torso
-        links = np.zeros((n, len(self.kin.mass), 3))
+        # point masses: each leg link, and the torso with head and arms as one rigid body
+        leg_links = np.concatenate([self.kin.leg_indices("left"), self.kin.leg_indices("right")]) + 1
+        m_legs = self.kin.mass[leg_links]
+        m_upper = self.kin.total_mass_kg - float(m_legs.sum())
+        com_local = self.kin.com_local[leg_links]
+        links = np.zeros((n, len(leg_links) + 1, 3))
         psi = np.zeros(n)
         torso = self.stand.torso_xyz.copy()
         for k in range(n):
@@ -176,14 +181,17 @@ class KickEngine:
             psi[k] = self._torso_yaw_for(plan, torso, sole, yaw, psi[k - 1] if k else torso_yaw(yaw))
             q_new, torso, _ = self._whole_body(plan, preview.com_xy, sole, yaw, q, c_t, psi[k])
             q = self._limit(q_new, q)
-            poses = self.kin.link_poses(q)
+            legs = self.kin.legs_link_poses(q)
+            pos = np.concatenate([legs["left"][0], legs["right"][0]])
+            rot = np.concatenate([legs["left"][1], legs["right"][1]])
             r_t = rot_z(psi[k])
-            local = poses.positions + np.einsum("nij,nj->ni", poses.rotations, self.kin.com_local)
-            links[k] = torso + local @ r_t.T
-            c_t = self._com_of(q)
+            local = pos + np.einsum("nij,nj->ni", rot, com_local)
+            upper = self.kin.upper_body_moment(q) / m_upper
+            links[k] = torso + np.vstack([local, upper]) @ r_t.T
+            c_t = self._com_in_torso(q, legs)
         acc = np.zeros_like(links)
         acc[1:-1] = (links[2:] - 2.0 * links[1:-1] + links[:-2]) / (dt * dt)
-        m = self.kin.mass
+        m = np.append(m_legs, m_upper)
         weight = m[None, :] * (acc[:, :, 2] + g)  # (n, links)
         p = np.einsum("nl,nld->nd", weight, links[:, :, :2]) - np.einsum(
             "nl,nl,nld->nd", m[None, :] * np.ones_like(weight), links[:, :, 2], acc[:, :, :2])
@@ -270,6 +278,9 @@ class KickEngine:
         """One control tick: sensors in, joint targets (within joint and speed limits) out."""
         if self.plan is None or self.timeline is None:
             return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.IDLE.value, done=False)
+        if self._tick * self.dt >= self.timeline.total_s:  # the kick is over: hold the stand pose
+            self._tick += 1
+            return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.DONE.value, done=True)
         plan = self.plan
         k = min(self._tick, len(self._zref) - 1)
         t = self._tick * self.dt
@@ -318,7 +329,7 @@ class KickEngine:
         q = np.asarray(sensors.joint_positions_rad, dtype=float)
         if q.shape != self._cmd.shape or not np.all(np.isfinite(q)):
             return None, None
-        legs = {side: self.kin.leg_link_poses(side, leg_angles(q, side)) for side in ("left", "right")}
+        legs = self.kin.legs_link_poses(q)
         pos, rot = legs[support]
         r_t = rot[5].T  # torso orientation in G, the support sole lying flat
         sole_t = pos[5] - rot[5][:, 2] * self.kin.foot_height_m
@@ -379,8 +390,7 @@ class KickEngine:
 
     def _com_of(self, q: np.ndarray) -> np.ndarray:
         """CoM of joint vector ``q`` in the torso frame (3,) [m]."""
-        legs = {side: self.kin.leg_link_poses(side, leg_angles(q, side)) for side in ("left", "right")}
-        return self._com_in_torso(q, legs)
+        return self._com_in_torso(q, self.kin.legs_link_poses(q))
 
     def _limit(self, q: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
         """``q`` clamped to the speed limits from ``q_prev`` and to the joint limits; HipYawPitch shared."""

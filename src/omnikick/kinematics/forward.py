@@ -48,6 +48,7 @@ class Kinematics:
         self.total_mass_kg = float(self.mass.sum())
         self.com_local = np.array([link.com_m for link in robot.links])
         self._leg_idx = {side: np.array([index[name] for name in LEG_JOINTS[side]]) for side in ("left", "right")}
+        self._both_legs = np.stack([self._leg_idx["left"], self._leg_idx["right"]])
         leg_joints = set(self._leg_idx["left"]) | set(self._leg_idx["right"])
         self._upper_joints = np.array([i for i in range(n) if i not in leg_joints])
         self._upper_links = np.concatenate([[0], self._upper_joints + 1])
@@ -119,6 +120,24 @@ class Kinematics:
             r = r @ local[k]
             pos[k], rot[k] = p, r
         return pos, rot
+
+    def legs_link_poses(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Both legs' link frames at once (one batched pass), side → (positions (6, 3), rotations (6, 3, 3))."""
+        idx = self._both_legs
+        angles = np.asarray(q, dtype=float)[idx]  # (2, 6)
+        local = (self._eye6 + np.sin(angles)[..., None, None] * self._k[idx]
+                 + (1.0 - np.cos(angles))[..., None, None] * self._k2[idx])  # (2, 6, 3, 3)
+        offsets = self._offset[idx]  # (2, 6, 3)
+        pos = np.empty((2, 6, 3))
+        rot = np.empty((2, 6, 3, 3))
+        r = local[:, 0]
+        p = offsets[:, 0]
+        pos[:, 0], rot[:, 0] = p, r
+        for k in range(1, 6):
+            p = p + np.einsum("sij,sj->si", r, offsets[:, k])
+            r = r @ local[:, k]
+            pos[:, k], rot[:, k] = p, r
+        return {"left": (pos[0], rot[0]), "right": (pos[1], rot[1])}
 
     def ankle_in_torso(self, side: Side, q_leg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """AnkleRoll frame (R (3,3), p (3,)) in the torso frame for the leg's 6 angles."""

@@ -94,8 +94,8 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     com_err: list[float] = []
     prev_sole = sim.truth().sole_pos_m[kick]
     t0 = sim.time_s
-    done_at: float | None = None
-    while True:
+    command_done = False
+    while not command_done:
         sensors = sim.read_sensors()
         command = engine.step(sensors)
         sim.apply(command)
@@ -105,12 +105,13 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
             on_tick(sim)
         tel = engine.last
         fell = fell or sim.fell()
-        energy += float(np.sum(np.abs(truth.joint_torques_nm * truth.joint_velocities_radps))) * dt
+        energy += sim.joint_power_w() * dt
         sole = truth.sole_pos_m[kick]
         if contact_speed is None and truth.ball_foot_contact:
             contact_speed = float(np.linalg.norm(sole - prev_sole) / dt)
         prev_sole = sole
-        if tel is not None:
+        command_done = command.done
+        if tel is not None and not command_done:
             if tel.phase in (Phase.RETRACT, Phase.KICK, Phase.RETURN) and _foot_on_floor(sim, truth, kick):
                 ground_strike = True
             kick_load = float(np.sum(sensors.fsr_left_n if kick == "left" else sensors.fsr_right_n))
@@ -119,17 +120,21 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
             com_err.append(float(np.linalg.norm(truth.com_m[:2] - tel.com_target)))
             if kick_end_s is None and tel.phase in (Phase.SHIFT_BACK, Phase.STAND, Phase.DONE):
                 kick_end_s = sim.time_s - t0
-        if trace is not None and tel is not None:
-            _record(trace, sim.time_s - t0, tel, truth, kick)
-        if command.done and done_at is None:
-            done_at = sim.time_s
-        if done_at is not None:
-            after = sim.time_s - done_at
-            ball_speed = float(np.linalg.norm(truth.ball_vel_mps[:2])) if truth.ball_vel_mps is not None else 0.0
-            if (after >= STAND_AFTER_S and ball_speed < BALL_STOPPED_MPS) or after >= MAX_ROLL_S:
-                break
-            if fell and after >= STAND_AFTER_S:
-                break
+            if trace is not None:
+                _record(trace, sim.time_s - t0, tel, truth, kick)
+    # the kick is over: the robot holds its stand pose while the ball rolls out
+    done_at = sim.time_s
+    while True:
+        sim.step()
+        if on_tick is not None:
+            on_tick(sim)
+        fell = fell or sim.fell()
+        energy += sim.joint_power_w() * dt
+        if contact_speed is None and sim.truth().ball_foot_contact:
+            contact_speed = 0.0
+        after = sim.time_s - done_at
+        if (after >= STAND_AFTER_S and (fell or sim.ball_speed_mps() < BALL_STOPPED_MPS)) or after >= MAX_ROLL_S:
+            break
     ball_end = sim.truth().ball_pos_m
     assert ball_end is not None
     disp = ball_end[:2] - ball_start[:2]

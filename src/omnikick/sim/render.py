@@ -112,7 +112,7 @@ class KickCamera:
     """A free camera that tracks the point midway between the torso and the ball, from the front left.
 
     Attributes:
-        distance_m: camera distance from the tracked point [m].
+        distance_m: camera distance from the tracked point while the ball is at the robot's feet [m].
         azimuth_deg: heading of the view [deg] (MuJoCo's convention).
         elevation_deg: view elevation [deg], negative looks down.
 
@@ -164,7 +164,8 @@ def render_kick_video(request: KickRequest, params: KickParameters | None, path:
         path: output file; the extension picks the format.
         seed: simulator seed.
         fps: frame rate [1/s].
-        width, height: frame size [pixels].
+        width: frame width [pixels].
+        height: frame height [pixels].
         record: also keep the episode's trace (for :func:`omnikick.plots.plot_kick`).
 
     Returns:

@@ -397,6 +397,17 @@ class Simulation:
             ball_foot_contact=ball_foot,
         )
 
+    def joint_power_w(self) -> float:
+        """Σ |τ · q̇| over the servos now [W] (for the energy metric; cheaper than :meth:`truth`)."""
+        d = self.data
+        return float(np.abs(d.actuator_force * d.qvel[self._dadr[self._act_joint]]).sum())
+
+    def ball_speed_mps(self) -> float:
+        """Horizontal speed of the ball [m/s] (0 without a ball)."""
+        if self._ball_body is None:
+            return 0.0
+        return float(np.hypot(self.data.qvel[self._ball_v], self.data.qvel[self._ball_v + 1]))
+
     def torso_tilt_rad(self) -> float:
         """Angle between the torso's z axis and the vertical [rad]."""
         return float(np.arccos(np.clip(self.data.xmat[self._torso, 8], -1.0, 1.0)))
