@@ -23,6 +23,9 @@ from typing import IO, Any, NoReturn
 
 from omnikick import __version__
 from omnikick.errors import OmnikickError
+from omnikick.optimize.cli_commands import add_optimize_parsers
+from omnikick.push import add_push_parser
+from omnikick.stress import add_stress_parser, level_type
 
 #: The metrics of one episode (DESIGN §5), in the order they are printed.
 METRIC_KEYS: tuple[str, ...] = (
@@ -164,15 +167,19 @@ def _cmd_kick(args: argparse.Namespace, out: IO[str]) -> int:
         from omnikick.plots import check_plot_path
 
         check_plot_path(args.plot)
+    from omnikick.stress import kick_sim_factory
+
+    factory = kick_sim_factory(args.perturb)
     if args.video:
         from omnikick.sim.render import render_kick_video
 
         result = render_kick_video(request, params, args.video, seed=args.seed, fps=args.fps,
-                                   width=args.video_size[0], height=args.video_size[1], record=bool(args.plot))
+                                   width=args.video_size[0], height=args.video_size[1], record=bool(args.plot),
+                                   sim_factory=factory)
     else:
         from omnikick.sim.episode import run_kick
 
-        result = run_kick(request, params, seed=args.seed, record=bool(args.plot))
+        result = run_kick(request, params, seed=args.seed, record=bool(args.plot), sim_factory=factory)
     if args.plot:
         from omnikick.plots import plot_kick
 
@@ -222,6 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="kick foot (default auto: the planner chooses)")
     kick.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the package defaults")
     kick.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    kick.add_argument("--perturb", type=level_type, default=0.0, metavar="LEVEL",
+                      help="simulator perturbations (sensor noise, latency, model error, ball placement) at LEVEL "
+                           "times their defaults; 0 (default) = none; replays a case of `omnikick stress`")
     kick.add_argument("--json", action="store_true", help="print one JSON object (NaN as null)")
     kick.add_argument("--plot", metavar="FILE", help="write the kick's plots (.png, .pdf or .svg; needs omnikick[plot])")
     kick.add_argument("--video", metavar="FILE", help="write a video of the kick (.mp4 or .gif; needs omnikick[video])")
@@ -252,6 +262,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="episodes for evals_per_s (default: 2 x cores)")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(handler=_cmd_bench)
+    add_optimize_parsers(sub)
+    add_stress_parser(sub)
+    add_push_parser(sub)
     return parser
 
 

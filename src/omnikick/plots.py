@@ -166,7 +166,7 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     ax.set(title="(d) CoM velocity (finite differences)", xlabel="time [s]", ylabel="CoM velocity [m/s]")
     ax.legend(loc="best", fontsize="small")
 
-    spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, params.kick.duration_s,
+    spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s,
                                                params.kick.percent, params.via_fractions)
     seg1 = spline.position(np.linspace(0.0, spline.via_time_s, _SEGMENT_SAMPLES))
     seg2 = spline.position(np.linspace(spline.via_time_s, spline.duration_s, _SEGMENT_SAMPLES))

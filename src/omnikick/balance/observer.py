@@ -134,26 +134,18 @@ class ComKalmanFilter:
         A measurement that is ``None``, of the wrong shape, or not finite in either
         axis is skipped; with both skipped the state stays the model's prediction.
         """
-        rows: list[FloatArray] = []
-        noise: list[float] = []
-        values: list[FloatArray] = []
+        # R is diagonal, so the two measurements can be applied one after the other
+        # (sequential scalar updates give exactly the batch result, without a matrix solve)
         for measurement, h, r in ((com_xy, self._h_com, self._r_com), (zmp_xy, self._h_zmp, self._r_zmp)):
             z = _usable(measurement)
-            if z is not None:
-                rows.append(h)
-                noise.append(r)
-                values.append(z)
-        if not rows:
-            return
-        h_mat = np.array(rows)  # (m, 3)
-        r_mat = np.diag(noise)  # (m, m)
-        innovation = np.array(values) - h_mat @ self._x  # (m, 2)
-        s = h_mat @ self._p @ h_mat.T + r_mat
-        gain = np.linalg.solve(s, h_mat @ self._p).T  # P Hᵀ S⁻¹, (3, m); S and P symmetric
-        self._x = self._x + gain @ innovation
-        i_kh = np.eye(3) - gain @ h_mat
-        p = i_kh @ self._p @ i_kh.T + gain @ r_mat @ gain.T  # Joseph form keeps P symmetric PSD
-        self._p = 0.5 * (p + p.T)
+            if z is None:
+                continue
+            ph = self._p @ h  # P hᵀ, (3,)
+            gain = ph / (float(h @ ph) + r)  # (3,)
+            self._x = self._x + np.outer(gain, z - h @ self._x)
+            i_kh = np.eye(3) - np.outer(gain, h)
+            p = i_kh @ self._p @ i_kh.T + r * np.outer(gain, gain)  # Joseph form keeps P symmetric PSD
+            self._p = 0.5 * (p + p.T)
 
 
 def _usable(measurement: npt.ArrayLike | None) -> FloatArray | None:

@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import medfilt
 
 from omnikick.balance.observer import ComKalmanFilter
 from omnikick.balance.preview import PreviewController, preview_gains
@@ -38,11 +39,13 @@ from omnikick.kinematics.leg_ik import LegIK
 from omnikick.kinematics.transforms import rot_z
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
+from omnikick.sensor_guard import SensorGuard
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 _HYP_L = JOINT_INDEX["LHipYawPitch"]
 _HYP_R = JOINT_INDEX["RHipYawPitch"]
 _EYE = np.eye(3)
+MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction of the reference
 
 
 @dataclass(frozen=True)
@@ -101,6 +104,7 @@ class KickEngine:
         self._upper = self.robot.upper_limits_rad
         self._max_step = self.robot.max_speeds_radps * self.dt
         self.fsr = self.robot.fsr_in_ankle_m
+        self._guard = SensorGuard(self.robot)
         self.stand_com_g = self.stand.torso_xyz + self.stand.com_in_torso
         self.preview = PreviewController(self.gains, self.stand_com_g[:2])
         self.observer = ComKalmanFilter(self.dt, b.com_height_m, g, b.kalman_com_noise_m, b.kalman_zmp_noise_m,
@@ -124,8 +128,8 @@ class KickEngine:
         plan = self.planner.plan(request)
         p = self.params
         self.plan = plan
-        self.timeline = PhaseTimeline.from_parameters(p)
-        self._spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, p.kick.duration_s,
+        self.timeline = PhaseTimeline.from_parameters(p, plan.duration_s)
+        self._spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s,
                                                          p.kick.percent, p.via_fractions)
         n = int(math.ceil(self.timeline.total_s / self.dt)) + 1
         n_prev = self.gains.n_preview
@@ -201,11 +205,14 @@ class KickEngine:
         cart = com[:, :2] - (self.params.balance.com_height_m / g) * com_acc[:, :2]
         deviation = p - cart
         deviation[0] = deviation[-1] = 0.0
-        # the servos cannot follow single-tick spikes (phase joints, clamps): smooth over ~50 ms
+        # Single-tick spikes (an IK branch or a clamp switching) are no motion the servos
+        # could follow: a running median removes them, a Hann window smooths over ~50 ms,
+        # and the correction is bounded so that a bad prediction cannot throw the CoM.
+        despiked = medfilt(deviation, kernel_size=(7, 1))
         kernel = np.hanning(7)
         kernel /= kernel.sum()
-        smooth = np.column_stack([np.convolve(deviation[:, i], kernel, mode="same") for i in range(2)])
-        return smooth, psi
+        smooth = np.column_stack([np.convolve(despiked[:, i], kernel, mode="same") for i in range(2)])
+        return np.clip(smooth, -MAX_COMPENSATION_M, MAX_COMPENSATION_M), psi
 
     def _torso_yaw_for(self, plan: KickPlan, torso: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
                        guess: float) -> float:
@@ -275,13 +282,18 @@ class KickEngine:
 
     # -- the tick -------------------------------------------------------------------
     def step(self, sensors: SensorReadings) -> JointCommand:
-        """One control tick: sensors in, joint targets (within joint and speed limits) out."""
+        """One control tick: sensors in, joint targets (within joint and speed limits) out.
+
+        Implausible readings (outside the sensors' ranges, not finite, wrong shapes) are
+        dropped first (:mod:`omnikick.sensor_guard`); the engine then runs on the model.
+        """
         if self.plan is None or self.timeline is None:
             return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.IDLE.value, done=False)
         if self._tick * self.dt >= self.timeline.total_s:  # the kick is over: hold the stand pose
             self._tick += 1
             return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.DONE.value, done=True)
         plan = self.plan
+        sensors = self._guard(sensors)
         k = min(self._tick, len(self._zref) - 1)
         t = self._tick * self.dt
         phase, kick_sole, kick_yaw = self.kick_sole_target(t)

@@ -193,6 +193,10 @@ class FootParams(_Section):
         follow_through_m: Distance of the end point past the ball's centre along the
             kick direction [m].
         max_foot_yaw_deg: Largest yaw of the kick foot relative to the support foot [deg].
+        contact_fraction: Where along the foot's free path the planner puts a ball
+            it places itself (request without a ball), 0 = retraction end [-].
+        side_aim_deg: Side (inner/outer) kicks aim this much towards the front to
+            cancel their measured drift towards the back [deg].
 
     """
 
@@ -202,6 +206,8 @@ class FootParams(_Section):
     retraction_m: Annotated[float, Range(0.02, 0.20)]
     follow_through_m: Annotated[float, Range(0.0, 0.25)]
     max_foot_yaw_deg: Annotated[float, Range(0.0, 45.0)]
+    contact_fraction: Annotated[float, Range(0.3, 0.9)]
+    side_aim_deg: Annotated[float, Range(-20.0, 20.0)]
 
 
 @dataclass(frozen=True)
@@ -214,6 +220,9 @@ class SplineParams(_Section):
         via_x: Via-point as a fraction of the way from ``p0`` to ``p_f`` along x [-].
         via_y: Same along y [-].
         via_z: Same along z [-].
+        side_duration_factor: ``T`` of kicks with the inner or outer side or the heel,
+            as a fraction of ``duration_s`` (their paths are shorter than a front
+            kick's) [-].
 
     """
 
@@ -223,6 +232,7 @@ class SplineParams(_Section):
     via_x: Annotated[float, Range(0.0, 1.0)]
     via_y: Annotated[float, Range(0.0, 1.0)]
     via_z: Annotated[float, Range(0.0, 1.0)]
+    side_duration_factor: Annotated[float, Range(0.3, 1.5)]
 
     @property
     def via_fractions(self) -> np.ndarray:

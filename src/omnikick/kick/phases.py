@@ -44,9 +44,11 @@ class PhaseTimeline:
     durations_s: tuple[float, ...]
 
     @classmethod
-    def from_parameters(cls, p: KickParameters) -> PhaseTimeline:
+    def from_parameters(cls, p: KickParameters, kick_duration_s: float | None = None) -> PhaseTimeline:
+        """The phases of ``p``; ``kick_duration_s`` overrides ``p.kick.duration_s`` (the plan's T)."""
         ph = p.phases
-        return cls((ph.shift_s, ph.lift_s, ph.retract_s, p.kick.duration_s, ph.return_s,
+        t = p.kick.duration_s if kick_duration_s is None else kick_duration_s
+        return cls((ph.shift_s, ph.lift_s, ph.retract_s, t, ph.return_s,
                     ph.put_down_s, ph.shift_back_s, ph.settle_s))
 
     @property

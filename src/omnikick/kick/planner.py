@@ -32,7 +32,8 @@ BALL_RADIUS_M = 0.05  # SPL ball, 100 mm diameter
 Surface = Literal["front", "inner", "outer", "heel"]
 FootChoice = Literal["left", "right", "auto"]
 _GRID_STEP_M = 0.005
-CONTACT_FRACTION = 0.7  # where on its free path the foot meets a ball placed by the planner
+_SURFACES: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
+AIM_WINDOW = math.radians(20.0)  # surfaces aimed up to this much beyond the yaw limit are tried
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
 
 
@@ -139,6 +140,7 @@ class KickPlan:
     limits: KickLimits
     clipped: tuple[str, ...]
     free_path_m: float = 0.0  # reachable path length along the direction (natural ball placement)
+    duration_s: float = 0.0  # T of this kick's two cubics [s]
 
     @property
     def foot_rotation(self) -> np.ndarray:
@@ -152,6 +154,18 @@ def torso_yaw(foot_yaw_rad: float) -> float:
     torso, so a kick foot at yaw φ and a support foot at yaw 0 need the torso at φ/2.
     """
     return 0.5 * foot_yaw_rad
+
+
+def plan_score(plan: KickPlan) -> float:
+    """Score of a candidate plan; lower is better.
+
+    Aiming error beyond 10° (weighted 10/rad), foot yaw (0.05/rad), the foot's travel
+    to the contact point (1/m), minus the free path (5/m).
+    """
+    aim = abs(math.remainder(plan.direction_rad - _surface_normal(plan.surface, plan.kick_side)
+                             - plan.foot_yaw_rad, 2 * math.pi))
+    travel = float(np.linalg.norm(plan.contact_m[:2] - plan.kick_start_m[:2]))
+    return 10.0 * max(0.0, aim - math.radians(10.0)) + 0.05 * abs(plan.foot_yaw_rad) + travel - 5.0 * plan.free_path_m
 
 
 def _surface_normal(surface: Surface, side: Side) -> float:
@@ -228,58 +242,73 @@ class KickPlanner:
         r_torso = rot_z(torso_yaw(yaw_rad))
         support_rect = _rect(self.sole, support, sup, 0.0, self.params.limits.margin_m)
         reach = self.params.limits.reach_margin_m
-        for i, x in enumerate(xs):
-            for j, y in enumerate(ys):
-                sole = np.array([x, y, height_m])
-                if _rects_overlap(_rect(self.sole, side, sole, yaw_rad, 0.0), support_rect):
-                    continue
-                res = self.ik.solve_sole(side, r_torso.T @ r, r_torso.T @ (sole - torso))
-                # an airborne foot may roll a little: only the ankle roll may hit its limit
-                if res.clamped_m > 0.0 or any(not name.endswith("AnkleRoll") for name in res.limited_joints):
-                    continue
-                hip = self.kin.hip_in_torso(side) + torso
-                ankle = sole + r[:, 2] * self.kin.foot_height_m
-                if np.linalg.norm(hip - ankle) > self.ik.max_reach_m - reach:
-                    continue
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        origins = np.stack([gx, gy], axis=-1)  # (nx, ny, 2)
+        # 1. the ankle within the leg's reach of the hip (cheap, vectorised)
+        hip = torso + r_torso @ self.kin.hip_in_torso(side)
+        ankle_z = height_m + self.kin.foot_height_m
+        dist = np.sqrt((gx - hip[0]) ** 2 + (gy - hip[1]) ** 2 + (ankle_z - hip[2]) ** 2)
+        candidate = dist <= self.ik.max_reach_m - reach
+        # 2. the kick sole clear of the support sole (separating axes, vectorised)
+        kick_local = _rect(self.sole, side, np.zeros(3), yaw_rad, 0.0)  # corners about the sole origin (4, 2)
+        clear = np.zeros_like(candidate)
+        for axis in (np.array([1.0, 0.0]), np.array([0.0, 1.0]), r[:2, 0], r[:2, 1]):
+            sup_proj = support_rect @ axis
+            local_proj = kick_local @ axis
+            lo = origins @ axis + local_proj.min()
+            hi = origins @ axis + local_proj.max()
+            clear |= (hi < sup_proj.min()) | (lo > sup_proj.max())
+        candidate &= clear
+        # 3. the leg IK within joint limits (an airborne foot may roll: only AnkleRoll may clip)
+        r_kick = r_torso.T @ r
+        for i, j in np.argwhere(candidate):
+            sole = np.array([xs[i], ys[j], height_m])
+            res = self.ik.solve_sole(side, r_kick, r_torso.T @ (sole - torso))
+            if res.clamped_m == 0.0 and all(name.endswith("AnkleRoll") for name in res.limited_joints):
                 ok[i, j] = True
         return KickLimits(side, xs, ys, ok)
 
     # -- planning -----------------------------------------------------------------
     def plan(self, request: KickRequest) -> KickPlan:
-        """Plan a kick; raises :class:`OutOfReachError` if the ball cannot be reached."""
+        """Plan a kick; raises :class:`OutOfReachError` if the ball cannot be reached.
+
+        Every foot (or the requested one) and striking surface whose outward normal
+        is within ``AIM_WINDOW`` of the direction is planned, and the plan with the
+        best :func:`plan_score` wins: small aiming error, small yaw, long free path
+        (a longer path lets the torque-limited leg reach a higher speed).
+        """
         sides: tuple[Side, ...] = ("left", "right") if request.foot == "auto" else (request.foot,)  # type: ignore[assignment]
         best: KickPlan | None = None
         best_score = math.inf
         nearest: OutOfReachError | None = None
         for side in sides:
-            try:
-                plan = self._plan_side(request, side)
-            except OutOfReachError as err:
-                if nearest is None or err.distance_m < nearest.distance_m:
-                    nearest = err
-                continue
-            score = abs(plan.foot_yaw_rad) + float(np.linalg.norm(plan.contact_m[:2] - plan.kick_start_m[:2])) - (
-                10.0 * plan.free_path_m)
-            if score < best_score:
-                best, best_score = plan, score
+            for surface in _SURFACES:
+                aim = abs(math.remainder(request.direction_rad - _surface_normal(surface, side), 2 * math.pi))
+                if aim > math.radians(self.params.foot.max_foot_yaw_deg) + AIM_WINDOW:
+                    continue
+                try:
+                    plan = self._plan_side(request, side, surface)
+                except OutOfReachError as err:
+                    if nearest is None or err.distance_m < nearest.distance_m:
+                        nearest = err
+                    continue
+                score = plan_score(plan)
+                if score < best_score:
+                    best, best_score = plan, score
         if best is None:
-            if nearest is None:  # no side was tried; cannot happen with a validated request
-                raise ParameterError("no kick foot to plan with")
+            if nearest is None:
+                raise OutOfReachError(f"no foot and striking surface can kick towards {request.direction_deg:.0f}°",
+                                      distance_m=math.inf)
             raise nearest
         return best
 
-    def _choose_surface(self, direction: float, side: Side) -> tuple[Surface, float]:
-        """The surface whose outward normal needs the least foot yaw, and that yaw (clipped) [rad]."""
+    def _surface_yaw(self, direction: float, side: Side, surface: Surface) -> float:
+        """Foot yaw [rad] that turns ``surface``'s outward normal towards ``direction``, clipped."""
         max_yaw = math.radians(self.params.foot.max_foot_yaw_deg)
-        surfaces: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
-
-        def cost(surface: Surface) -> float:
-            yaw = abs(math.remainder(direction - _surface_normal(surface, side), 2 * math.pi))
-            return max(0.0, yaw - max_yaw) + 0.05 * yaw + (0.02 if surface == "heel" else 0.0)
-
-        surface = min(surfaces, key=cost)
         yaw = math.remainder(direction - _surface_normal(surface, side), 2 * math.pi)
-        return surface, max(-max_yaw, min(max_yaw, yaw))
+        if surface in ("inner", "outer"):  # aim towards the front: side kicks drift backwards
+            yaw -= math.copysign(math.radians(self.params.foot.side_aim_deg), math.sin(direction))
+        return max(-max_yaw, min(max_yaw, yaw))
 
     def _natural_ball(self, start: np.ndarray, strike_offset: np.ndarray, u: np.ndarray,
                       limits: KickLimits, side: Side) -> tuple[np.ndarray, float]:
@@ -287,7 +316,7 @@ class KickPlanner:
 
         Among lines along the kick direction near the foot's rest position, take the one
         with the longest reachable stretch (the free path) whose ball clears the feet; the
-        foot meets the ball ``CONTACT_FRACTION`` of the way along it, where the planned
+        foot meets the ball ``foot.contact_fraction`` of the way along it, where the planned
         foot is fast (the servos lag the plan).
         """
         normal = np.array([-u[1], u[0]])
@@ -308,7 +337,8 @@ class KickPlanner:
             if best_run[1] < best_run[0]:
                 continue
             s_min, s_max = steps[best_run[0]], steps[best_run[1]]
-            contact = start[:2] + w * normal + (s_min + CONTACT_FRACTION * (s_max - s_min)) * u[:2]
+            fraction = self.params.foot.contact_fraction
+            contact = start[:2] + w * normal + (s_min + fraction * (s_max - s_min)) * u[:2]
             ball = contact + strike_offset[:2] + u[:2] * BALL_RADIUS_M
             if self._ball_clearance(ball, side) > 0.0:
                 continue
@@ -329,11 +359,11 @@ class KickPlanner:
             worst = max(worst, BALL_RADIUS_M - float(np.linalg.norm(ball - nearest)))
         return max(0.0, worst)
 
-    def _plan_side(self, request: KickRequest, side: Side) -> KickPlan:
+    def _plan_side(self, request: KickRequest, side: Side, surface: Surface) -> KickPlan:
         p = self.params
         d = request.direction_rad
         u = np.array([math.cos(d), math.sin(d), 0.0])
-        surface, yaw = self._choose_surface(d, side)
+        yaw = self._surface_yaw(d, side, surface)
         r = rot_z(yaw)
         offset = self.strike_offset(surface, side)
         start = self.stand.sole_xyz[side].copy()
@@ -377,7 +407,8 @@ class KickPlanner:
             support_sole_m=self.stand.sole_xyz[mirror_side(side)].copy(), kick_start_m=start,
             lifted_m=lifted, retraction_m=retraction, contact_m=contact, end_m=end,
             zmp_support_m=self.support_zmp(mirror_side(side)), limits=limits, clipped=tuple(clipped),
-            free_path_m=free_path)
+            free_path_m=free_path,
+            duration_s=p.kick.duration_s * (1.0 if surface == "front" else p.kick.side_duration_factor))
 
 
 _LIMITS_MEMO: dict[tuple[object, ...], KickLimits] = {}
@@ -392,15 +423,3 @@ def _rect(s: Sole, side: Side, origin: np.ndarray, yaw: float, grow: float) -> n
     c, sn = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c, -sn], [sn, c]])
     return local @ rot.T + origin[:2]
-
-
-def _rects_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """Separating-axis test for two convex quadrilaterals (4, 2)."""
-    for poly in (a, b):
-        for k in range(4):
-            edge = poly[(k + 1) % 4] - poly[k]
-            axis = np.array([-edge[1], edge[0]])
-            pa, pb = a @ axis, b @ axis
-            if pa.max() < pb.min() or pb.max() < pa.min():
-                return False
-    return True

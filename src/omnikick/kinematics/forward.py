@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from omnikick.kinematics.kernels import chain_fk
 from omnikick.robot.nao import JOINT_INDEX, LEG_JOINTS, RobotModel, Side
 
 
@@ -43,12 +44,13 @@ class Kinematics:
         for i, (x, y, z) in enumerate(axes):
             self._k[i] = [[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]
         self._k2 = self._k @ self._k
-        self._eye6 = np.broadcast_to(np.eye(3), (6, 3, 3))
         self.mass = np.array([link.mass_kg for link in robot.links])
         self.total_mass_kg = float(self.mass.sum())
         self.com_local = np.array([link.com_m for link in robot.links])
         self._leg_idx = {side: np.array([index[name] for name in LEG_JOINTS[side]]) for side in ("left", "right")}
-        self._both_legs = np.stack([self._leg_idx["left"], self._leg_idx["right"]])
+        self._leg_offsets = {side: np.ascontiguousarray(self._offset[idx]) for side, idx in self._leg_idx.items()}
+        self._leg_k = {side: np.ascontiguousarray(self._k[idx]) for side, idx in self._leg_idx.items()}
+        self._leg_k2 = {side: np.ascontiguousarray(self._k2[idx]) for side, idx in self._leg_idx.items()}
         leg_joints = set(self._leg_idx["left"]) | set(self._leg_idx["right"])
         self._upper_joints = np.array([i for i in range(n) if i not in leg_joints])
         self._upper_links = np.concatenate([[0], self._upper_joints + 1])
@@ -105,39 +107,16 @@ class Kinematics:
 
     def leg_link_poses(self, side: Side, q_leg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The 6 link frames of one leg in the torso frame: positions (6, 3), rotations (6, 3, 3)."""
-        idx = self._leg_idx[side]
-        angles = np.asarray(q_leg, dtype=float)
-        local = (self._eye6 + np.sin(angles)[:, None, None] * self._k[idx]
-                 + (1.0 - np.cos(angles))[:, None, None] * self._k2[idx])
-        offsets = self._offset[idx]
         pos = np.empty((6, 3))
         rot = np.empty((6, 3, 3))
-        r = local[0]
-        p = offsets[0]
-        pos[0], rot[0] = p, r
-        for k in range(1, 6):
-            p = p + r @ offsets[k]
-            r = r @ local[k]
-            pos[k], rot[k] = p, r
+        chain_fk(np.asarray(q_leg, dtype=float), self._leg_offsets[side], self._leg_k[side], self._leg_k2[side],
+                 pos, rot)
         return pos, rot
 
     def legs_link_poses(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Both legs' link frames at once (one batched pass), side → (positions (6, 3), rotations (6, 3, 3))."""
-        idx = self._both_legs
-        angles = np.asarray(q, dtype=float)[idx]  # (2, 6)
-        local = (self._eye6 + np.sin(angles)[..., None, None] * self._k[idx]
-                 + (1.0 - np.cos(angles))[..., None, None] * self._k2[idx])  # (2, 6, 3, 3)
-        offsets = self._offset[idx]  # (2, 6, 3)
-        pos = np.empty((2, 6, 3))
-        rot = np.empty((2, 6, 3, 3))
-        r = local[:, 0]
-        p = offsets[:, 0]
-        pos[:, 0], rot[:, 0] = p, r
-        for k in range(1, 6):
-            p = p + np.einsum("sij,sj->si", r, offsets[:, k])
-            r = r @ local[:, k]
-            pos[:, k], rot[:, k] = p, r
-        return {"left": (pos[0], rot[0]), "right": (pos[1], rot[1])}
+        """Both legs' link frames from a (26,) joint vector, side → (positions (6, 3), rotations (6, 3, 3))."""
+        q = np.asarray(q, dtype=float)
+        return {side: self.leg_link_poses(side, q[self._leg_idx[side]]) for side in ("left", "right")}  # type: ignore[arg-type]
 
     def ankle_in_torso(self, side: Side, q_leg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """AnkleRoll frame (R (3,3), p (3,)) in the torso frame for the leg's 6 angles."""

@@ -30,12 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from omnikick.kinematics.forward import Kinematics
-from omnikick.kinematics.transforms import rot_x as _rx
-from omnikick.kinematics.transforms import rot_y as _ry
-from omnikick.kinematics.transforms import rot_z as _rz
+from omnikick.kinematics.kernels import leg_ik
 from omnikick.robot.nao import Side
-
-_QUARTER_PI = math.pi / 4.0
 
 
 @dataclass(frozen=True)
@@ -81,61 +77,17 @@ class LegIK:
     def solve(self, side: Side, foot_rotation: np.ndarray, ankle_position: np.ndarray,
               hip_yaw_pitch_rad: float | None = None) -> LegIKResult:
         """IK for the AnkleRoll frame pose (R (3,3), p (3,)) in the torso frame."""
-        hip = self.kin.hip_in_torso(side)
-        to_hip = hip - ankle_position
-        dist = float(np.linalg.norm(to_hip))
-        clamped = 0.0
-        if dist > self.max_reach_m or dist < self.min_reach_m or not math.isfinite(dist):
-            target = min(max(dist, self.min_reach_m), self.max_reach_m) if math.isfinite(dist) else self.max_reach_m
-            clamped = abs(dist - target) if math.isfinite(dist) else math.inf
-            direction = to_hip / dist if dist > 1e-9 and math.isfinite(dist) else np.array([0.0, 0.0, 1.0])
-            to_hip = direction * target
-            dist = target
-        r = foot_rotation
-        v = r.T @ to_hip
-        l1, l2 = self.l1, self.l2
-        cos_knee = (dist * dist - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
-        q3 = math.acos(min(1.0, max(-1.0, cos_knee)))
         lower, upper, names = self._limits[side]
-        # preferred branch: knee bent forward, hip above the ankle in the foot's y-z plane; the
-        # others (a hyperextended knee within its limit, a folded ankle) only if it breaks a limit
-        angles = self._branch(side, r, v, q3, 1.0, hip_yaw_pitch_rad)
-        if _violation(angles, lower, upper) > 0.0:
-            for knee, fold in ((-q3, 1.0), (q3, -1.0), (-q3, -1.0)):
-                other = self._branch(side, r, v, knee, fold, hip_yaw_pitch_rad)
-                if _violation(other, lower, upper) < _violation(angles, lower, upper):
-                    angles = other
-        limited = tuple(name for name, x, lo, hi in zip(names, angles, lower, upper, strict=True)
-                        if x < lo - 1e-12 or x > hi + 1e-12)
-        angles = np.clip(angles, lower, upper)
+        angles = np.empty(6)
+        fixed = math.nan if hip_yaw_pitch_rad is None else float(hip_yaw_pitch_rad)
+        clamped = leg_ik(side == "left", np.ascontiguousarray(foot_rotation, dtype=float),
+                         np.ascontiguousarray(ankle_position, dtype=float), self.kin.hip_in_torso(side),
+                         self.l1, self.l2, self.min_reach_m, self.max_reach_m, fixed, lower, upper, angles)
+        if np.any((angles < lower - 1e-12) | (angles > upper + 1e-12)):
+            limited = tuple(name for name, x, lo, hi in zip(names, angles, lower, upper, strict=True)
+                            if x < lo - 1e-12 or x > hi + 1e-12)
+            angles = np.clip(angles, lower, upper)
+        else:
+            limited = ()
         return LegIKResult(angles, clamped == 0.0 and not limited, clamped, limited)
 
-    def _branch(self, side: Side, r: np.ndarray, v: np.ndarray, q3: float, sign: float,
-                hip_yaw_pitch_rad: float | None) -> np.ndarray:
-        """Angles for one ankle-roll branch (``sign`` of w_z, the hip height over the ankle)."""
-        l1, l2 = self.l1, self.l2
-        q5 = math.atan2(sign * v[1], sign * v[2])
-        wz = sign * math.hypot(v[1], v[2])
-        q4 = math.atan2(-l1 * math.sin(q3), l1 * math.cos(q3) + l2) - math.atan2(v[0], wz)
-        q4 = math.remainder(q4, 2.0 * math.pi)
-        m = r @ _rx(-q5) @ _ry(-q3 - q4)
-        n = _rx(-_QUARTER_PI) @ m if side == "left" else _rx(_QUARTER_PI) @ m  # Rz(∓q0) Rx(q1 ∓ π/4) Ry(q2)
-        if hip_yaw_pitch_rad is None:
-            b = math.asin(min(1.0, max(-1.0, n[2, 1])))
-            c = math.atan2(-n[2, 0], n[2, 2])
-            a = math.atan2(-n[0, 1], n[1, 1])
-            q0 = -a if side == "left" else a
-        else:
-            q0 = hip_yaw_pitch_rad
-            a = -q0 if side == "left" else q0
-            rest = _rz(-a) @ n  # ≈ Rx(b) Ry(c)
-            b = math.atan2(rest[2, 1], rest[1, 1])
-            c = math.atan2(rest[0, 2], rest[0, 0])
-        q1 = b + _QUARTER_PI if side == "left" else b - _QUARTER_PI
-        return np.array([q0, q1, c, q3, q4, q5])
-
-
-
-def _violation(angles: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
-    """Total amount by which ``angles`` exceed their limits [rad]."""
-    return float(np.sum(np.maximum(lower - angles, 0.0) + np.maximum(angles - upper, 0.0)))

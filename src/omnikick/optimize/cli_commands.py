@@ -1,0 +1,155 @@
+"""``omnikick optimize`` and ``omnikick table1`` (DESIGN §7): parsers and handlers.
+
+:func:`add_optimize_parsers` adds both subcommands to the CLI's subparsers; the
+handlers take ``(args, out)`` and return the exit code like the CLI's own.
+Errors are :class:`~omnikick.errors.OmnikickError` s, which the CLI prints as one
+line with exit code 2. Nothing heavy (optuna, the simulator) is imported until
+a handler runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import IO, Any
+
+from omnikick.errors import ParameterError
+
+_DEFAULT_TABLE1_TRIALS = 100
+#: The names of :data:`~omnikick.optimize.spaces.SPACES` and of the command-line objectives of
+#: :data:`~omnikick.optimize.objectives.OBJECTIVES`, repeated here so that building the parser imports
+#: neither module (they pull in the kick engine); a test checks that they agree.
+SPACE_NAMES: tuple[str, ...] = ("run1", "run2", "run3", "full")
+OBJECTIVE_NAMES: tuple[str, ...] = ("distance", "accuracy", "fast", "efficient", "pareto")
+
+
+def _space(text: str) -> str:
+    """The space name ``text``, validated by :func:`~omnikick.optimize.spaces.get_space`."""
+    from omnikick.optimize.spaces import get_space
+
+    try:
+        return get_space(text).name
+    except ParameterError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _int_at_least(minimum: int) -> Any:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r} must be >= {minimum}")
+        return value
+
+    return parse
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def add_optimize_parsers(subparsers: Any) -> None:
+    """Add ``optimize`` and ``table1`` to ``subparsers`` (the result of ``add_subparsers``)."""
+    optimize = subparsers.add_parser(
+        "optimize", help="optimize kick parameters with CMA-ES (resumable, parallel)",
+        description="CMA-ES study (Optuna) over a parameter space, stored in the study folder; a study "
+        "that was stopped resumes when run again with the same --study. Writes best_params.toml "
+        "(for omnikick kick --params), summary.json and convergence.png into the study folder. "
+        "Spaces: run1 = T, percent; run2 = T, percent, one via fraction for x, y, z; run3 = T, percent, "
+        "vx, vy, vz (the paper's Table 1); full = run3 plus retraction point and time, follow-through, "
+        "lift and strike heights, kick-limit margin and ZMP offsets.")
+    optimize.add_argument("--space", type=_space, required=True, metavar="NAME",
+                          help=f"parameter space: {', '.join(SPACE_NAMES)}")
+    optimize.add_argument("--trials", type=_int_at_least(1), required=True, metavar="N",
+                          help="COMPLETE trials the study holds at the end, the seed trial included")
+    optimize.add_argument("--workers", type=_int_at_least(1), default=None, metavar="W",
+                          help="evaluations in parallel: local processes (default: all cores) or Dask tasks")
+    optimize.add_argument("--study", metavar="DIR", default=None,
+                          help="study folder (default: studies/SPACE-OBJECTIVE)")
+    optimize.add_argument("--seed", type=_int_at_least(0), default=0, help="sampler and simulator seed (default 0)")
+    optimize.add_argument("--objective", choices=OBJECTIVE_NAMES, default="distance",
+                          help="distance (default): maximize the ball distance, falls and ground strikes "
+                          "penalized; accuracy: minimize the direction error; fast: minimize the kick "
+                          "duration; efficient: minimize the energy (fast and efficient kicks must move the "
+                          "ball >= 1 m); pareto: Pareto front of distance against duration and energy (NSGA-II)")
+    optimize.add_argument("--robust", type=_int_at_least(1), default=1, metavar="K",
+                          help="score each candidate by the mean of K episodes (ball moved by up to 1 cm, "
+                          "sensor noise and model error in episodes 2..K; default 1)")
+    optimize.add_argument("--storage", metavar="URL", default=None,
+                          help="RDB storage URL (e.g. postgresql://user@host/db) instead of the journal file")
+    optimize.add_argument("--dask", metavar="ADDRESS", default=None,
+                          help="run evaluations on this existing Dask scheduler (e.g. tcp://10.0.0.1:8786)")
+    optimize.add_argument("--params", metavar="FILE", default=None,
+                          help="seed parameters: TOML file laid over the package defaults")
+    optimize.add_argument("--direction", type=_finite, default=0.0, metavar="DEG",
+                          help="kick direction [deg] (default 0 ahead); the ball is where the planner puts it")
+    optimize.add_argument("--popsize", type=_int_at_least(2), default=None, metavar="P",
+                          help="CMA-ES population (NSGA-II generation) size (default: the sampler's)")
+    optimize.add_argument("--json", action="store_true", help="print one JSON object")
+    optimize.set_defaults(handler=cmd_optimize)
+
+    table = subparsers.add_parser(
+        "table1", help="reproduce the paper's Table 1 (three CMA-ES studies from its seed)",
+        description="Run the studies run1, run2 and run3 from the paper's seed (T = 1.18 s, percent 0.5, via "
+        "fractions 0.5) and write a markdown table next to the paper's numbers. Studies are kept in "
+        "--study-root and resume.")
+    table.add_argument("--trials", type=_int_at_least(1), default=_DEFAULT_TABLE1_TRIALS, metavar="N",
+                       help=f"trials per run (default {_DEFAULT_TABLE1_TRIALS})")
+    table.add_argument("--out", metavar="FILE", default="table1.md", help="markdown file (default table1.md)")
+    table.add_argument("--workers", type=_int_at_least(1), default=None, metavar="W",
+                       help="evaluation processes (default: all cores)")
+    table.add_argument("--study-root", metavar="DIR", default=None,
+                       help="folder of the three study folders (default: table1-studies beside --out)")
+    table.add_argument("--seed", type=_int_at_least(0), default=0, help="sampler and simulator seed (default 0)")
+    table.add_argument("--json", action="store_true", help="print one JSON object {rows, paper, out}")
+    table.set_defaults(handler=cmd_table1)
+
+
+def cmd_optimize(args: argparse.Namespace, out: IO[str]) -> int:
+    """``omnikick optimize``: run or resume a study and print its summary."""
+    from omnikick.cli import dumps_json, format_table
+    from omnikick.kick.parameters import load_parameters
+    from omnikick.optimize.study import SUMMARY_KEYS, StudyConfig, run_study
+
+    params = load_parameters(args.params) if args.params else None
+    study_dir = Path(args.study) if args.study else Path("studies") / f"{args.space}-{args.objective}"
+    summary = run_study(StudyConfig(args.space, args.trials, study_dir, objective=args.objective, seed=args.seed,
+                                    robust=args.robust, workers=args.workers, storage=args.storage,
+                                    dask_address=args.dask, params=params, direction_deg=args.direction,
+                                    popsize=args.popsize, progress=not args.json))
+    if args.json:
+        print(dumps_json(summary), file=out)
+        return 0
+    shown = {key: summary[key] for key in (*SUMMARY_KEYS, "evals_to_95pct", "trials_failed", "wall_time_s",
+                                           "evals_per_s", "storage_overhead_fraction", "convergence_plot")
+             if key in summary}
+    shown.update({f"best {name}": value for name, value in (summary["best_params"] or {}).items()})
+    print(format_table(shown, SUMMARY_KEYS), file=out)
+    for row in summary.get("pareto_front", []):
+        print(f"pareto trial {row['trial']}: distance {row['ball_distance_m']:.3f} m, duration "
+              f"{row['kick_duration_s']:.3f} s, energy {row['energy_j']:.1f} J", file=out)
+    print(f"replay: {summary['replay']}", file=out)
+    return 0
+
+
+def cmd_table1(args: argparse.Namespace, out: IO[str]) -> int:
+    """``omnikick table1``: run the three studies and print the markdown table."""
+    from omnikick.cli import dumps_json
+    from omnikick.optimize.table1 import table1
+
+    result = table1(trials=args.trials, out=args.out, workers=args.workers, study_root=args.study_root,
+                    seed=args.seed, progress=not args.json)
+    if args.json:
+        print(dumps_json({key: result[key] for key in ("rows", "paper", "out")}), file=out)
+    else:
+        print(result["markdown"], file=out, end="")
+    return 0

@@ -1,0 +1,211 @@
+"""``omnikick push``: the largest torso push a forward kick survives, in 4 directions.
+
+For each push direction (a heading in the ground frame: forward 0°, left 90°,
+backward 180°, right −90°), :func:`push_recovery` finds by bisection the largest
+impulse ``J`` [N·s] of a :class:`~omnikick.sim.perturbations.Push` on the torso,
+applied in single support (by default at the start of the ``kick`` phase, over
+50 ms), after which the kick's episode does not count as a fall (DESIGN §5: torso
+tilt > 45° or torso height < 0.20 m until 2 s after the kick).
+
+The search first doubles ``J`` from ``initial_n_s`` until the robot falls (or
+``max_n_s`` is reached), then halves the bracket [survived, fell] until it is
+narrower than ``tolerance_n_s``. It assumes that survival is monotone in ``J``;
+every evaluated impulse and its outcome is returned, so a non-monotone response
+can be seen. For scale: an impulse ``J`` changes the whole robot's momentum by
+``J``, its CoM velocity by ``J / M`` (M ≈ 5.4 kg).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from typing import IO, TYPE_CHECKING, Any
+
+from omnikick.errors import ParameterError
+
+if TYPE_CHECKING:
+    from omnikick.kick.parameters import KickParameters
+
+#: Push headings in the ground frame [deg].
+PUSH_DIRECTIONS_DEG: dict[str, float] = {"forward": 0.0, "backward": 180.0, "left": 90.0, "right": -90.0}
+
+
+@dataclass(frozen=True)
+class PushRecovery:
+    """The outcome of :func:`push_recovery` for one push direction.
+
+    Attributes:
+        direction: ``forward``, ``backward``, ``left`` or ``right``.
+        heading_deg: the push's heading in the ground frame [deg].
+        max_survived_n_s: the largest impulse survived [N·s] (0 if even the smallest tried fell).
+        min_fallen_n_s: the smallest impulse that made the robot fall [N·s], or None if none did up to the cap.
+        evaluations: (impulse [N·s], fell) of every episode run, in order.
+
+    """
+
+    direction: str
+    heading_deg: float
+    max_survived_n_s: float
+    min_fallen_n_s: float | None
+    evaluations: tuple[tuple[float, bool], ...]
+
+
+def push_survived(impulse_n_s: float, heading_deg: float, phase: str = "kick", delay_s: float = 0.0,
+                  duration_s: float = 0.05, kick_direction_deg: float = 0.0, params: KickParameters | None = None,
+                  seed: int = 0, level: float = 0.0) -> bool:
+    """One kick towards ``kick_direction_deg`` with the push; True if the robot did not fall.
+
+    ``level`` adds the other perturbations at that multiple of their defaults (0: none).
+    """
+    from omnikick.kick.planner import KickRequest
+    from omnikick.sim.episode import run_kick
+    from omnikick.sim.perturbations import Perturbations, Push, sim_factory
+
+    push = Push(impulse_n_s, heading_deg, phase, delay_s, duration_s)
+    perturbations = Perturbations().scaled(level).with_push(push)
+    result = run_kick(KickRequest(kick_direction_deg), params, seed=seed, sim_factory=sim_factory(perturbations))
+    return not bool(result.metrics["fell"])
+
+
+def push_recovery(direction: str, phase: str = "kick", delay_s: float = 0.0, duration_s: float = 0.05,
+                  kick_direction_deg: float = 0.0, params: KickParameters | None = None, seed: int = 0,
+                  level: float = 0.0, initial_n_s: float = 1.0, max_n_s: float = 16.0,
+                  tolerance_n_s: float = 0.05) -> PushRecovery:
+    """The largest torso impulse [N·s] in ``direction`` a kick survives (see the module docstring).
+
+    Args:
+        direction: ``forward``, ``backward``, ``left`` or ``right`` (the push's heading in the ground frame).
+        phase: kick phase whose start the push follows (:class:`~omnikick.sim.perturbations.Push`).
+        delay_s: delay from the start of that phase [s].
+        duration_s: push window [s].
+        kick_direction_deg: the kick's direction [deg] (0: a forward kick).
+        params: kick parameters (package defaults if None).
+        seed: simulator seed.
+        level: the other perturbations, a multiple of their defaults (0: none).
+        initial_n_s: first impulse tried [N·s].
+        max_n_s: cap of the search [N·s].
+        tolerance_n_s: width of the final bracket [N·s].
+
+    """
+    if direction not in PUSH_DIRECTIONS_DEG:
+        raise ParameterError(f"push direction {direction!r} is not one of {', '.join(PUSH_DIRECTIONS_DEG)}",
+                             field="direction")
+    for name, value in (("initial_n_s", initial_n_s), ("max_n_s", max_n_s), ("tolerance_n_s", tolerance_n_s)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ParameterError(f"{name} must be a finite impulse > 0 N·s, got {value!r}", field=name)
+    if initial_n_s > max_n_s:
+        raise ParameterError(f"initial_n_s {initial_n_s} N·s exceeds max_n_s {max_n_s} N·s", field="initial_n_s")
+    heading = PUSH_DIRECTIONS_DEG[direction]
+    evaluations: list[tuple[float, bool]] = []
+
+    def fell(impulse: float) -> bool:
+        survived = push_survived(impulse, heading, phase, delay_s, duration_s, kick_direction_deg, params, seed, level)
+        evaluations.append((impulse, not survived))
+        return not survived
+
+    lo, hi = 0.0, initial_n_s
+    while not fell(hi):  # grow the bracket
+        lo = hi
+        if hi >= max_n_s:
+            return PushRecovery(direction, heading, lo, None, tuple(evaluations))
+        hi = min(2.0 * hi, max_n_s)
+    while hi - lo > tolerance_n_s:
+        mid = 0.5 * (lo + hi)
+        if fell(mid):
+            hi = mid
+        else:
+            lo = mid
+    return PushRecovery(direction, heading, lo, hi, tuple(evaluations))
+
+
+def push_recovery_all(directions: Sequence[str] = tuple(PUSH_DIRECTIONS_DEG), workers: int | None = None,
+                      **options: Any) -> list[PushRecovery]:
+    """:func:`push_recovery` for each of ``directions`` (in parallel processes), in the order given."""
+    import os
+
+    from omnikick.stress import map_unordered
+
+    workers = workers or os.cpu_count() or 1
+    results: dict[int, PushRecovery] = {}
+    for index, result in map_unordered(_recovery_job, [(d, options) for d in directions], workers):
+        results[index] = result
+    return [results[i] for i in range(len(directions))]
+
+
+def _recovery_job(direction: str, options: Mapping[str, Any]) -> PushRecovery:
+    return push_recovery(direction, **options)
+
+
+# -- command line ------------------------------------------------------------------------------------
+def _positive(text: str) -> float:
+    from omnikick.cli import finite_float
+
+    value = finite_float(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    from omnikick.cli import finite_float
+
+    value = finite_float(text)
+    if value < 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def _cmd_push(args: argparse.Namespace, out: IO[str]) -> int:
+    from omnikick.cli import dumps_json, format_value
+    from omnikick.kick.parameters import load_parameters
+
+    params = load_parameters(args.params) if args.params else None
+    options = {"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
+               "kick_direction_deg": args.kick_direction, "params": params, "seed": args.seed, "level": args.level,
+               "max_n_s": args.max_impulse, "tolerance_n_s": args.tolerance}
+    results = push_recovery_all(workers=args.workers, **options)
+    if args.json:
+        print(dumps_json({"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
+                          "kick_direction_deg": args.kick_direction, "level": args.level,
+                          "pushes": [asdict(r) for r in results]}), file=out)
+        return 0
+    print(f"largest torso push survived: kick {args.kick_direction:g} deg, push at the start of '{args.phase}' "
+          f"+ {args.delay:g} s over {args.duration:g} s, bracket {args.tolerance:g} N·s", file=out)
+    for r in results:
+        fallen = "none up to the cap" if r.min_fallen_n_s is None else f"{r.min_fallen_n_s:.3f}"
+        print(f"  {r.direction:<8} ({r.heading_deg:+6.1f} deg)  survived {format_value(r.max_survived_n_s):>7} N·s"
+              f"  fell at {fallen} N·s  ({len(r.evaluations)} kicks)", file=out)
+    return 0
+
+
+def add_push_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``push`` subcommand to ``subparsers`` (of ``argparse``); its handler is set as ``handler``."""
+    from omnikick.cli import finite_float
+    from omnikick.kick.phases import Phase
+    from omnikick.stress import count_type
+
+    phases = [p.value for p in Phase if p.single_support]
+    push = subparsers.add_parser(
+        "push", help="largest torso push a forward kick survives, in 4 directions",
+        description="Bisect the impulse of a horizontal push on the torso, applied in single support, that a "
+        "kick survives, for pushes forward, backward, left and right (ground frame).")
+    push.add_argument("--phase", choices=phases, default="kick", help="kick phase the push starts in (default kick)")
+    push.add_argument("--delay", type=_non_negative, default=0.0, metavar="S",
+                      help="delay from the start of the phase [s] (default 0)")
+    push.add_argument("--duration", type=_positive, default=0.05, metavar="S",
+                      help="push duration [s], whole control cycles (default 0.05)")
+    push.add_argument("--kick-direction", type=finite_float, default=0.0, metavar="DEG",
+                      help="kick direction [deg] (default 0, a forward kick)")
+    push.add_argument("--max-impulse", type=_positive, default=16.0, metavar="NS", help="search cap [N·s]")
+    push.add_argument("--tolerance", type=_positive, default=0.05, metavar="NS",
+                      help="width of the final bracket [N·s] (default 0.05)")
+    push.add_argument("--level", type=_non_negative, default=0.0, metavar="X",
+                      help="other perturbations at X times their defaults (default 0: none)")
+    push.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the package defaults")
+    push.add_argument("--seed", type=int, default=0, help="simulator seed, >= 0 (default 0)")
+    push.add_argument("--workers", type=count_type, default=None, metavar="W", help="worker processes (default: all cores)")
+    push.add_argument("--json", action="store_true", help="print one JSON object")
+    push.set_defaults(handler=_cmd_push)
+    return push  # type: ignore[no-any-return]

@@ -1,0 +1,83 @@
+"""Plausibility check of one tick's sensor readings, before the engine uses them.
+
+Pure (numpy only, no simulator): :func:`guard_sensors` returns readings of the
+shapes of :class:`~omnikick.interface.SensorReadings` in which every value a
+working sensor cannot produce is replaced by NaN. The engine already treats NaN
+as "no measurement" (the observer then runs on the model alone, and
+:func:`~omnikick.balance.zmp.fsr_zmp` drops the sensor), so the guard turns
+*implausible* readings into *missing* ones:
+
+* an FSR outside ``[0, fsr_max_n]`` (the NAO's FSRs read 0–25 N) or not finite →
+  that sensor NaN; an FSR array of the wrong shape → 4 NaNs;
+* joint angles of the wrong shape, not finite, or more than
+  :data:`JOINT_SLACK_RAD` outside a joint's limits → all 26 NaN (one bad encoder
+  makes the leg's forward kinematics, and so the CoM measurement, meaningless);
+* gyrometer, accelerometer and tilt of the wrong shape or not finite → NaN.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from omnikick.interface import SensorReadings
+from omnikick.robot.nao import RobotModel
+
+#: Slack beyond a joint's limits that an encoder reading may show (servo overshoot, calibration) [rad].
+JOINT_SLACK_RAD = 0.1
+
+
+def _vector(value: object, size: int) -> np.ndarray:
+    """``value`` as a float array of shape (size,), or NaNs if it has another shape or is not numeric."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return np.full(size, np.nan)
+    if array.shape != (size,):
+        return np.full(size, np.nan)
+    return array.copy()
+
+
+class SensorGuard:
+    """:func:`guard_sensors` with the robot's limits read once (the engine calls it every tick)."""
+
+    def __init__(self, robot: RobotModel) -> None:
+        self.lower = robot.lower_limits_rad - JOINT_SLACK_RAD
+        self.upper = robot.upper_limits_rad + JOINT_SLACK_RAD
+        self.fsr_max_n = robot.fsr_max_n
+
+    def __call__(self, sensors: SensorReadings) -> SensorReadings:
+        return _guard(sensors, self.lower, self.upper, self.fsr_max_n)
+
+
+def guard_sensors(sensors: SensorReadings, robot: RobotModel) -> SensorReadings:
+    """``sensors`` with implausible values replaced by NaN (see the module docstring); the input is not changed."""
+    return SensorGuard(robot)(sensors)
+
+
+def _guard(sensors: SensorReadings, lower: np.ndarray, upper: np.ndarray, fsr_max_n: float) -> SensorReadings:
+    q = _vector(sensors.joint_positions_rad, len(lower))
+    if not (np.all(np.isfinite(q)) and np.all(q >= lower) and np.all(q <= upper)):
+        q[:] = np.nan
+    fsr = []
+    for reading in (sensors.fsr_left_n, sensors.fsr_right_n):
+        f = _vector(reading, 4)
+        with np.errstate(invalid="ignore"):
+            f[~((f >= 0.0) & (f <= fsr_max_n))] = np.nan
+        fsr.append(f)
+    time_s = float(sensors.time_s) if isinstance(sensors.time_s, int | float) else math.nan
+    return SensorReadings(
+        time_s=time_s,
+        joint_positions_rad=q,
+        fsr_left_n=fsr[0],
+        fsr_right_n=fsr[1],
+        gyro_radps=_finite_or_nan(_vector(sensors.gyro_radps, 3)),
+        accel_mps2=_finite_or_nan(_vector(sensors.accel_mps2, 3)),
+        torso_roll_pitch_rad=_finite_or_nan(_vector(sensors.torso_roll_pitch_rad, 2)),
+    )
+
+
+def _finite_or_nan(v: np.ndarray) -> np.ndarray:
+    v[~np.isfinite(v)] = np.nan
+    return v

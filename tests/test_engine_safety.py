@@ -1,0 +1,230 @@
+"""The engine never emits an unsafe command, whatever it is fed (issue 5, item 4).
+
+Property tests (hypothesis): after ``start(KickRequest(direction))`` the engine is
+fed a whole kick's worth of sensor readings — a nominal stream (the joints read
+back as commanded, the weight on the support foot in single support) into which
+random corruptions are injected: NaN, ±inf, huge values, arrays of the wrong
+shape or missing, sudden jumps. Every command must be finite, within the joint
+limits, within the speed limits of the previous command, with both
+HipYawPitch equal, and the kick must still end. With ``zmp_feedback_gain = 0``
+(the shipped default) the sensors do not enter the command at all, so the
+properties are also checked with the feedback on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from functools import cache
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from omnikick.errors import OutOfReachError, ParameterError
+from omnikick.interface import JointCommand, SensorReadings
+from omnikick.kick.engine import KickEngine
+from omnikick.kick.parameters import default_parameters, with_overrides
+from omnikick.kick.planner import KickRequest
+from omnikick.robot.nao import JOINT_INDEX, JOINT_NAMES
+from omnikick.sensor_guard import guard_sensors
+
+SINGLE_SUPPORT = frozenset({"lift", "retract", "kick", "return", "put_down"})
+DIRECTIONS_DEG = (0.0, 40.0, 90.0, -120.0, 180.0)  # a few, so the planner's kick limits stay cached
+FEEDBACK_GAINS = (0.0, 0.5)
+FIELDS = ("joint_positions_rad", "fsr_left_n", "fsr_right_n", "gyro_radps", "accel_mps2", "torso_roll_pitch_rad",
+          "time_s")
+KINDS = ("fill", "element", "wrong_shape", "missing", "jump")
+SPEED_TOLERANCE_RAD = 1e-9
+SAFETY = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+Corruption = tuple[int, int, str, str, float, int]  # start tick, ticks, field, kind, value, element
+Feed = Callable[[int, SensorReadings], SensorReadings]
+
+
+@cache
+def engine(gain: float) -> KickEngine:
+    return KickEngine(None, with_overrides(default_parameters(), {"balance.zmp_feedback_gain": gain}))
+
+
+def nominal(engine_: KickEngine, tick: int, command: JointCommand, kick_side: str) -> SensorReadings:
+    """Joints read back as commanded; 6 N per FSR in double support, 12 N on the support foot in single support."""
+    left, right = np.full(4, 6.0), np.full(4, 6.0)
+    if command.phase in SINGLE_SUPPORT:
+        kick, support = (left, right) if kick_side == "left" else (right, left)
+        kick[:] = 0.0
+        support[:] = 12.0
+    return SensorReadings(tick * engine_.dt, command.positions_rad.copy(), left, right)
+
+
+def corrupt(reading: SensorReadings, field: str, kind: str, value: float, element: int) -> None:
+    """Damage one field of ``reading`` in place."""
+    current = getattr(reading, field)
+    if field == "time_s":
+        reading.time_s = value if kind != "missing" else None  # type: ignore[assignment]
+        return
+    array = np.atleast_1d(np.array(current if current is not None else np.nan, dtype=float))
+    if array.size == 0:  # an earlier corruption emptied the field: put one value in it
+        array = np.array([value])
+    if kind == "fill":
+        array[:] = value
+    elif kind == "element":
+        array[element % array.size] = value
+    elif kind == "wrong_shape":
+        array = np.full(element % (array.size + 3) if element % (array.size + 3) != array.size else 0, value)
+    elif kind == "missing":
+        setattr(reading, field, None)
+        return
+    elif kind == "jump":
+        array = array + (value if math.isfinite(value) else 3.0)
+    setattr(reading, field, array)
+
+
+def run_kick_open(engine_: KickEngine, direction_deg: float, corruptions: Sequence[Corruption],
+                  feed: Feed | None = None) -> list[JointCommand]:
+    """All commands of one kick with the corrupted nominal stream; ``feed`` may transform each reading."""
+    plan = engine_.start(KickRequest(direction_deg))
+    assert engine_.timeline is not None
+    ticks = int(math.ceil(engine_.timeline.total_s / engine_.dt)) + 5
+    previous = JointCommand(engine_.stand_q.copy(), np.ones(len(JOINT_NAMES)), "idle")
+    commands = [previous]
+    for tick in range(ticks):
+        reading = nominal(engine_, tick, previous, plan.kick_side)
+        for start, length, field, kind, value, element in corruptions:
+            if start <= tick < start + length:
+                corrupt(reading, field, kind, value, element)
+        if feed is not None:
+            reading = feed(tick, reading)
+        previous = engine_.step(reading)
+        commands.append(previous)
+        if previous.done:
+            break
+    return commands
+
+
+def assert_safe(engine_: KickEngine, commands: Sequence[JointCommand]) -> None:
+    lower, upper = engine_.robot.lower_limits_rad, engine_.robot.upper_limits_rad
+    max_step = engine_.robot.max_speeds_radps * engine_.dt + SPEED_TOLERANCE_RAD
+    for k in range(1, len(commands)):
+        q, q_prev = commands[k].positions_rad, commands[k - 1].positions_rad
+        assert q.shape == (len(JOINT_NAMES),)
+        assert np.all(np.isfinite(q)), f"tick {k}: non-finite target {q}"
+        assert np.all(q >= lower) and np.all(q <= upper), f"tick {k}: target outside the joint limits"
+        over = np.abs(q - q_prev) - max_step
+        assert np.all(over <= 0.0), f"tick {k}: {JOINT_NAMES[int(np.argmax(over))]} exceeds its speed limit"
+        assert q[JOINT_INDEX["RHipYawPitch"]] == q[JOINT_INDEX["LHipYawPitch"]], f"tick {k}: HipYawPitch differ"
+        assert np.all(np.isfinite(commands[k].stiffness))
+    assert commands[-1].done, "the kick did not end"
+
+
+values = st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, 1e308, 0.0]),
+                   st.floats(-1e6, 1e6, allow_nan=False))
+corruptions = st.lists(st.tuples(st.integers(0, 360), st.integers(1, 60), st.sampled_from(FIELDS),
+                                 st.sampled_from(KINDS), values, st.integers(0, 30)), max_size=6)
+
+
+@SAFETY
+@given(direction=st.sampled_from(DIRECTIONS_DEG), gain=st.sampled_from(FEEDBACK_GAINS), damage=corruptions)
+def test_commands_stay_safe_whatever_the_sensors_say(direction: float, gain: float,
+                                                     damage: list[Corruption]) -> None:
+    e = engine(gain)
+    assert_safe(e, run_kick_open(e, direction, damage))
+
+
+@SAFETY
+@given(direction=st.sampled_from(DIRECTIONS_DEG), gain=st.sampled_from(FEEDBACK_GAINS),
+       seed=st.integers(0, 2**32 - 1))
+def test_commands_stay_safe_on_random_garbage(direction: float, gain: float, seed: int) -> None:
+    """Every field of every reading drawn at random, many of them non-finite or of a wrong shape."""
+    rng = np.random.default_rng(seed)
+    specials = np.array([np.nan, np.inf, -np.inf, 1e300, -1e300])
+
+    def garbage(tick: int, reading: SensorReadings) -> SensorReadings:
+        def draw(size: int) -> np.ndarray | None:
+            choice = rng.integers(4)
+            if choice == 0:
+                return None
+            n = size if choice < 3 else int(rng.integers(0, 30))
+            out = rng.normal(0.0, 10.0 ** rng.integers(-2, 6), n)
+            mask = rng.random(n) < 0.3
+            out[mask] = rng.choice(specials, int(mask.sum()))
+            return out
+        return SensorReadings(float(rng.choice([tick * 0.01, np.nan, -1e9])), draw(26), draw(4), draw(4),  # type: ignore[arg-type]
+                              draw(3), draw(3), draw(2))
+
+    e = engine(gain)
+    assert_safe(e, run_kick_open(e, direction, [], feed=garbage))
+
+
+def test_no_sensors_at_all_falls_back_to_the_model() -> None:
+    """All readings NaN: with the feedback on, the engine runs the plan exactly as with the feedback off."""
+    def dead(tick: int, reading: SensorReadings) -> SensorReadings:
+        return SensorReadings(math.nan, np.full(26, np.nan), np.full(4, np.nan), np.full(4, np.nan))
+
+    with_feedback = run_kick_open(engine(0.5), 0.0, [], feed=dead)
+    open_loop = run_kick_open(engine(0.0), 0.0, [])
+    assert len(with_feedback) == len(open_loop)
+    for a, b in zip(with_feedback, open_loop, strict=True):
+        np.testing.assert_allclose(a.positions_rad, b.positions_rad, atol=1e-12)
+
+
+def _out_of_range_fsr(value: float) -> Feed:
+    """The support foot's FSRs read ``value`` during 10 ticks of single support (the kick phase)."""
+    def feed(tick: int, reading: SensorReadings) -> SensorReadings:
+        if 150 <= tick < 160:
+            reading.fsr_right_n = np.array([value, value, 0.0, 0.0])
+        return reading
+    return feed
+
+
+def test_out_of_range_fsr_is_treated_as_missing() -> None:
+    """A reading no FSR can produce (1e300 N) must act like no reading (NaN), not steer the balance."""
+    e = engine(0.5)
+    impossible = run_kick_open(e, 0.0, [], feed=_out_of_range_fsr(1e300))
+    missing = run_kick_open(e, 0.0, [], feed=_out_of_range_fsr(math.nan))
+    for a, b in zip(impossible, missing, strict=True):
+        np.testing.assert_allclose(a.positions_rad, b.positions_rad, atol=1e-12)
+
+
+def test_guard_sensors_keeps_plausible_readings() -> None:
+    e = engine(0.0)
+    reading = SensorReadings(0.5, e.stand_q.copy(), np.array([1.0, 2.0, 3.0, 25.0]), np.zeros(4),
+                             np.array([0.1, -0.2, 0.0]), np.array([0.0, 0.0, 9.81]), np.array([0.01, 0.0]))
+    out = guard_sensors(reading, e.robot)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(out, name), getattr(reading, name))
+    broken = SensorReadings(0.5, e.stand_q + 3.0, np.array([1.0, -1.0, np.inf, 26.0]), None,  # type: ignore[arg-type]
+                            np.zeros(2), np.array([0.0, np.nan, 9.81]))
+    out = guard_sensors(broken, e.robot)
+    assert np.all(np.isnan(out.joint_positions_rad))
+    np.testing.assert_array_equal(np.isnan(out.fsr_left_n), [False, True, True, True])
+    assert out.fsr_right_n.shape == (4,) and np.all(np.isnan(out.fsr_right_n))
+    assert out.gyro_radps.shape == (3,) and np.all(np.isnan(out.gyro_radps))
+    np.testing.assert_array_equal(np.isnan(out.accel_mps2), [False, True, False])
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(direction=st.floats(-720.0, 720.0, allow_nan=False, allow_infinity=False),
+       ball=st.none() | st.tuples(st.floats(-0.4, 0.4), st.floats(-0.4, 0.4)),
+       foot=st.sampled_from(["left", "right", "auto"]))
+def test_valid_requests_plan_or_raise_a_typed_error(direction: float, ball: tuple[float, float] | None,
+                                                    foot: str) -> None:
+    e = engine(0.0)
+    try:
+        plan = e.start(KickRequest(direction, ball, foot))  # type: ignore[arg-type]
+    except (OutOfReachError, ParameterError) as error:
+        assert str(error)
+        if isinstance(error, OutOfReachError):
+            assert error.distance_m > 0.0
+        return
+    assert plan.kick_side in ("left", "right")
+    assert np.all(np.isfinite(plan.ball_xy_m))
+    assert foot == "auto" or plan.kick_side == foot
+
+
+@pytest.mark.parametrize("direction", [math.nan, math.inf, -math.inf, "90", None])
+def test_non_finite_or_non_numeric_direction_is_a_parameter_error(direction: object) -> None:
+    with pytest.raises(ParameterError, match="direction") as info:
+        KickRequest(direction)  # type: ignore[arg-type]
+    assert info.value.field == "direction_deg"

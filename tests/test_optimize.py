@@ -1,0 +1,271 @@
+"""Parameter optimization (issue 4): spaces, CMA-ES studies, resume after a kill, Dask, CLI round trip.
+
+The studies here are small: the synthetic objectives (no simulation) carry the
+machinery tests; one real study of a dozen kick episodes on 2 workers checks
+that CMA-ES improves a deliberately poor seed and that its best parameters
+replay to the same distance through ``omnikick kick --params``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from omnikick import cli
+from omnikick.errors import OmnikickError, ParameterError
+from omnikick.kick.parameters import default_parameters, with_overrides
+from omnikick.optimize import cli_commands
+from omnikick.optimize.objectives import (
+    OBJECTIVES,
+    ROBUST_BALL_OFFSET_M,
+    SYNTHETIC_OPTIMUM,
+    get_objective,
+    robust_ball_offset,
+)
+from omnikick.optimize.spaces import SPACES, get_space
+from omnikick.optimize.study import (
+    JOURNAL_FILE,
+    StudyConfig,
+    _folder_lock,
+    evals_to_fraction,
+    pareto_front,
+    repair_journal,
+    run_study,
+)
+from omnikick.optimize.table1 import PAPER_TABLE1, Table1Row, format_table1
+
+optuna = pytest.importorskip("optuna")
+
+
+def _trial_states(study_dir: Path) -> dict[str, int]:
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(study_dir / JOURNAL_FILE)))
+    study = optuna.load_study(study_name="omnikick", storage=storage)
+    counts: dict[str, int] = {}
+    for trial in study.get_trials(deepcopy=False):
+        counts[trial.state.name] = counts.get(trial.state.name, 0) + 1
+    return counts
+
+
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (Linux /proc), e.g. a study's pool workers and resource tracker."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _assert_exit(pids: list[int], timeout_s: float) -> None:
+    """Wait until every process of ``pids`` has exited (gone or a zombie); kill and fail otherwise."""
+    deadline = time.monotonic() + timeout_s
+    alive = list(pids)
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [p for p in alive if Path(f"/proc/{p}/stat").exists()
+                 and Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"]
+    for p in alive:
+        os.kill(p, signal.SIGKILL)
+    assert not alive, f"processes {alive} outlived their killed parent"
+
+
+# -- spaces and objectives -----------------------------------------------------------------------
+def test_spaces_map_vectors_onto_named_fields() -> None:
+    base = default_parameters()
+    run2 = get_space("run2")
+    params = run2.to_parameters([0.4, 0.3, 0.2], base)
+    assert (params.kick.duration_s, params.kick.percent) == (0.4, 0.3)
+    assert (params.kick.via_x, params.kick.via_y, params.kick.via_z) == (0.2, 0.2, 0.2)  # one via scalar
+    run3 = get_space("run3")
+    assert run3.names == ("kick.duration_s", "kick.percent", "kick.via_x", "kick.via_y", "kick.via_z")
+    assert run3.to_parameters(run3.vector(params), base) == params  # vector <-> parameters round trip
+    full = get_space("full")
+    assert {"foot.retraction_m", "foot.follow_through_m", "foot.lift_height_m", "limits.margin_m",
+            "balance.zmp_offset_x_m"} <= set(full.names)
+    assert get_space("run1").bounds.tolist() == [[0.12, 1.5], [0.1, 0.9]]
+    with pytest.raises(ParameterError, match="kick.duration_s = 9.0 is out of range"):
+        run3.to_parameters({"kick.duration_s": 9.0, "kick.percent": 0.5, "kick.via_x": 0.5, "kick.via_y": 0.5,
+                            "kick.via_z": 0.5}, base)
+
+
+def test_unknown_space_and_objective_are_errors_listing_the_valid_ones() -> None:
+    with pytest.raises(ParameterError, match="valid spaces: run1, run2, run3, full"):
+        get_space("run4")
+    with pytest.raises(ParameterError, match="valid objectives: distance, accuracy, fast, efficient, pareto"):
+        get_objective("longest")
+    # the CLI repeats the names so that building its parser stays cheap; they must agree
+    assert cli_commands.SPACE_NAMES == tuple(SPACES)
+    assert cli_commands.OBJECTIVE_NAMES == tuple(OBJECTIVES)
+
+
+def test_penalties_and_robust_offsets() -> None:
+    clean = {"ball_distance_m": 2.5, "fell": False, "ground_strike": False, "kick_duration_s": 3.0, "energy_j": 60.0,
+             "direction_error_deg": 2.0}
+    distance = get_objective("distance").score
+    assert distance(clean) == (2.5,)
+    assert distance({**clean, "fell": True})[0] < 0.0 < distance({**clean, "ball_distance_m": 0.01})[0]
+    assert distance({**clean, "fell": True})[0] < distance({**clean, "ground_strike": True})[0]
+    fast = get_objective("fast").score
+    assert fast({**clean, "ball_distance_m": 0.2})[0] > fast(clean)[0]  # not kicking is not fast
+    offsets = np.array([robust_ball_offset(7, k) for k in range(1, 200)])
+    assert np.all(np.linalg.norm(offsets, axis=1) <= ROBUST_BALL_OFFSET_M + 1e-12)
+    assert np.linalg.norm(offsets, axis=1).max() > 0.8 * ROBUST_BALL_OFFSET_M
+    assert np.array_equal(robust_ball_offset(7, 3), robust_ball_offset(7, 3))
+    assert not robust_ball_offset(0, 0).any()
+
+
+def test_robust_episodes_move_the_simulated_ball_not_the_plan() -> None:
+    from omnikick.optimize.objectives import _offset_ball_simulation
+
+    seen = {}
+
+    def factory(robot: object, **kwargs: object) -> str:
+        seen.update(kwargs, robot=robot)
+        return "sim"
+
+    assert _offset_ball_simulation((0.004, -0.003), factory, "nao", control_dt_s=0.01, ball_xy=(0.21, 0.045),
+                                   seed=3) == "sim"
+    assert seen["ball_xy"] == pytest.approx((0.214, 0.042)) and seen["seed"] == 3 and seen["robot"] == "nao"
+
+
+def test_summary_helpers() -> None:
+    assert evals_to_fraction([0.1, 0.5, 0.96, 0.9, 1.0], maximize=True) == 3
+    assert evals_to_fraction([5.0, 3.0, 2.05, 2.0], maximize=False) == 3
+    points = [(2.0, 3.0, 60.0), (2.5, 3.5, 70.0), (1.0, 4.0, 80.0), (2.5, 3.0, 60.0)]
+    assert pareto_front(points, ("maximize", "minimize", "minimize")) == [3]
+    ours = [Table1Row("Seed", 0, 0.1, 0, 1180, 0.5, 0.5, 0.5, 0.5), Table1Row("1", 2, 0.3, 20, 800, 0.6, 0.5, 0.5, 0.5, 7)]
+    text = format_table1(ours, trials=20)
+    assert "| Run | Dimensions | Distance (m) | Num. Eval. | Evals to 95 % | Time (ms) | Percent |" in text
+    assert "| 1 | 2 | 2.124 | 6516 |" in text and "+200 %" in text and "+6 %" in text
+    assert PAPER_TABLE1[3].distance_m == 2.696 and PAPER_TABLE1[3].evaluations == 320
+
+
+# -- studies on synthetic objectives -------------------------------------------------------------
+def test_cmaes_improves_a_synthetic_quadratic(tmp_path: Path) -> None:
+    summary = run_study(StudyConfig("run3", 40, tmp_path / "study", objective="_quadratic", workers=1,
+                                    progress=False))
+    seed, best = summary["seed_distance_m"], summary["best_distance_m"]
+    assert summary["trials_completed"] == 40
+    assert best - seed > 0.5 * (1.0 - seed)  # closes more than half of the gap to the optimum (1.0)
+    found = summary["best_params"]
+    assert abs(found["kick.via_x"] - SYNTHETIC_OPTIMUM["kick.via_x"]) < abs(0.5 - SYNTHETIC_OPTIMUM["kick.via_x"])
+    assert summary["evals_to_95pct"] is not None and 1 <= summary["evals_to_95pct"] <= 40
+    assert (tmp_path / "study" / "summary.json").exists()
+
+
+def test_resume_after_kill(tmp_path: Path) -> None:
+    study_dir, trials = tmp_path / "killed", 30
+    script = textwrap.dedent(f"""
+        from pathlib import Path
+        from omnikick.optimize.study import StudyConfig, run_study
+        run_study(StudyConfig("run2", {trials}, Path({str(study_dir)!r}), objective="_quadratic_slow",
+                              workers=2, progress=False))
+    """)
+    process = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            time.sleep(0.2)
+            if (study_dir / JOURNAL_FILE).exists() and _trial_states(study_dir).get("COMPLETE", 0) >= 8:
+                break
+        assert process.poll() is None, process.stderr.read().decode() if process.stderr else ""
+        workers = _children(process.pid)
+        os.kill(process.pid, signal.SIGKILL)
+        process.wait(timeout=10)
+        _assert_exit(workers, timeout_s=10.0)  # the pool's worker processes do not outlive the study
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    before = _trial_states(study_dir)
+    assert 8 <= before.get("COMPLETE", 0) < trials
+    assert before.get("RUNNING", 0) >= 1  # the kill left trials in flight
+    with open(study_dir / JOURNAL_FILE, "ab") as journal:  # and, say, a record cut short
+        journal.write(b'{"op_code": 5, "worker_id": "x", "trial_')
+    summary = run_study(StudyConfig("run2", trials, study_dir, objective="_quadratic_slow", workers=1,
+                                    progress=False))
+    after = _trial_states(study_dir)
+    assert summary["trials_completed"] == after["COMPLETE"] == trials
+    assert after.get("RUNNING", 0) == 0 and after.get("WAITING", 0) == 0
+    assert len(summary["trials_requeued_on_resume"]) == before["RUNNING"]
+    assert after.get("FAIL", 0) == before.get("FAIL", 0) + before["RUNNING"]
+    assert repair_journal(study_dir / JOURNAL_FILE) == 0
+
+
+def test_study_folder_is_locked_and_config_checked(tmp_path: Path) -> None:
+    study_dir = tmp_path / "s"
+    study_dir.mkdir()
+    with _folder_lock(study_dir), pytest.raises(OmnikickError, match="in use"):
+        run_study(StudyConfig("run1", 3, study_dir, objective="_quadratic", workers=1, progress=False))
+    run_study(StudyConfig("run1", 3, study_dir, objective="_quadratic", workers=1, progress=False))
+    with pytest.raises(OmnikickError, match="started with space = 'run1'"):
+        run_study(StudyConfig("run2", 3, study_dir, objective="_quadratic", workers=1, progress=False))
+
+
+def test_dask_path_runs_trials_on_a_local_cluster(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, processes=False, threads_per_worker=2, dashboard_address=None,
+                                  host="127.0.0.1", protocol="tcp", scheduler_port=0) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")  # a real address on loopback
+        summary = run_study(StudyConfig("run3", 10, tmp_path / "dask", objective="_quadratic",
+                                        dask_address=cluster.scheduler_address, progress=False))
+        ran = cluster.scheduler.task_prefixes["evaluate"].state_counts["memory"]
+    assert summary["trials_completed"] == 10 and summary["backend"] == "dask"
+    assert ran == 10  # every evaluation went through the cluster
+    assert summary["best_distance_m"] >= summary["seed_distance_m"]
+
+
+# -- the real kick -------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def real_study(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """run1 from the paper's T = 1.18 s (which barely moves the ball here), 12 trials on 2 workers."""
+    study_dir = tmp_path_factory.mktemp("real") / "run1"
+    seed = with_overrides(default_parameters(), {"kick.duration_s": 1.18})
+    return run_study(StudyConfig("run1", 12, study_dir, workers=2, params=seed, progress=False))
+
+
+def test_study_on_the_real_kick_improves_on_a_poor_seed(real_study: dict) -> None:
+    assert real_study["trials_completed"] == 12 and real_study["trials_running"] == 0
+    assert real_study["best_distance_m"] > real_study["seed_distance_m"] + 0.05
+    assert not real_study["best_metrics"]["fell"] and not real_study["best_metrics"]["ground_strike"]
+
+
+def test_best_parameters_replay_through_omnikick_kick(real_study: dict, capsys: pytest.CaptureFixture[str]) -> None:
+    capsys.readouterr()
+    code = cli.main(["kick", "--direction", "0", "--params", real_study["best_params_file"], "--seed", "0", "--json"])
+    assert code == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["ball_distance_m"] == real_study["best_distance_m"]  # deterministic: bit for bit
+
+
+# -- command line --------------------------------------------------------------------------------
+def test_cli_unknown_space_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    code = cli.main(["optimize", "--space", "run9", "--trials", "3"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "valid spaces: run1, run2, run3, full" in err and "run9" in err
+
+
+def test_cli_optimize_json_keys(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(cli_commands, "OBJECTIVE_NAMES", (*cli_commands.OBJECTIVE_NAMES, "_quadratic"))
+    code = cli.main(["optimize", "--space", "run1", "--trials", "5", "--workers", "1", "--objective", "_quadratic",
+                     "--study", str(tmp_path / "cli"), "--json"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert list(summary)[:4] == ["seed_distance_m", "best_distance_m", "trials_completed", "best_params_file"]
+    assert summary["trials_completed"] == 5 and Path(summary["best_params_file"]).exists()
+    assert math.isfinite(summary["best_distance_m"])
