@@ -7,8 +7,10 @@ outputs. Per tick (DESIGN §2, §3):
    and the previewed ZMP reference;
 2. the observer (Kalman filter, :mod:`omnikick.balance.observer`) fuses the CoM
    from forward kinematics of the measured joints with the FSR ZMP (paper eq. 5);
-3. the preview controller (paper §3.2) advances the planned CoM, partly fed back
-   with the observer's estimate (``balance.zmp_feedback_gain``);
+3. the preview controller (paper §3.2) advances the planned CoM on a reference
+   corrected, at planning time, for the whole-body ZMP of the planned motion; the
+   balance feedback (:meth:`KickEngine._feedback`, ``balance.zmp_feedback_gain``)
+   offsets it from the observer's CoM and the measured ZMP;
 4. the CoM placement (``exact`` or ``two-link``, paper §4) finds the torso
    position, upright at the stand height, that puts the CoM there;
 5. analytic leg IK for the kick leg (which sets the shared HipYawPitch) and the
@@ -45,7 +47,8 @@ from omnikick.trajectory.via_spline import ViaPointTrajectory
 _HYP_L = JOINT_INDEX["LHipYawPitch"]
 _HYP_R = JOINT_INDEX["RHipYawPitch"]
 _EYE = np.eye(3)
-MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction of the reference
+MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction and of the feedback offset [m]
+FEEDBACK_COM_GAIN = 1.2  # k_c / ω of the balance feedback (stability needs k_c > ω)
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,7 @@ class KickEngine:
         self._const = np.zeros(0, dtype=bool)
         self._two_link: TwoLinkModel | None = None
         self._tick = 0
+        self._delta = np.zeros(2)
         self._torso = self.stand.torso_xyz.copy()
         self._set_command(self.stand_q.copy())
         self.last: Telemetry | None = None
@@ -146,6 +150,7 @@ class KickEngine:
             run[k] = run[k + 1] + 1 if same[k] else 0
         self._const = run[: len(self._zref)] >= n_prev
         self._tick = 0
+        self._delta = np.zeros(2)
         self.preview.reset(self.stand_com_g[:2])
         self.observer.reset(self.stand_com_g[:2])
         self._torso = self.stand.torso_xyz.copy()
@@ -305,23 +310,13 @@ class KickEngine:
         self.observer.predict(self.preview.jerk_xy)
         self.observer.update(com_meas, zmp_meas)
 
-        # 3. ZMP feedback: the plan's CoM acceleration is pulled towards the one that
-        # explains the observer's ZMP, c̈ = (c − p) g / z_c (cart-table, eq. 7); the preview
-        # gains then steer the ZMP back to the reference. Only in single support with the
-        # kick foot off the floor: there the ZMP is the support foot's alone.
-        gain = self.params.balance.zmp_feedback_gain
-        kick_fsr = sensors.fsr_left_n if plan.kick_side == "left" else sensors.fsr_right_n
-        if gain > 0.0 and phase.single_support and zmp_meas is not None and float(np.sum(kick_fsr)) < 2.0:
-            x = self.preview.state.copy()
-            b = self.params.balance
-            implied = (x[0] - self.observer.zmp_xy) * self.robot.gravity_mps2 / b.com_height_m
-            x[2] += gain * (implied - x[2])
-            self.preview.set_state(x)
+        # 3. preview controller (feedforward), then the balance feedback on its CoM target
+        planned_now = self.preview.com_xy  # the plan at the instant the observer estimates
         if self._const[k]:
             self.preview.step_constant(zref)
         else:
             self.preview.step(self._zref[k + 1: k + 1 + self.gains.n_preview])
-        com_target = self.preview.com_xy
+        com_target = self.preview.com_xy + self._feedback(planned_now, zdesired, zmp_meas)
 
         # 4.–5. CoM placement and leg IK
         psi = float(self._psi[min(k, len(self._psi) - 1)])
@@ -335,6 +330,28 @@ class KickEngine:
         self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
         return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
+
+    def _feedback(self, com_planned: np.ndarray, zmp_desired: np.ndarray, zmp_meas: np.ndarray | None) -> np.ndarray:
+        """Offset (2,) [m] of the CoM target from the balance feedback (``balance.zmp_feedback_gain``).
+
+        The CoM–ZMP law for position-controlled humanoids (Choi et al., IEEE T-RO 2007),
+        ``ċ_cmd = ċ_plan + k_c (c_plan − ĉ) + k_p (p − p_des)`` with ``0 < k_p < ω < k_c``
+        (ω = √(g / z_c)), integrated as an offset δ of the planned CoM: a ZMP ahead of
+        its desired place moves the CoM target towards it (which pulls the ZMP back), and
+        the CoM error term keeps δ from running away. ĉ is the observer's CoM estimate
+        (FK of the encoders fused with the FSR ZMP; the model alone when the sensors are
+        unusable, so the CoM term vanishes); p the FSR ZMP, and without one the ZMP term
+        is left out. δ is bounded by ``MAX_COMPENSATION_M``.
+        """
+        gain = self.params.balance.zmp_feedback_gain
+        if gain <= 0.0:
+            return self._delta
+        omega = math.sqrt(self.robot.gravity_mps2 / self.params.balance.com_height_m)
+        rate = FEEDBACK_COM_GAIN * omega * (com_planned - self.observer.com_xy)
+        if zmp_meas is not None:
+            rate = rate + gain * omega * (zmp_meas - zmp_desired)
+        self._delta = np.clip(self._delta + self.dt * rate, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)
+        return self._delta
 
     def _measure(self, sensors: SensorReadings, support: Side) -> tuple[np.ndarray | None, np.ndarray | None]:
         """CoM (2,) and FSR ZMP (2,) in G from the sensors; None where the readings are unusable."""

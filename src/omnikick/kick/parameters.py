@@ -127,7 +127,7 @@ class BalanceParams(_Section):
         kalman_com_noise_m: Measurement noise of the observer's CoM [m].
         kalman_zmp_noise_m: Measurement noise of the observer's ZMP [m].
         kalman_jerk_noise_mps3: Process noise, CoM jerk [m/s³].
-        zmp_feedback_gain: Fraction of the measured ZMP error fed back [-].
+        zmp_feedback_gain: ZMP gain k_p of the CoM–ZMP balance feedback as a fraction of ω = √(g/z_c) [-]; 0 = open loop.
         multibody_compensation: Fraction of the whole-body ZMP deviation from the
             cart-table model (mostly the swinging leg) subtracted from the preview
             reference at planning time [-]; 0 is the paper's plain cart-table method.
