@@ -48,7 +48,24 @@ class SensorGuard:
         self.fsr_max_n = robot.fsr_max_n
 
     def __call__(self, sensors: SensorReadings) -> SensorReadings:
+        if self._plausible(sensors):  # the usual case, checked cheaply: pass the readings through
+            return sensors
         return _guard(sensors, self.lower, self.upper, self.fsr_max_n)
+
+    def _plausible(self, s: SensorReadings) -> bool:
+        arrays = (s.joint_positions_rad, s.fsr_left_n, s.fsr_right_n, s.gyro_radps, s.accel_mps2,
+                  s.torso_roll_pitch_rad)
+        shapes = (self.lower.shape, (4,), (4,), (3,), (3,), (2,))
+        for a, shape in zip(arrays, shapes, strict=True):
+            if not isinstance(a, np.ndarray) or a.shape != shape or a.dtype != np.float64:
+                return False
+        q = s.joint_positions_rad
+        fsr = np.concatenate((s.fsr_left_n, s.fsr_right_n))
+        return bool(isinstance(s.time_s, int | float) and math.isfinite(s.time_s)
+                    and (q >= self.lower).all() and (q <= self.upper).all()
+                    and (fsr >= 0.0).all() and (fsr <= self.fsr_max_n).all()
+                    and np.isfinite(s.gyro_radps).all() and np.isfinite(s.accel_mps2).all()
+                    and np.isfinite(s.torso_roll_pitch_rad).all())
 
 
 def guard_sensors(sensors: SensorReadings, robot: RobotModel) -> SensorReadings:

@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from omnikick.balance.preview import cart_table_model
 from omnikick.balance.zmp import GRAVITY_MPS2
+from omnikick._jit import jit
 from omnikick.errors import ParameterError
 
 FloatArray = npt.NDArray[np.float64]
@@ -140,12 +141,41 @@ class ComKalmanFilter:
             z = _usable(measurement)
             if z is None:
                 continue
-            ph = self._p @ h  # P hᵀ, (3,)
-            gain = ph / (float(h @ ph) + r)  # (3,)
-            self._x = self._x + np.outer(gain, z - h @ self._x)
-            i_kh = np.eye(3) - np.outer(gain, h)
-            p = i_kh @ self._p @ i_kh.T + r * np.outer(gain, gain)  # Joseph form keeps P symmetric PSD
-            self._p = 0.5 * (p + p.T)
+            _scalar_update(self._x, self._p, h, z, r)
+
+
+@jit
+def _scalar_update(x: np.ndarray, p: np.ndarray, h: np.ndarray, z: np.ndarray, r: float) -> None:
+    """One scalar Kalman update of both axes in place: x (3, 2), P (3, 3), row h (3,), z (2,), variance r.
+
+    ``k = P hᵀ / (h P hᵀ + r)``, ``x ← x + k (z − h x)``, and the Joseph form
+    ``P ← (I − k h) P (I − k h)ᵀ + r k kᵀ``, symmetrised.
+    """
+    ph = np.zeros(3)
+    for a in range(3):
+        for b in range(3):
+            ph[a] += p[a, b] * h[b]
+    s = r
+    for a in range(3):
+        s += h[a] * ph[a]
+    k = ph / s
+    for axis in range(2):
+        innovation = z[axis]
+        for a in range(3):
+            innovation -= h[a] * x[a, axis]
+        for a in range(3):
+            x[a, axis] += k[a] * innovation
+    i_kh = np.eye(3)
+    for a in range(3):
+        for b in range(3):
+            i_kh[a, b] -= k[a] * h[b]
+    new = i_kh @ p @ i_kh.T
+    for a in range(3):
+        for b in range(3):
+            new[a, b] += r * k[a] * k[b]
+    for a in range(3):
+        for b in range(3):
+            p[a, b] = 0.5 * (new[a, b] + new[b, a])
 
 
 def _usable(measurement: npt.ArrayLike | None) -> FloatArray | None:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omnikick.kinematics.kernels import chain_fk
+from omnikick.kinematics.kernels import chain_fk, links_moment
 from omnikick.robot.nao import JOINT_INDEX, LEG_JOINTS, RobotModel, Side
 
 
@@ -48,6 +48,8 @@ class Kinematics:
         self.total_mass_kg = float(self.mass.sum())
         self.com_local = np.array([link.com_m for link in robot.links])
         self._leg_idx = {side: np.array([index[name] for name in LEG_JOINTS[side]]) for side in ("left", "right")}
+        self._leg_mass = {side: np.ascontiguousarray(self.mass[idx + 1]) for side, idx in self._leg_idx.items()}
+        self._leg_com = {side: np.ascontiguousarray(self.com_local[idx + 1]) for side, idx in self._leg_idx.items()}
         self._leg_offsets = {side: np.ascontiguousarray(self._offset[idx]) for side, idx in self._leg_idx.items()}
         self._leg_k = {side: np.ascontiguousarray(self._k[idx]) for side, idx in self._leg_idx.items()}
         self._leg_k2 = {side: np.ascontiguousarray(self._k2[idx]) for side, idx in self._leg_idx.items()}
@@ -101,8 +103,7 @@ class Kinematics:
         """
         moment = self.upper_body_moment(q).copy()
         for side, (pos, rot) in legs.items():
-            links = self._leg_idx[side] + 1  # type: ignore[index]
-            moment += self.mass[links] @ (pos + np.einsum("nij,nj->ni", rot, self.com_local[links]))
+            moment += links_moment(pos, rot, self._leg_mass[side], self._leg_com[side])
         return moment / self.total_mass_kg
 
     def leg_link_poses(self, side: Side, q_leg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -2,9 +2,7 @@
 
 The engine runs forward kinematics of both legs and two analytic leg IK solves
 every control tick; on small 3×3 arrays NumPy's per-call overhead dominates, so
-these kernels are written as plain loops that numba compiles to machine code
-(``cache=True`` keeps the compiled code between processes). Without numba the same
-functions run as ordinary Python, slower but identical in result.
+these kernels are plain loops compiled by :func:`omnikick._jit.jit`.
 
 Conventions as in :mod:`omnikick.kinematics.forward` and
 :mod:`omnikick.kinematics.leg_ik`.
@@ -13,23 +11,9 @@ Conventions as in :mod:`omnikick.kinematics.forward` and
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any
-
 import numpy as np
 
-try:  # numba is a dependency; the fallback keeps the engine importable where it is missing
-    from numba import njit as _njit
-
-    def jit(function: Callable[..., Any]) -> Callable[..., Any]:
-        return _njit(cache=True, nogil=True)(function)
-
-    COMPILED = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    def jit(function: Callable[..., Any]) -> Callable[..., Any]:
-        return function
-
-    COMPILED = False
+from omnikick._jit import jit
 
 _QUARTER_PI = math.pi / 4.0
 
@@ -175,3 +159,16 @@ def leg_ik(left: bool, r: np.ndarray, ankle: np.ndarray, hip: np.ndarray, l1: fl
                 best = vio
                 out[:] = other
     return clamped
+
+
+@jit
+def links_moment(pos: np.ndarray, rot: np.ndarray, mass: np.ndarray, com_local: np.ndarray) -> np.ndarray:
+    """Σ m_i (p_i + R_i c_i) over a chain's links (3,) [kg m]; shapes (n, 3), (n, 3, 3), (n,), (n, 3)."""
+    out = np.zeros(3)
+    for i in range(pos.shape[0]):
+        for a in range(3):
+            acc = pos[i, a]
+            for b in range(3):
+                acc += rot[i, a, b] * com_local[i, b]
+            out[a] += mass[i] * acc
+    return out

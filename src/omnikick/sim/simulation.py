@@ -34,6 +34,9 @@ from omnikick.sim.mjcf import build_model, foot_geom_names
 
 _SIDES: tuple[Side, Side] = ("left", "right")
 _NEWTON_STEPS = 6
+#: Ball centre to sole frame distance beyond which the ball cannot touch that foot [m]
+#: (ball radius + the farthest point of the foot geoms from the sole frame, with margin).
+_BALL_NEAR_FOOT_M = 0.25
 
 
 @dataclass(frozen=True)
@@ -183,6 +186,7 @@ class Simulation:
         self._foot_body = {s: m.body(f"{s[0].upper()}AnkleRoll").id for s in _SIDES}
         self._foot_body_ids = np.array([self._foot_body[s] for s in _SIDES])
         self._sole_site = {s: m.site(f"{s[0].upper()}Sole").id for s in _SIDES}
+        self._sole_site_ids = np.array([self._sole_site[s] for s in _SIDES])
         self._foot_geoms = {s: frozenset(m.geom(g).id for g in foot_geom_names(s)) for s in _SIDES}
         self._geom_side_code = np.full(m.ngeom, -1)
         for code, s in enumerate(_SIDES):
@@ -290,6 +294,10 @@ class Simulation:
         d = self.data
         if self._ball_geom is None or not d.ncon:
             return False
+        ball = d.xpos[self._ball_body]
+        soles = d.site_xpos[self._sole_site_ids]
+        if float(np.min(np.sum((soles - ball) ** 2, axis=1))) > _BALL_NEAR_FOOT_M ** 2:
+            return False  # too far from both feet to touch either (a cheap test before the contact list)
         g1, g2 = d.contact.geom1, d.contact.geom2
         return bool(np.any(((g1 == self._ball_geom) & self._is_foot_geom[g2])
                            | ((g2 == self._ball_geom) & self._is_foot_geom[g1])))
