@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+_njit: Any
 try:  # numba is a dependency; the fallback keeps the engine importable where it is missing
     from numba import njit as _njit
 
@@ -24,4 +25,4 @@ def jit(function: Callable[..., Any]) -> Callable[..., Any]:
     """Compile ``function`` with numba (nopython, cached) if numba is there."""
     if _njit is None:  # pragma: no cover
         return function
-    return _njit(cache=True, nogil=True)(function)
+    return _njit(cache=True, nogil=True)(function)  # type: ignore[no-any-return]

@@ -24,9 +24,9 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from omnikick._jit import jit
 from omnikick.balance.preview import cart_table_model
 from omnikick.balance.zmp import GRAVITY_MPS2
-from omnikick._jit import jit
 from omnikick.errors import ParameterError
 
 FloatArray = npt.NDArray[np.float64]

@@ -11,6 +11,7 @@ Conventions as in :mod:`omnikick.kinematics.forward` and
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
 from omnikick._jit import jit
