@@ -38,7 +38,7 @@ from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
 from omnikick.kinematics.com_ik import TwoLinkModel
 from omnikick.kinematics.forward import Kinematics, leg_angles
 from omnikick.kinematics.leg_ik import LegIK
-from omnikick.kinematics.transforms import rot_z
+from omnikick.kinematics.transforms import rot_z, rpy
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
 from omnikick.sensor_guard import SensorGuard
@@ -360,7 +360,10 @@ class KickEngine:
             return None, None
         legs = self.kin.legs_link_poses(q)
         pos, rot = legs[support]
-        r_t = rot[5].T  # torso orientation in G, the support sole lying flat
+        r_t = rot[5].T  # torso orientation in G if the support sole lies flat
+        tilt = sensors.torso_roll_pitch_rad
+        if np.all(np.isfinite(tilt)):  # the inertial unit sees the tilt of a foot rolling on its edge
+            r_t = rpy(float(tilt[0]), float(tilt[1]), math.atan2(r_t[1, 0], r_t[0, 0]))
         sole_t = pos[5] - rot[5][:, 2] * self.kin.foot_height_m
         p_t = self.stand.sole_xyz[support] - r_t @ sole_t
         # the arms and head hold their posture: their share comes from the command (cached)

@@ -35,6 +35,8 @@ _GRID_STEP_M = 0.005
 _SURFACES: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
 AIM_WINDOW = math.radians(20.0)  # surfaces aimed up to this much beyond the yaw limit are tried
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
+MIN_RUN_UP_M = 0.03  # the foot needs this much path before the ball to gather speed
+MIN_FOLLOW_M = 0.012  # and must be able to push on into the ball
 
 
 @dataclass(frozen=True)
@@ -397,6 +399,14 @@ class KickPlanner:
         e_clip = limits.clip_segment(contact[:2], end[:2])
         if np.linalg.norm(e_clip - end[:2]) > 1e-9:
             clipped.append("end")
+        run_up = float(np.linalg.norm(r_clip - contact[:2]))
+        follow = float(np.linalg.norm(e_clip - contact[:2]))
+        if run_up < MIN_RUN_UP_M or follow < MIN_FOLLOW_M:
+            short = max(MIN_RUN_UP_M - run_up, MIN_FOLLOW_M - follow)
+            raise OutOfReachError(
+                f"ball at ({ball[0]:.2f}, {ball[1]:.2f}) m leaves the {side} foot's {surface} kick towards "
+                f"{request.direction_deg:.0f}° {short:.3f} m too little room to swing inside the kick limits",
+                distance_m=short)
         retraction = np.array([r_clip[0], r_clip[1], p.foot.lift_height_m])
         end = np.array([e_clip[0], e_clip[1], h])
         contact[2] = h
