@@ -49,6 +49,7 @@ _HYP_R = JOINT_INDEX["RHipYawPitch"]
 _EYE = np.eye(3)
 MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction and of the feedback offset [m]
 FEEDBACK_COM_GAIN = 1.2  # k_c / ω of the balance feedback (stability needs k_c > ω)
+FEEDBACK_LEAK_S = 0.3  # time constant with which the feedback offset decays [s]
 
 
 @dataclass(frozen=True)
@@ -350,6 +351,7 @@ class KickEngine:
         rate = FEEDBACK_COM_GAIN * omega * (com_planned - self.observer.com_xy)
         if zmp_meas is not None:
             rate = rate + gain * omega * (zmp_meas - zmp_desired)
+        rate = rate - self._delta / FEEDBACK_LEAK_S  # forget old corrections: a biased sensor cannot wind δ up
         self._delta = np.clip(self._delta + self.dt * rate, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)
         return self._delta
 
