@@ -36,7 +36,9 @@ _SURFACES: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
 AIM_WINDOW = math.radians(20.0)  # surfaces aimed up to this much beyond the yaw limit are tried
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
 MIN_RUN_UP_M = 0.03  # the foot needs this much path before the ball to gather speed
-MIN_FOLLOW_M = 0.012  # and must be able to push on into the ball
+#: ... and room to go on into the ball: the servos lag a fore-aft swing by 2–3 cm (measured), a
+#: sideways one (hip roll, lighter load) much less
+MIN_FOLLOW_M: dict[str, float] = {"front": 0.04, "heel": 0.04, "inner": 0.012, "outer": 0.012}
 
 
 @dataclass(frozen=True)
@@ -401,8 +403,9 @@ class KickPlanner:
             clipped.append("end")
         run_up = float(np.linalg.norm(r_clip - contact[:2]))
         follow = float(np.linalg.norm(e_clip - contact[:2]))
-        if run_up < MIN_RUN_UP_M or follow < MIN_FOLLOW_M:
-            short = max(MIN_RUN_UP_M - run_up, MIN_FOLLOW_M - follow)
+        min_follow = MIN_FOLLOW_M[surface]
+        if run_up < MIN_RUN_UP_M or follow < min_follow:
+            short = max(MIN_RUN_UP_M - run_up, min_follow - follow)
             raise OutOfReachError(
                 f"ball at ({ball[0]:.2f}, {ball[1]:.2f}) m leaves the {side} foot's {surface} kick towards "
                 f"{request.direction_deg:.0f}° {short:.3f} m too little room to swing inside the kick limits",
