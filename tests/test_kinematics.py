@@ -166,3 +166,11 @@ def test_two_link_model_recovers_its_own_stand_pose() -> None:
     model = TwoLinkModel.from_pose(ankle, hip, com)
     hip_xy = model.hip_for_com(com - ankle)
     assert np.allclose(hip_xy, (hip - ankle)[:2], atol=1e-9)
+
+
+def test_rpy_is_the_product_of_the_three_rotations() -> None:
+    from omnikick.kinematics.transforms import rot_x, rot_y, rot_z, rpy
+
+    rng = np.random.default_rng(4)
+    for roll, pitch, yaw in rng.uniform(-math.pi, math.pi, (50, 3)):
+        np.testing.assert_allclose(rpy(roll, pitch, yaw), rot_z(yaw) @ rot_y(pitch) @ rot_x(roll), atol=1e-12)

@@ -6,11 +6,13 @@ the ground midway between the soles). They are pure: no state, no I/O.
 
 from __future__ import annotations
 
+import math
 from typing import Final
 
 import numpy as np
 import numpy.typing as npt
 
+from omnikick._jit import jit
 from omnikick.errors import ParameterError
 
 GRAVITY_MPS2: Final[float] = 9.81
@@ -50,15 +52,31 @@ def fsr_zmp(points_m: ArrayLike, forces_n: ArrayLike, min_total_n: float = 1.0) 
             f"FSR forces must have shape ({points.shape[0]},) to match the positions, got {forces.shape}",
             field="forces_n",
         )
-    if not (np.isfinite(min_total_n) and min_total_n > 0.0):
+    if not (math.isfinite(min_total_n) and min_total_n > 0.0):
         raise ParameterError(f"min_total_n must be a positive force [N], got {min_total_n!r}", field="min_total_n")
-    xy = points[:, :2]
-    valid = np.isfinite(forces) & np.all(np.isfinite(xy), axis=1)
-    weights = np.clip(forces[valid], 0.0, None)
-    total_n = float(weights.sum())
-    if total_n < min_total_n:
-        return None
-    return np.asarray(weights @ xy[valid] / total_n, dtype=float)
+    out = np.empty(2)
+    if _weighted_mean(np.ascontiguousarray(points), np.ascontiguousarray(forces), float(min_total_n), out):
+        return out
+    return None
+
+
+@jit
+def _weighted_mean(points: np.ndarray, forces: np.ndarray, min_total_n: float, out: np.ndarray) -> bool:
+    """``out = Σ p_i f_i / Σ f_i`` over the finite entries with f clipped at 0; False if Σ f < min_total_n."""
+    total = 0.0
+    x = 0.0
+    y = 0.0
+    for i in range(forces.shape[0]):
+        f, px, py = forces[i], points[i, 0], points[i, 1]
+        if math.isfinite(f) and math.isfinite(px) and math.isfinite(py) and f > 0.0:
+            total += f
+            x += f * px
+            y += f * py
+    if total < min_total_n:
+        return False
+    out[0] = x / total
+    out[1] = y / total
+    return True
 
 
 def cart_table_zmp(

@@ -35,8 +35,15 @@ def rot_z(a: float) -> np.ndarray:
 
 
 def rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) · Ry(pitch) · Rx(roll), shape (3, 3)."""
-    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+    """R = Rz(yaw) · Ry(pitch) · Rx(roll), shape (3, 3) (the product written out)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
 
 
 def rotation_angle_rad(r: np.ndarray) -> float:
