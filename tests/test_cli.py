@@ -177,3 +177,19 @@ def test_interrupted_sweep_keeps_finished_kicks(monkeypatch: pytest.MonkeyPatch,
     assert saved["complete"] is False
     assert [row["direction_deg"] for row in saved["directions"]] == [-180.0]
     assert list(tmp_path.iterdir()) == [out_file], "no temporary file is left behind"
+
+
+def test_closed_loop_example_runs_and_kicks() -> None:
+    """examples/closed_loop.py drives the engine tick by tick: the robot stands and the ball moves."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "closed_loop.py"
+    done = subprocess.run([sys.executable, str(script), "--direction", "0"], capture_output=True, text=True,
+                          timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    last = done.stdout.strip().splitlines()[-1]
+    assert "fell: False" in last
+    x = float(last.split("[")[1].split()[0])
+    assert x > 0.5  # the ball left its spot (0.21 m) forwards
