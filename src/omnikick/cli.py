@@ -22,10 +22,11 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import IO, Any, NoReturn
 
 from omnikick import __version__
+from omnikick.argtypes import finite_float, non_negative_float, positive_float, positive_int
 from omnikick.errors import OmnikickError
 from omnikick.optimize.cli_commands import add_optimize_parsers
 from omnikick.push import add_push_parser
-from omnikick.stress import add_stress_parser, level_type
+from omnikick.stress import add_stress_parser
 
 #: The metrics of one episode (DESIGN §5), in the order they are printed.
 METRIC_KEYS: tuple[str, ...] = (
@@ -49,41 +50,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         raise UsageError(message)
-
-
-def finite_float(text: str) -> float:
-    """``float(text)`` for argparse, rejecting NaN and infinities (``float`` alone accepts ``'nan'``)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
-def _non_negative_float(text: str) -> float:
-    value = finite_float(text)
-    if value < 0.0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    value = finite_float(text)
-    if value <= 0.0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
-    return value
 
 
 # -- output --------------------------------------------------------------------------------------
@@ -212,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     stand = sub.add_parser("stand", help="let the robot stand and report whether it fell",
                            description="Hold the stand pose in the simulator for S seconds. " + _FRAME_HELP)
-    stand.add_argument("--seconds", type=_non_negative_float, required=True, metavar="S",
+    stand.add_argument("--seconds", type=non_negative_float, required=True, metavar="S",
                        help="simulated time to stand [s]")
     stand.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
     stand.add_argument("--json", action="store_true", help="print one JSON object")
@@ -229,25 +195,25 @@ def build_parser() -> argparse.ArgumentParser:
                       help="kick foot (default auto: the planner chooses)")
     kick.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the package defaults")
     kick.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
-    kick.add_argument("--perturb", type=level_type, default=0.0, metavar="LEVEL",
+    kick.add_argument("--perturb", type=non_negative_float, default=0.0, metavar="LEVEL",
                       help="simulator perturbations (sensor noise, latency, model error, ball placement) at LEVEL "
                            "times their defaults; 0 (default) = none; replays a case of `omnikick stress`")
     kick.add_argument("--json", action="store_true", help="print one JSON object (NaN as null)")
     kick.add_argument("--plot", metavar="FILE", help="write the kick's plots (.png, .pdf or .svg; needs omnikick[plot])")
     kick.add_argument("--video", metavar="FILE", help="write a video of the kick (.mp4 or .gif; needs omnikick[video])")
-    kick.add_argument("--fps", type=_positive_float, default=30.0, help="video frame rate [1/s] (default 30)")
-    kick.add_argument("--video-size", type=_positive_int, nargs=2, default=(640, 480), metavar=("W", "H"),
+    kick.add_argument("--fps", type=positive_float, default=30.0, help="video frame rate [1/s] (default 30)")
+    kick.add_argument("--video-size", type=positive_int, nargs=2, default=(640, 480), metavar=("W", "H"),
                       help="video frame size [pixels] (default 640 480)")
     kick.set_defaults(handler=_cmd_kick)
 
     sweep = sub.add_parser("sweep", help="kick in every direction and summarize",
                            description="Kick in the directions -180, -180+STEP, ... < 180 [deg], one episode "
                            "each, in parallel worker processes. " + _FRAME_HELP)
-    sweep.add_argument("--step", type=_positive_float, required=True, metavar="DEG",
+    sweep.add_argument("--step", type=positive_float, required=True, metavar="DEG",
                        help="spacing of the directions [deg]")
     sweep.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the package defaults")
     sweep.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
-    sweep.add_argument("--workers", type=_positive_int, default=None, metavar="W",
+    sweep.add_argument("--workers", type=positive_int, default=None, metavar="W",
                        help="worker processes (default: all cores)")
     sweep.add_argument("--json", action="store_true", help="print one JSON object {directions, summary}")
     sweep.add_argument("--plot", metavar="FILE", help="write the polar kick map (.png, .pdf or .svg)")
@@ -258,7 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="measure the engine's and the simulator's speed (DESIGN §8)",
                            description="Benchmarks: engine tick time, episode cost over bare physics, and "
                            "kick episodes per second with all cores busy.")
-    bench.add_argument("--episodes", type=_positive_int, default=None, metavar="N",
+    bench.add_argument("--episodes", type=positive_int, default=None, metavar="N",
                        help="episodes for evals_per_s (default: 2 x cores)")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(handler=_cmd_bench)

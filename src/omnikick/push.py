@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import IO, TYPE_CHECKING, Any
 
+from omnikick.argtypes import finite_float, non_negative_float, positive_float, positive_int
 from omnikick.errors import ParameterError
 
 if TYPE_CHECKING:
@@ -139,24 +140,6 @@ def _recovery_job(direction: str, options: Mapping[str, Any]) -> PushRecovery:
 
 
 # -- command line ------------------------------------------------------------------------------------
-def _positive(text: str) -> float:
-    from omnikick.cli import finite_float
-
-    value = finite_float(text)
-    if value <= 0.0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return value
-
-
-def _non_negative(text: str) -> float:
-    from omnikick.cli import finite_float
-
-    value = finite_float(text)
-    if value < 0.0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return value
-
-
 def _cmd_push(args: argparse.Namespace, out: IO[str]) -> int:
     from omnikick.cli import dumps_json, format_value
     from omnikick.kick.parameters import load_parameters
@@ -182,9 +165,7 @@ def _cmd_push(args: argparse.Namespace, out: IO[str]) -> int:
 
 def add_push_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``push`` subcommand to ``subparsers`` (of ``argparse``); its handler is set as ``handler``."""
-    from omnikick.cli import finite_float
     from omnikick.kick.phases import Phase
-    from omnikick.stress import count_type
 
     phases = [p.value for p in Phase if p.single_support]
     push = subparsers.add_parser(
@@ -192,20 +173,20 @@ def add_push_parser(subparsers: Any) -> argparse.ArgumentParser:
         description="Bisect the impulse of a horizontal push on the torso, applied in single support, that a "
         "kick survives, for pushes forward, backward, left and right (ground frame).")
     push.add_argument("--phase", choices=phases, default="kick", help="kick phase the push starts in (default kick)")
-    push.add_argument("--delay", type=_non_negative, default=0.0, metavar="S",
+    push.add_argument("--delay", type=non_negative_float, default=0.0, metavar="S",
                       help="delay from the start of the phase [s] (default 0)")
-    push.add_argument("--duration", type=_positive, default=0.05, metavar="S",
+    push.add_argument("--duration", type=positive_float, default=0.05, metavar="S",
                       help="push duration [s], whole control cycles (default 0.05)")
     push.add_argument("--kick-direction", type=finite_float, default=0.0, metavar="DEG",
                       help="kick direction [deg] (default 0, a forward kick)")
-    push.add_argument("--max-impulse", type=_positive, default=16.0, metavar="NS", help="search cap [N·s]")
-    push.add_argument("--tolerance", type=_positive, default=0.05, metavar="NS",
+    push.add_argument("--max-impulse", type=positive_float, default=16.0, metavar="NS", help="search cap [N·s]")
+    push.add_argument("--tolerance", type=positive_float, default=0.05, metavar="NS",
                       help="width of the final bracket [N·s] (default 0.05)")
-    push.add_argument("--level", type=_non_negative, default=0.0, metavar="X",
+    push.add_argument("--level", type=non_negative_float, default=0.0, metavar="X",
                       help="other perturbations at X times their defaults (default 0: none)")
     push.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the package defaults")
     push.add_argument("--seed", type=int, default=0, help="simulator seed, >= 0 (default 0)")
-    push.add_argument("--workers", type=count_type, default=None, metavar="W", help="worker processes (default: all cores)")
+    push.add_argument("--workers", type=positive_int, default=None, metavar="W", help="worker processes (default: all cores)")
     push.add_argument("--json", action="store_true", help="print one JSON object")
     push.set_defaults(handler=_cmd_push)
     return push  # type: ignore[no-any-return]

@@ -37,6 +37,7 @@ from typing import IO, TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
+from omnikick.argtypes import int_at_least, non_negative_float, positive_int
 from omnikick.errors import OmnikickError, OutOfReachError, ParameterError
 
 if TYPE_CHECKING:
@@ -348,37 +349,6 @@ def plot_stress(records: Sequence[Mapping[str, Any]], path: str | Path | None = 
 
 
 # -- command line ------------------------------------------------------------------------------------
-def count_type(text: str) -> int:
-    """A count for argparse: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return value
-
-
-def level_type(text: str) -> float:
-    """A perturbation level for argparse: a finite number ≥ 0 (0 = no perturbation)."""
-    from omnikick.cli import finite_float
-
-    value = finite_float(text)
-    if value < 0.0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return value
-
-
 def format_stress(result: Mapping[str, Any]) -> str:
     """The summary table and the worst cases with their replay commands."""
     from omnikick.cli import format_table, format_value
@@ -427,12 +397,12 @@ def add_stress_parser(subparsers: Any) -> argparse.ArgumentParser:
         "latency, model error, ball placement) at LEVEL x their defaults; print the fall rate, the "
         "distributions of direction error, distance and ZMP error, and the worst kicks with the command "
         "that replays each one.")
-    stress.add_argument("--kicks", type=count_type, required=True, metavar="N", help="number of kicks")
-    stress.add_argument("--seed", type=_seed, default=0, help="run seed, >= 0 (default 0)")
-    stress.add_argument("--level", type=level_type, default=1.0, metavar="X",
+    stress.add_argument("--kicks", type=positive_int, required=True, metavar="N", help="number of kicks")
+    stress.add_argument("--seed", type=int_at_least(0), default=0, help="run seed, >= 0 (default 0)")
+    stress.add_argument("--level", type=non_negative_float, default=1.0, metavar="X",
                         help="perturbation level, a multiple of the defaults (default 1; 0 = none)")
     stress.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the package defaults")
-    stress.add_argument("--workers", type=count_type, default=None, metavar="W",
+    stress.add_argument("--workers", type=positive_int, default=None, metavar="W",
                         help="worker processes (default: all cores)")
     stress.add_argument("--json", action="store_true", help="print one JSON object {seed, level, summary, worst, kicks}")
     stress.add_argument("--plot", metavar="FILE", help="write histograms (.png, .pdf or .svg; needs omnikick[plot])")

@@ -10,10 +10,10 @@ a handler runs.
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 from typing import IO, Any
 
+from omnikick.argtypes import finite_float, int_at_least
 from omnikick.errors import ParameterError
 
 _DEFAULT_TABLE1_TRIALS = 100
@@ -34,29 +34,6 @@ def _space(text: str) -> str:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
-def _int_at_least(minimum: int) -> Any:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"{text!r} must be >= {minimum}")
-        return value
-
-    return parse
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
 def add_optimize_parsers(subparsers: Any) -> None:
     """Add ``optimize`` and ``table1`` to ``subparsers`` (the result of ``add_subparsers``)."""
     optimize = subparsers.add_parser(
@@ -69,19 +46,19 @@ def add_optimize_parsers(subparsers: Any) -> None:
         "lift and strike heights, kick-limit margin and ZMP offsets.")
     optimize.add_argument("--space", type=_space, required=True, metavar="NAME",
                           help=f"parameter space: {', '.join(SPACE_NAMES)}")
-    optimize.add_argument("--trials", type=_int_at_least(1), required=True, metavar="N",
+    optimize.add_argument("--trials", type=int_at_least(1), required=True, metavar="N",
                           help="COMPLETE trials the study holds at the end, the seed trial included")
-    optimize.add_argument("--workers", type=_int_at_least(1), default=None, metavar="W",
+    optimize.add_argument("--workers", type=int_at_least(1), default=None, metavar="W",
                           help="evaluations in parallel: local processes (default: all cores) or Dask tasks")
     optimize.add_argument("--study", metavar="DIR", default=None,
                           help="study folder (default: studies/SPACE-OBJECTIVE)")
-    optimize.add_argument("--seed", type=_int_at_least(0), default=0, help="sampler and simulator seed (default 0)")
+    optimize.add_argument("--seed", type=int_at_least(0), default=0, help="sampler and simulator seed (default 0)")
     optimize.add_argument("--objective", choices=OBJECTIVE_NAMES, default="distance",
                           help="distance (default): maximize the ball distance, falls and ground strikes "
                           "penalized; accuracy: minimize the direction error; fast: minimize the kick "
                           "duration; efficient: minimize the energy (fast and efficient kicks must move the "
                           "ball >= 1 m); pareto: Pareto front of distance against duration and energy (NSGA-II)")
-    optimize.add_argument("--robust", type=_int_at_least(1), default=1, metavar="K",
+    optimize.add_argument("--robust", type=int_at_least(1), default=1, metavar="K",
                           help="score each candidate by the mean of K episodes (ball moved by up to 1 cm, "
                           "sensor noise and model error in episodes 2..K; default 1)")
     optimize.add_argument("--storage", metavar="URL", default=None,
@@ -90,9 +67,9 @@ def add_optimize_parsers(subparsers: Any) -> None:
                           help="run evaluations on this existing Dask scheduler (e.g. tcp://10.0.0.1:8786)")
     optimize.add_argument("--params", metavar="FILE", default=None,
                           help="seed parameters: TOML file laid over the package defaults")
-    optimize.add_argument("--direction", type=_finite, default=0.0, metavar="DEG",
+    optimize.add_argument("--direction", type=finite_float, default=0.0, metavar="DEG",
                           help="kick direction [deg] (default 0 ahead); the ball is where the planner puts it")
-    optimize.add_argument("--popsize", type=_int_at_least(2), default=None, metavar="P",
+    optimize.add_argument("--popsize", type=int_at_least(2), default=None, metavar="P",
                           help="CMA-ES population (NSGA-II generation) size (default: the sampler's)")
     optimize.add_argument("--json", action="store_true", help="print one JSON object")
     optimize.set_defaults(handler=cmd_optimize)
@@ -102,14 +79,14 @@ def add_optimize_parsers(subparsers: Any) -> None:
         description="Run the studies run1, run2 and run3 from the paper's seed (T = 1.18 s, percent 0.5, via "
         "fractions 0.5) and write a markdown table next to the paper's numbers. Studies are kept in "
         "--study-root and resume.")
-    table.add_argument("--trials", type=_int_at_least(1), default=_DEFAULT_TABLE1_TRIALS, metavar="N",
+    table.add_argument("--trials", type=int_at_least(1), default=_DEFAULT_TABLE1_TRIALS, metavar="N",
                        help=f"trials per run (default {_DEFAULT_TABLE1_TRIALS})")
     table.add_argument("--out", metavar="FILE", default="table1.md", help="markdown file (default table1.md)")
-    table.add_argument("--workers", type=_int_at_least(1), default=None, metavar="W",
+    table.add_argument("--workers", type=int_at_least(1), default=None, metavar="W",
                        help="evaluation processes (default: all cores)")
     table.add_argument("--study-root", metavar="DIR", default=None,
                        help="folder of the three study folders (default: table1-studies beside --out)")
-    table.add_argument("--seed", type=_int_at_least(0), default=0, help="sampler and simulator seed (default 0)")
+    table.add_argument("--seed", type=int_at_least(0), default=0, help="sampler and simulator seed (default 0)")
     table.add_argument("--json", action="store_true", help="print one JSON object {rows, paper, out}")
     table.set_defaults(handler=cmd_table1)
 
