@@ -126,7 +126,7 @@ def push_recovery_all(directions: Sequence[str] = tuple(PUSH_DIRECTIONS_DEG), wo
     """:func:`push_recovery` for each of ``directions`` (in parallel processes), in the order given."""
     import os
 
-    from omnikick.stress import map_unordered
+    from omnikick.parallel import map_unordered
 
     workers = workers or os.cpu_count() or 1
     results: dict[int, PushRecovery] = {}

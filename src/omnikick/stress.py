@@ -26,9 +26,7 @@ import dataclasses
 import math
 import os
 import shlex
-import signal
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
 from io import BytesIO
@@ -39,6 +37,7 @@ import numpy as np
 
 from omnikick.argtypes import int_at_least, non_negative_float, positive_int
 from omnikick.errors import OmnikickError, OutOfReachError, ParameterError
+from omnikick.parallel import map_unordered
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -229,32 +228,6 @@ def worst_cases(records: Sequence[Record], level: float, params_path: str | None
 
 
 # -- running ----------------------------------------------------------------------------------------
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def map_unordered(fn: Callable[..., R], arguments: Sequence[tuple[Any, ...]], workers: int) -> Iterator[tuple[int, R]]:
-    """``(i, fn(*arguments[i]))`` as each finishes, in ``workers`` processes (1: in this process).
-
-    Leaving the iteration (also by Ctrl-C) cancels the calls not yet started.
-    """
-    if workers <= 1 or len(arguments) <= 1:
-        for i, args in enumerate(arguments):
-            yield i, fn(*args)
-        return
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(arguments)), initializer=_ignore_sigint)
-    try:
-        futures: dict[Future[R], int] = {pool.submit(fn, *args): i for i, args in enumerate(arguments)}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield futures[future], future.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
 def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParameters | None = None,
                params_path: str | None = None, workers: int | None = None, out: str | Path | None = None,
                progress: bool = True) -> dict[str, Any]:

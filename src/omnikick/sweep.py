@@ -13,15 +13,14 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import signal
-from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 from omnikick.atomic import write_json_atomic
 from omnikick.errors import OmnikickError, ParameterError
 from omnikick.kick.parameters import KickParameters
+from omnikick.parallel import map_unordered
 
 Metrics = dict[str, Any]
 #: Columns of the per-direction table: (metric key, header, decimals or None for text).
@@ -57,11 +56,6 @@ def kick_one(direction_deg: float, params: KickParameters | None, seed: int) -> 
         return {"direction_deg": direction_deg, "error": str(error)}
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _finite(values: Sequence[Any]) -> list[float]:
     return [float(v) for v in values if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)]
 
@@ -80,27 +74,6 @@ def summarize(results: Sequence[Metrics]) -> dict[str, Any]:
         "min_distance_m": min(distances, default=math.nan),
         "mean_distance_m": sum(distances) / len(distances) if distances else math.nan,
     }
-
-
-def _parallel(directions: Sequence[float], params: KickParameters | None, seed: int,
-              workers: int) -> Iterator[tuple[int, Metrics]]:
-    """(index, metrics) of each kick as it finishes; on exit (also by Ctrl-C) pending kicks are cancelled."""
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
-    try:
-        futures: dict[Future[Metrics], int] = {pool.submit(kick_one, d, params, seed): i
-                                               for i, d in enumerate(directions)}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield futures[future], future.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _serial(directions: Sequence[float], params: KickParameters | None, seed: int) -> Iterator[tuple[int, Metrics]]:
-    for index, direction in enumerate(directions):
-        yield index, kick_one(direction, params, seed)
 
 
 def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int = 0, workers: int | None = None,
@@ -139,8 +112,7 @@ def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int =
                                      "summary": summarize(rows)})
 
     save(complete=False)  # an unwritable --out fails now, not after the first kick
-    results = _serial(directions, params, seed) if workers == 1 or len(directions) == 1 else \
-        _parallel(directions, params, seed, min(workers, len(directions)))
+    results = map_unordered(kick_one, [(d, params, seed) for d in directions], workers)
     bar = tqdm(total=len(directions), unit="kick", desc="sweep", disable=None if progress else True)
     try:
         for index, metrics in results:
