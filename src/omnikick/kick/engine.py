@@ -158,6 +158,12 @@ class KickEngine:
         self._set_command(self.stand_q.copy())
         return plan
 
+    def _current_plan(self) -> KickPlan:
+        """The plan of the kick being started or run; an error before :meth:`start`."""
+        if self.plan is None:
+            raise ParameterError("no kick planned: call start() first")
+        return self.plan
+
     def _make_two_link(self, support: Side) -> TwoLinkModel:
         """The paper's two-link CoM model of the support leg, measured at the stand pose."""
         _, ankle = self.kin.ankle_in_torso(support, leg_angles(self.stand_q, support))
@@ -172,8 +178,7 @@ class KickEngine:
         ``p = Σ m_i (x_i (z̈_i + g) − z_i ẍ_i) / Σ m_i (z̈_i + g)`` (rotational inertia
         neglected), accelerations by central differences.
         """
-        assert self.plan is not None  # called from start()
-        plan, g, dt = self.plan, self.robot.gravity_mps2, self.dt
+        plan, g, dt = self._current_plan(), self.robot.gravity_mps2, self.dt
         preview = PreviewController(self.gains, self.stand_com_g[:2])
         q, c_t = self.stand_q.copy(), self.stand.com_in_torso
         # point masses: each leg link, and the torso with head and arms as one rigid body
@@ -249,10 +254,12 @@ class KickEngine:
 
     def _zmp_reference(self, t: float) -> np.ndarray:
         """Planned ZMP (2,) at kick time ``t``: to the support foot during the shift, back after."""
-        assert self.plan is not None and self.timeline is not None  # only called from start()
+        plan = self._current_plan()
         tl = self.timeline
+        if tl is None:
+            raise ParameterError("no kick timeline: call start() first")
         home = self.stand_com_g[:2]
-        support = self.plan.zmp_support_m
+        support = plan.zmp_support_m
         shift, back = tl.durations_s[0], tl.durations_s[6]
         t_back = tl.start_of(Phase.SHIFT_BACK)
         if t < t_back:

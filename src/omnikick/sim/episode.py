@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from omnikick.errors import SimulationError
 from omnikick.interface import JointCommand
 from omnikick.kick.engine import KickEngine, Telemetry
 from omnikick.kick.parameters import KickParameters
@@ -82,7 +83,8 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     for _ in range(int(round(SETTLE_S / engine.dt))):
         sim.step()
     ball_start = sim.truth().ball_pos_m
-    assert ball_start is not None  # the episode always has a ball
+    if ball_start is None:
+        raise SimulationError("the kick episode's simulator has no ball")
     trace = Trace() if record else None
     kick, dt = plan.kick_side, engine.dt
     fell = False
@@ -136,7 +138,8 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         if (after >= STAND_AFTER_S and (fell or sim.ball_speed_mps() < BALL_STOPPED_MPS)) or after >= MAX_ROLL_S:
             break
     ball_end = sim.truth().ball_pos_m
-    assert ball_end is not None
+    if ball_end is None:
+        raise SimulationError("the kick episode's simulator has no ball")
     disp = ball_end[:2] - ball_start[:2]
     distance = float(np.linalg.norm(disp))
     direction = math.degrees(math.atan2(disp[1], disp[0])) if distance > 1e-6 else float("nan")
