@@ -236,3 +236,11 @@ def test_com_placement_exact_beats_the_two_link_approximation() -> None:
 
 def test_ball_radius_is_the_spl_ball() -> None:
     assert BALL_RADIUS_M == 0.05
+
+
+def test_vectorised_limit_test_agrees_with_the_pointwise_one(engine: KickEngine) -> None:
+    limits = engine.planner.limits("right", 0.3)
+    points = np.random.default_rng(1).uniform(-0.3, 0.35, (2000, 2))
+    expected = np.array([limits.contains(p) for p in points])
+    np.testing.assert_array_equal(limits.contains_many(points), expected)
+    assert expected.any() and not expected.all()

@@ -98,6 +98,15 @@ class KickLimits:
         j = int(round((xy[1] - self.ys[0]) / _GRID_STEP_M))
         return 0 <= i < len(self.xs) and 0 <= j < len(self.ys) and bool(self.ok[i, j])
 
+    def contains_many(self, xy: np.ndarray) -> np.ndarray:
+        """:meth:`contains` for many points (n, 2) at once, (n,) bool."""
+        i = np.rint((xy[:, 0] - self.xs[0]) / _GRID_STEP_M).astype(int)
+        j = np.rint((xy[:, 1] - self.ys[0]) / _GRID_STEP_M).astype(int)
+        inside = (i >= 0) & (i < len(self.xs)) & (j >= 0) & (j < len(self.ys))
+        out = np.zeros(len(xy), dtype=bool)
+        out[inside] = self.ok[i[inside], j[inside]]
+        return out
+
     def distance_outside(self, xy: np.ndarray) -> float:
         """Distance from ``xy`` to the nearest reachable grid point [m] (0 if inside)."""
         if self.contains(xy):
@@ -327,7 +336,7 @@ class KickPlanner:
         steps = np.arange(-0.25, 0.2501, _GRID_STEP_M)
         best: tuple[float, np.ndarray] | None = None
         for w in np.arange(-0.08, 0.0801, _GRID_STEP_M):
-            inside = [limits.contains(start[:2] + w * normal + s * u[:2]) for s in steps]
+            inside = limits.contains_many(start[:2] + w * normal + steps[:, None] * u[:2])
             run_start, run_len, best_run = 0, 0, (0, -1)
             for i, ok in enumerate(inside):
                 if ok:

@@ -111,6 +111,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         sole = truth.sole_pos_m[kick]
         if contact_speed is None and truth.ball_foot_contact:
             contact_speed = float(np.linalg.norm(sole - prev_sole) / dt)
+            sim.watch_ball_contact = False  # only the first touch is measured
         prev_sole = sole
         command_done = command.done
         if tel is not None and not command_done:
@@ -134,6 +135,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         energy += sim.joint_power_w() * dt
         if contact_speed is None and sim.truth().ball_foot_contact:
             contact_speed = 0.0
+            sim.watch_ball_contact = False
         after = sim.time_s - done_at
         if (after >= STAND_AFTER_S and (fell or sim.ball_speed_mps() < BALL_STOPPED_MPS)) or after >= MAX_ROLL_S:
             break

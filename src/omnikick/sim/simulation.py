@@ -251,6 +251,7 @@ class Simulation:
         m.actuator_forcerange[:] = self._act_force_range
         self._stiffness: np.ndarray | None = None
         self._ball_foot_latched = False
+        self.watch_ball_contact = True
         mujoco.mj_forward(m, d)
 
     @property
@@ -276,16 +277,19 @@ class Simulation:
         """Advance one control period; each servo setpoint moves towards its target at ≤ max speed.
 
         A foot–ball contact at any physics substep is latched for :meth:`truth` (a
-        bouncy ball may touch the foot for less than one control period).
+        bouncy ball may touch the foot for less than one control period) while
+        ``watch_ball_contact`` is set; a caller that only needs the first touch clears
+        it afterwards, which saves the per-substep contact scan.
         """
         m, d = self.model, self.data
         setpoint, target, max_step = self._setpoint, self._target, self._max_step
+        watch = self.watch_ball_contact and self._ball_geom is not None
         latch = False
         for _ in range(self.substeps):
             setpoint += np.clip(target - setpoint, -max_step, max_step)
             d.ctrl[:] = setpoint
             mujoco.mj_step(m, d)
-            if self._ball_geom is not None and not latch:
+            if watch and not latch:
                 latch = self._ball_foot_now()
         self._ball_foot_latched = latch
 
