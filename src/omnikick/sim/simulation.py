@@ -20,6 +20,7 @@ ideal FSR array would give — before the 0–25 N clip of the real sensors.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -252,6 +253,8 @@ class Simulation:
         self._stiffness: np.ndarray | None = None
         self._ball_foot_latched = False
         self.watch_ball_contact = True
+        self._contacts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._contacts_at = math.nan
         mujoco.mj_forward(m, d)
 
     @property
@@ -313,9 +316,12 @@ class Simulation:
         With the model's elliptic cones, ``efc_force`` of a contact holds its force in
         the contact frame (normal, tangent 1, tangent 2), which is what
         ``mj_contactForce`` returns; reading it for all contacts at once avoids a
-        Python loop per contact.
+        Python loop per contact. The result is kept until the simulation moves on
+        (sensors, ground truth and foot contacts of one tick share it).
         """
         d = self.data
+        if self._contacts_at == d.time and self._contacts is not None:
+            return self._contacts
         con = d.contact
         g1, g2 = con.geom1, con.geom2
         floor1 = g1 == self._floor
@@ -326,7 +332,9 @@ class Simulation:
         frame = con.frame[sel].reshape(-1, 3, 3)        # rows: normal, tangent 1, tangent 2
         sign = np.where(floor1[sel], 1.0, -1.0)         # the normal points from geom1 to geom2
         f_world = np.einsum("kij,ki->kj", frame, force) * sign[:, None]
-        return other[sel], con.pos[sel], f_world
+        self._contacts = (other[sel], con.pos[sel], f_world)
+        self._contacts_at = float(d.time)
+        return self._contacts
 
     def foot_contacts(self) -> dict[str, FootContact]:
         """Each foot's floor contact reduced to normal force and CoP in its ankle frame."""
