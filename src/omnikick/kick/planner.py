@@ -35,6 +35,7 @@ _GRID_STEP_M = 0.005
 _SURFACES: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
 AIM_WINDOW = math.radians(20.0)  # surfaces aimed up to this much beyond the yaw limit are tried
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
+SIDE_PATH_REF_M = 0.10  # side/heel kick path length that takes kick.side_duration_factor · T [m]
 MIN_RUN_UP_M = 0.03  # the foot needs this much path before the ball to gather speed
 #: ... and room to go on into the ball: the servos lag a fore-aft swing by 2–3 cm (measured), a
 #: sideways one (hip roll, lighter load) much less
@@ -362,6 +363,17 @@ class KickPlanner:
             return start[:2] + strike_offset[:2] + u[:2] * BALL_RADIUS_M, 0.0
         return best[1], best[0]
 
+    def _kick_duration(self, surface: Surface, path_m: float) -> float:
+        """T of a kick [s]: ``kick.duration_s`` for the front; side and heel kicks take
+        ``kick.side_duration_factor`` of it, scaled by √(path / SIDE_PATH_REF_M): a
+        torque-limited swing covers a path in a time that grows with its square root.
+        """
+        p = self.params.kick
+        if surface == "front":
+            return p.duration_s
+        scale = min(max(math.sqrt(max(path_m, 1e-6) / SIDE_PATH_REF_M), 0.6), 1.2)
+        return p.duration_s * p.side_duration_factor * scale
+
     def _ball_clearance(self, ball: np.ndarray, side: Side) -> float:
         """How far the ball (2,) overlaps either sole at rest, grown by the margin [m] (0 if clear)."""
         worst = 0.0
@@ -430,7 +442,7 @@ class KickPlanner:
             lifted_m=lifted, retraction_m=retraction, contact_m=contact, end_m=end,
             zmp_support_m=self.support_zmp(mirror_side(side)), limits=limits, clipped=tuple(clipped),
             free_path_m=free_path,
-            duration_s=p.kick.duration_s * (1.0 if surface == "front" else p.kick.side_duration_factor))
+            duration_s=self._kick_duration(surface, float(np.linalg.norm(end[:2] - retraction[:2]))))
 
 
 _LIMITS_MEMO: dict[tuple[object, ...], KickLimits] = {}
