@@ -364,7 +364,9 @@ class KickPlanner:
         return best[1], best[0]
 
     def _kick_duration(self, surface: Surface, path_m: float) -> float:
-        """T of a kick [s]: ``kick.duration_s`` for the front; side and heel kicks take
+        """T of a kick [s].
+
+        ``kick.duration_s`` for the front; side and heel kicks take
         ``kick.side_duration_factor`` of it, scaled by √(path / SIDE_PATH_REF_M): a
         torque-limited swing covers a path in a time that grows with its square root.
         """
