@@ -174,12 +174,17 @@ def plan_score(plan: KickPlan) -> float:
     """Score of a candidate plan; lower is better.
 
     Aiming error beyond 10° (weighted 10/rad), foot yaw (0.05/rad), the foot's travel
-    to the contact point (1/m), minus the free path (5/m).
+    to the contact point (1/m), minus the free path (5/m), plus the sideways
+    component of the kick towards the support leg (× 1; a swing across, in front of or behind
+    the support foot is cramped; the foot on the side of the kick does better).
     """
     aim = abs(math.remainder(plan.direction_rad - _surface_normal(plan.surface, plan.kick_side)
                              - plan.foot_yaw_rad, 2 * math.pi))
     travel = float(np.linalg.norm(plan.contact_m[:2] - plan.kick_start_m[:2]))
-    return 10.0 * max(0.0, aim - math.radians(10.0)) + 0.05 * abs(plan.foot_yaw_rad) + travel - 5.0 * plan.free_path_m
+    outward = 1.0 if plan.kick_side == "left" else -1.0
+    across = max(0.0, -outward * math.sin(plan.direction_rad))
+    return (10.0 * max(0.0, aim - math.radians(10.0)) + 0.05 * abs(plan.foot_yaw_rad) + travel
+            - 5.0 * plan.free_path_m + 1.0 * across)
 
 
 def _surface_normal(surface: Surface, side: Side) -> float:
