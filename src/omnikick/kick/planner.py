@@ -33,7 +33,7 @@ Surface = Literal["front", "inner", "outer", "heel"]
 FootChoice = Literal["left", "right", "auto"]
 _GRID_STEP_M = 0.005
 _SURFACES: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
-AIM_WINDOW = math.radians(20.0)  # surfaces aimed up to this much beyond the yaw limit are tried
+AIM_WINDOW = math.radians(8.0)  # surfaces aimed up to this much beyond the yaw limit are tried
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
 SIDE_PATH_REF_M = 0.10  # side/heel kick path length that takes kick.side_duration_factor · T [m]
 MIN_RUN_UP_M = 0.03  # the foot needs this much path before the ball to gather speed
@@ -155,6 +155,7 @@ class KickPlan:
     clipped: tuple[str, ...]
     free_path_m: float = 0.0  # reachable path length along the direction (natural ball placement)
     duration_s: float = 0.0  # T of this kick's two cubics [s]
+    aim_error_rad: float = 0.0  # how far the yaw limit leaves the striking surface off the direction [rad]
 
     @property
     def foot_rotation(self) -> np.ndarray:
@@ -173,17 +174,16 @@ def torso_yaw(foot_yaw_rad: float) -> float:
 def plan_score(plan: KickPlan) -> float:
     """Score of a candidate plan; lower is better.
 
-    Aiming error beyond 10° (weighted 10/rad), foot yaw (0.05/rad), the foot's travel
+    Aiming error left by the yaw limit beyond 5° (weighted 10/rad), foot yaw (0.05/rad), the foot's travel
     to the contact point (1/m), minus the free path (5/m), plus the sideways
     component of the kick towards the support leg (× 1; a swing across, in front of or behind
     the support foot is cramped; the foot on the side of the kick does better).
     """
-    aim = abs(math.remainder(plan.direction_rad - _surface_normal(plan.surface, plan.kick_side)
-                             - plan.foot_yaw_rad, 2 * math.pi))
+    aim = plan.aim_error_rad
     travel = float(np.linalg.norm(plan.contact_m[:2] - plan.kick_start_m[:2]))
     outward = 1.0 if plan.kick_side == "left" else -1.0
     across = max(0.0, -outward * math.sin(plan.direction_rad))
-    return (10.0 * max(0.0, aim - math.radians(10.0)) + 0.05 * abs(plan.foot_yaw_rad) + travel
+    return (10.0 * max(0.0, aim - math.radians(5.0)) + 0.05 * abs(plan.foot_yaw_rad) + travel
             - 5.0 * plan.free_path_m + 1.0 * across)
 
 
@@ -321,13 +321,18 @@ class KickPlanner:
             raise nearest
         return best
 
-    def _surface_yaw(self, direction: float, side: Side, surface: Surface) -> float:
-        """Foot yaw [rad] that turns ``surface``'s outward normal towards ``direction``, clipped."""
+    def _surface_yaw(self, direction: float, side: Side, surface: Surface) -> tuple[float, float]:
+        """Foot yaw [rad] turning ``surface``'s normal towards ``direction``, and the aim error.
+
+        The yaw is clipped to the yaw limit; the aiming error [rad] is what the clipping
+        leaves (the side kicks' deliberate aim towards the front is not an error).
+        """
         max_yaw = math.radians(self.params.foot.max_foot_yaw_deg)
         yaw = math.remainder(direction - _surface_normal(surface, side), 2 * math.pi)
         if surface in ("inner", "outer"):  # aim towards the front: side kicks drift backwards
             yaw -= math.copysign(math.radians(self.params.foot.side_aim_deg), math.sin(direction))
-        return max(-max_yaw, min(max_yaw, yaw))
+        clipped = max(-max_yaw, min(max_yaw, yaw))
+        return clipped, abs(yaw - clipped)
 
     def _natural_ball(self, start: np.ndarray, strike_offset: np.ndarray, u: np.ndarray,
                       limits: KickLimits, side: Side) -> tuple[np.ndarray, float]:
@@ -395,7 +400,7 @@ class KickPlanner:
         p = self.params
         d = request.direction_rad
         u = np.array([math.cos(d), math.sin(d), 0.0])
-        yaw = self._surface_yaw(d, side, surface)
+        yaw, aim_error = self._surface_yaw(d, side, surface)
         r = rot_z(yaw)
         offset = self.strike_offset(surface, side)
         start = self.stand.sole_xyz[side].copy()
@@ -448,7 +453,7 @@ class KickPlanner:
             support_sole_m=self.stand.sole_xyz[mirror_side(side)].copy(), kick_start_m=start,
             lifted_m=lifted, retraction_m=retraction, contact_m=contact, end_m=end,
             zmp_support_m=self.support_zmp(mirror_side(side)), limits=limits, clipped=tuple(clipped),
-            free_path_m=free_path,
+            free_path_m=free_path, aim_error_rad=aim_error,
             duration_s=self._kick_duration(surface, float(np.linalg.norm(end[:2] - retraction[:2]))))
 
 
