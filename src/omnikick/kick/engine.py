@@ -359,6 +359,7 @@ class KickEngine:
         if zmp_meas is not None:
             rate = rate + gain * omega * (zmp_meas - zmp_desired)
         rate = rate - self._delta / FEEDBACK_LEAK_S  # forget old corrections: a biased sensor cannot wind δ up
+        rate[0] *= self.params.balance.zmp_feedback_x_fraction
         self._delta = np.clip(self._delta + self.dt * rate, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)
         return self._delta
 

@@ -128,6 +128,8 @@ class BalanceParams(_Section):
         kalman_zmp_noise_m: Measurement noise of the observer's ZMP [m].
         kalman_jerk_noise_mps3: Process noise, CoM jerk [m/s³].
         zmp_feedback_gain: ZMP gain k_p of the CoM–ZMP balance feedback as a fraction of ω = √(g/z_c) [-]; 0 = open loop.
+        zmp_feedback_x_fraction: Share of ``zmp_feedback_gain`` applied fore-aft (x);
+            the lateral axis (y) always gets the full gain [-].
         multibody_compensation: Fraction of the whole-body ZMP deviation from the
             cart-table model (mostly the swinging leg) subtracted from the preview
             reference at planning time [-]; 0 is the paper's plain cart-table method.
@@ -146,6 +148,7 @@ class BalanceParams(_Section):
     kalman_zmp_noise_m: Annotated[float, Range(1e-5, 0.1)]
     kalman_jerk_noise_mps3: Annotated[float, Range(1e-3, 1e5)]
     zmp_feedback_gain: Annotated[float, Range(0.0, 1.0)]
+    zmp_feedback_x_fraction: Annotated[float, Range(0.0, 1.0)]
     multibody_compensation: Annotated[float, Range(0.0, 1.0)]
 
 
