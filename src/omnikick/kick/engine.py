@@ -38,7 +38,7 @@ from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
 from omnikick.kinematics.com_ik import TwoLinkModel
 from omnikick.kinematics.forward import Kinematics, leg_angles
 from omnikick.kinematics.leg_ik import LegIK
-from omnikick.kinematics.transforms import rot_z, rpy
+from omnikick.kinematics.transforms import rot_z, rpy, yaw_of
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
 from omnikick.sensor_guard import SensorGuard
@@ -46,7 +46,6 @@ from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 _HYP_L = JOINT_INDEX["LHipYawPitch"]
 _HYP_R = JOINT_INDEX["RHipYawPitch"]
-_EYE = np.eye(3)
 MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction and of the feedback offset [m]
 FEEDBACK_COM_GAIN = 1.2  # k_c / ω of the balance feedback (stability needs k_c > ω)
 FEEDBACK_LEAK_S = 0.3  # time constant with which the feedback offset decays [s]
@@ -203,7 +202,7 @@ class KickEngine:
             local = pos + np.einsum("nij,nj->ni", rot, com_local)
             upper = self.kin.upper_body_moment(q) / m_upper
             links[k] = torso + np.vstack([local, upper]) @ r_t.T
-            c_t = self._com_in_torso(q, legs)
+            c_t = self.kin.com_in_torso_with_legs(q, legs)
         acc = np.zeros_like(links)
         acc[1:-1] = (links[2:] - 2.0 * links[1:-1] + links[:-2]) / (dt * dt)
         m = np.append(m_legs, m_upper)
@@ -373,11 +372,11 @@ class KickEngine:
         r_t = rot[5].T  # torso orientation in G if the support sole lies flat
         tilt = sensors.torso_roll_pitch_rad
         if np.all(np.isfinite(tilt)):  # the inertial unit sees the tilt of a foot rolling on its edge
-            r_t = rpy(float(tilt[0]), float(tilt[1]), math.atan2(r_t[1, 0], r_t[0, 0]))
+            r_t = rpy(float(tilt[0]), float(tilt[1]), yaw_of(r_t))
         sole_t = pos[5] - rot[5][:, 2] * self.kin.foot_height_m
         p_t = self.stand.sole_xyz[support] - r_t @ sole_t
         # the arms and head hold their posture: their share comes from the command (cached)
-        com = p_t + r_t @ self._com_in_torso(self._cmd, legs)
+        com = p_t + r_t @ self.kin.com_in_torso_with_legs(self._cmd, legs)
         points, forces = [], []
         for side, reading in (("left", sensors.fsr_left_n), ("right", sensors.fsr_right_n)):
             f = np.asarray(reading, dtype=float)
@@ -388,10 +387,6 @@ class KickEngine:
             forces.append(f)
         zmp = fsr_zmp(np.vstack(points), np.concatenate(forces)) if points else None
         return com[:2], zmp
-
-    def _com_in_torso(self, q: np.ndarray, legs: dict[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-        """Whole-body CoM in the torso frame (3,): upper body from ``q``, legs from their link poses."""
-        return self.kin.com_in_torso_with_legs(q, legs)
 
     def _whole_body(self, plan: KickPlan, com_target: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
                     q_prev: np.ndarray, com_prev_in_torso: np.ndarray,
@@ -432,7 +427,7 @@ class KickEngine:
 
     def _com_of(self, q: np.ndarray) -> np.ndarray:
         """CoM of joint vector ``q`` in the torso frame (3,) [m]."""
-        return self._com_in_torso(q, self.kin.legs_link_poses(q))
+        return self.kin.com_in_torso_with_legs(q, self.kin.legs_link_poses(q))
 
     def _limit(self, q: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
         """``q`` clamped to the speed limits from ``q_prev`` and to the joint limits; HipYawPitch shared."""

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from omnikick.kinematics.kernels import chain_fk, links_moment
+from omnikick.kinematics.transforms import skew
 from omnikick.robot.nao import JOINT_INDEX, LEG_JOINTS, RobotModel, Side
 
 
@@ -40,9 +41,7 @@ class Kinematics:
         self._offset = np.array([j.offset_m for j in robot.joints])
         axes = np.array([j.axis for j in robot.joints], dtype=float)
         axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-        self._k = np.zeros((n, 3, 3))
-        for i, (x, y, z) in enumerate(axes):
-            self._k[i] = [[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]
+        self._k = np.array([skew(a) for a in axes])  # (n, 3, 3): R(q) = I + sin q K + (1 − cos q) K²
         self._k2 = self._k @ self._k
         self.mass = np.array([link.mass_kg for link in robot.links])
         self.total_mass_kg = float(self.mass.sum())

@@ -13,12 +13,6 @@ def skew(axis: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
-def axis_angle(axis: np.ndarray, angle_rad: float) -> np.ndarray:
-    """Rotation matrix about a unit ``axis`` by ``angle_rad`` (Rodrigues), shape (3, 3)."""
-    k = skew(np.asarray(axis, dtype=float))
-    return np.eye(3) + math.sin(angle_rad) * k + (1.0 - math.cos(angle_rad)) * (k @ k)
-
-
 def rot_x(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])

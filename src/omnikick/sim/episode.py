@@ -115,7 +115,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         prev_sole = sole
         command_done = command.done
         if tel is not None and not command_done:
-            if tel.phase in (Phase.RETRACT, Phase.KICK, Phase.RETURN) and _foot_on_floor(sim, truth, kick):
+            if tel.phase in (Phase.RETRACT, Phase.KICK, Phase.RETURN) and _foot_on_floor(sim, kick):
                 ground_strike = True
             kick_load = float(np.sum(sensors.fsr_left_n if kick == "left" else sensors.fsr_right_n))
             if tel.phase.single_support and tel.zmp_measured is not None and kick_load < SINGLE_SUPPORT_N:
@@ -167,7 +167,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     return EpisodeResult(metrics, plan, trace)
 
 
-def _foot_on_floor(sim: Simulation, truth: GroundTruth, side: str) -> bool:
+def _foot_on_floor(sim: Simulation, side: str) -> bool:
     """The kick foot presses on the floor (more than 2 N)."""
     return sim.foot_contacts()[side].normal_force_n > 2.0
 
