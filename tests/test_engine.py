@@ -207,12 +207,36 @@ def test_forward_kick_stands_and_goes_straight_and_far(forward_kick: dict) -> No
     assert m["foot_speed_at_contact_mps"] > 0.5
 
 
-@pytest.mark.parametrize(("direction", "min_distance_m"), [(90.0, 0.5), (-90.0, 0.5), (-120.0, 0.5), (180.0, 0.15)])
-def test_other_directions_stand_and_go_where_asked(direction: float, min_distance_m: float) -> None:
+@pytest.mark.parametrize("direction", [90.0, -90.0, -120.0, 165.0, 180.0])
+def test_other_directions_stand_and_go_where_asked(direction: float) -> None:
     m = sim.run_kick(KickRequest(direction)).metrics
     assert m["fell"] is False
     assert m["direction_error_deg"] <= 10.0
-    assert m["ball_distance_m"] >= min_distance_m  # heel kicks backwards are still short (see the notes)
+    assert m["ball_distance_m"] >= 0.5
+
+
+@pytest.mark.parametrize("direction", [180.0, 165.0, -165.0])
+def test_heel_swings_inwards_with_its_back_face_square_to_the_kick(engine: KickEngine, direction: float) -> None:
+    plan = engine.planner.plan(KickRequest(direction))
+    assert plan.surface == "heel"
+    path = plan.end_m[:2] - plan.retraction_m[:2]
+    inward = -1.0 if plan.kick_side == "left" else 1.0  # towards the support foot
+    turn = math.degrees(math.atan2(path[1], path[0])) - direction
+    turn = (turn + 180.0) % 360.0 - 180.0
+    assert turn * -inward == pytest.approx(engine.params.foot.heel_swing_deg, abs=1e-6)  # +angle is inwards for the left
+    face = math.degrees(plan.foot_yaw_rad) + 180.0  # the back face's outward normal
+    assert abs((face - direction + 180.0) % 360.0 - 180.0) < 1e-6
+    assert plan.contact_m[2] == pytest.approx(engine.params.foot.heel_strike_height_m)
+
+
+def test_a_natural_ball_too_close_to_the_feet_slides_along_the_path_until_it_clears_them(engine: KickEngine) -> None:
+    params = with_overrides(default_parameters(), {"foot.heel_contact_fraction": 0.3})
+    plan = KickEngine(params=params).planner.plan(KickRequest(180.0))
+    clearance = engine.planner._ball_clearance(plan.ball_xy_m, plan.kick_side)
+    assert clearance == 0.0
+    sole_back = plan.kick_start_m[0] - engine.robot.sole.back_m
+    gap = sole_back - (plan.ball_xy_m[0] + BALL_RADIUS_M)
+    assert engine.params.limits.margin_m - 1e-9 <= gap <= engine.params.limits.margin_m + 0.01
 
 
 def test_com_placement_exact_beats_the_two_link_approximation() -> None:

@@ -200,6 +200,12 @@ class FootParams(_Section):
             it places itself (request without a ball), 0 = retraction end [-].
         side_aim_deg: Side (inner/outer) kicks aim this much towards the front to
             cancel their measured drift towards the back [deg].
+        heel_strike_height_m: ``strike_height_m`` of heel kicks [m] (the heel's back face
+            is lower than the toe, and a backward swing needs its own height).
+        heel_contact_fraction: ``contact_fraction`` of heel kicks [-].
+        heel_swing_deg: A heel kick's foot path turns this much inwards (behind the
+            support foot) of the kick direction; its back face stays square to the kick
+            [deg]. Hip extension with adduction swings the foot faster than extension alone.
 
     """
 
@@ -211,6 +217,9 @@ class FootParams(_Section):
     max_foot_yaw_deg: Annotated[float, Range(0.0, 45.0)]
     contact_fraction: Annotated[float, Range(0.3, 0.9)]
     side_aim_deg: Annotated[float, Range(-20.0, 20.0)]
+    heel_strike_height_m: Annotated[float, Range(0.0, 0.06)]
+    heel_contact_fraction: Annotated[float, Range(0.3, 0.9)]
+    heel_swing_deg: Annotated[float, Range(0.0, 40.0)]
 
 
 @dataclass(frozen=True)
@@ -223,9 +232,10 @@ class SplineParams(_Section):
         via_x: Via-point as a fraction of the way from ``p0`` to ``p_f`` along x [-].
         via_y: Same along y [-].
         via_z: Same along z [-].
-        side_duration_factor: ``T`` of kicks with the inner or outer side or the heel,
+        side_duration_factor: ``T`` of kicks with the inner or outer side,
             as a fraction of ``duration_s`` (their paths are shorter than a front
             kick's) [-].
+        heel_duration_factor: ``T`` of heel kicks as a fraction of ``duration_s`` [-].
 
     """
 
@@ -236,6 +246,7 @@ class SplineParams(_Section):
     via_y: Annotated[float, Range(0.0, 1.0)]
     via_z: Annotated[float, Range(0.0, 1.0)]
     side_duration_factor: Annotated[float, Range(0.3, 1.5)]
+    heel_duration_factor: Annotated[float, Range(0.3, 3.0)]
 
     @property
     def via_fractions(self) -> np.ndarray:

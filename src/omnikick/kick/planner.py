@@ -35,11 +35,12 @@ _GRID_STEP_M = 0.005
 _SURFACES: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
 AIM_WINDOW = math.radians(8.0)  # surfaces aimed up to this much beyond the yaw limit are tried
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
-SIDE_PATH_REF_M = 0.10  # side/heel kick path length that takes kick.side_duration_factor · T [m]
+SIDE_PATH_REF_M = 0.10  # side or heel kick path length that takes its duration factor · T [m]
 MIN_RUN_UP_M = 0.03  # the foot needs this much path before the ball to gather speed
 #: ... and room to go on into the ball: the servos lag a fore-aft swing by 2–3 cm (measured), a
 #: sideways one (hip roll, lighter load) much less
 MIN_FOLLOW_M: dict[str, float] = {"front": 0.04, "heel": 0.04, "inner": 0.012, "outer": 0.012}
+_MAX_FOLLOW_M = max(MIN_FOLLOW_M.values())
 
 
 @dataclass(frozen=True)
@@ -177,11 +178,15 @@ def plan_score(plan: KickPlan) -> float:
     Aiming error left by the yaw limit beyond 5° (weighted 10/rad), foot yaw (0.05/rad), the foot's travel
     to the contact point (1/m), minus the free path (5/m), plus the sideways
     component of the kick towards the support leg (× 1; a swing across, in front of or behind
-    the support foot is cramped; the foot on the side of the kick does better).
+    the support foot is cramped; the foot on the side of the kick does better). A heel is the
+    other way round: it swings back and inwards, behind the support foot, fastest (measured),
+    so for it the sideways component away from the support leg counts.
     """
     aim = plan.aim_error_rad
     travel = float(np.linalg.norm(plan.contact_m[:2] - plan.kick_start_m[:2]))
     outward = 1.0 if plan.kick_side == "left" else -1.0
+    if plan.surface == "heel":
+        outward = -outward
     across = max(0.0, -outward * math.sin(plan.direction_rad))
     return (10.0 * max(0.0, aim - math.radians(5.0)) + 0.05 * abs(plan.foot_yaw_rad) + travel
             - 5.0 * plan.free_path_m + 1.0 * across)
@@ -229,14 +234,15 @@ class KickPlanner:
         p = self.stand.sole_xyz[support]
         return np.array([p[0] + b.zmp_offset_x_m, p[1] - inward * b.zmp_offset_y_m])
 
-    def limits(self, side: Side, yaw_rad: float) -> KickLimits:
-        """The kick limits for a kick foot, yaw and this parameter set.
+    def limits(self, side: Side, yaw_rad: float, height_m: float | None = None) -> KickLimits:
+        """The kick limits for a kick foot, yaw, sole height (default ``foot.strike_height_m``) and this parameter set.
 
         They are a pure function of the robot, the stand pose and a few parameters, so
         they are memoised across planners on exactly those (an optimizer builds many).
         """
         p = self.params
-        yaw, height = round(yaw_rad, 3), round(p.foot.strike_height_m, 4)
+        yaw = round(yaw_rad, 3)
+        height = round(p.foot.strike_height_m if height_m is None else height_m, 4)
         key = (self.robot.name, self.robot.joints, self.robot.sole, self.stand_q.tobytes(), side, yaw, height, p.limits,
                p.balance.zmp_offset_x_m, p.balance.zmp_offset_y_m)
         limits = _LIMITS_MEMO.get(key)
@@ -335,19 +341,23 @@ class KickPlanner:
         return clipped, abs(yaw - clipped)
 
     def _natural_ball(self, start: np.ndarray, strike_offset: np.ndarray, u: np.ndarray,
-                      limits: KickLimits, side: Side) -> tuple[np.ndarray, float]:
+                      limits: KickLimits, side: Side, fraction: float,
+                      swing: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """Ball position (2,) for a request without one, and the length of the foot's free path [m].
 
         Among lines along the kick direction near the foot's rest position, take the one
         with the longest reachable stretch (the free path) whose ball clears the feet; the
-        foot meets the ball ``foot.contact_fraction`` of the way along it, where the planned
-        foot is fast (the servos lag the plan).
+        foot meets the ball ``fraction`` of the way along it (``foot.contact_fraction``, or
+        ``foot.heel_contact_fraction`` for the heel), where the planned foot is fast (the
+        servos lag the plan). ``swing`` is the foot's path direction (3,) when it differs
+        from the kick direction ``u`` (heel kicks).
         """
-        normal = np.array([-u[1], u[0]])
+        path = u if swing is None else swing
+        normal = np.array([-path[1], path[0]])
         steps = np.arange(-0.25, 0.2501, _GRID_STEP_M)
         best: tuple[float, np.ndarray] | None = None
         for w in np.arange(-0.08, 0.0801, _GRID_STEP_M):
-            inside = limits.contains_many(start[:2] + w * normal + steps[:, None] * u[:2])
+            inside = limits.contains_many(start[:2] + w * normal + steps[:, None] * path[:2])
             run_start, run_len, best_run = 0, 0, (0, -1)
             for i, ok in enumerate(inside):
                 if ok:
@@ -361,11 +371,15 @@ class KickPlanner:
             if best_run[1] < best_run[0]:
                 continue
             s_min, s_max = steps[best_run[0]], steps[best_run[1]]
-            fraction = self.params.foot.contact_fraction
-            contact = start[:2] + w * normal + (s_min + fraction * (s_max - s_min)) * u[:2]
-            ball = contact + strike_offset[:2] + u[:2] * BALL_RADIUS_M
-            if self._ball_clearance(ball, side) > 0.0:
-                continue
+            s = s_min + fraction * (s_max - s_min)
+            ball = start[:2] + w * normal + s * path[:2] + strike_offset[:2] + u[:2] * BALL_RADIUS_M
+            overlap = self._ball_clearance(ball, side)
+            if overlap > 0.0:  # too close to the feet: slide the ball along the path until it clears them
+                ds = min(s_max - s, overlap + 1e-3)
+                ball = ball + ds * path[:2]
+                s += ds
+                if self._ball_clearance(ball, side) > 0.0 or s > s_max - _MAX_FOLLOW_M:
+                    continue
             score = (s_max - s_min) - 0.2 * abs(w)
             if best is None or score > best[0]:
                 best = (score, ball)
@@ -376,15 +390,17 @@ class KickPlanner:
     def _kick_duration(self, surface: Surface, path_m: float) -> float:
         """T of a kick [s].
 
-        ``kick.duration_s`` for the front; side and heel kicks take
-        ``kick.side_duration_factor`` of it, scaled by √(path / SIDE_PATH_REF_M): a
-        torque-limited swing covers a path in a time that grows with its square root.
+        ``kick.duration_s`` for the front; side kicks take ``kick.side_duration_factor``
+        of it and heel kicks ``kick.heel_duration_factor``, scaled by
+        √(path / SIDE_PATH_REF_M): a torque-limited swing covers a path in a time that
+        grows with its square root.
         """
         p = self.params.kick
         if surface == "front":
             return p.duration_s
         scale = min(max(math.sqrt(max(path_m, 1e-6) / SIDE_PATH_REF_M), 0.6), 1.2)
-        return p.duration_s * p.side_duration_factor * scale
+        factor = p.heel_duration_factor if surface == "heel" else p.side_duration_factor
+        return p.duration_s * factor * scale
 
     def _ball_clearance(self, ball: np.ndarray, side: Side) -> float:
         """How far the ball (2,) overlaps either sole at rest, grown by the margin [m] (0 if clear)."""
@@ -401,13 +417,20 @@ class KickPlanner:
         d = request.direction_rad
         u = np.array([math.cos(d), math.sin(d), 0.0])
         yaw, aim_error = self._surface_yaw(d, side, surface)
+        # the foot's path: along the kick, except that a heel swings inwards (behind the support
+        # foot) while its back face stays square to the kick; the face sets the ball's direction
+        inward = 1.0 if side == "left" else -1.0  # a backward path turns inwards with +angle for the left foot
+        swing_angle = d + inward * math.radians(p.foot.heel_swing_deg) if surface == "heel" else d
+        v = np.array([math.cos(swing_angle), math.sin(swing_angle), 0.0])
         r = rot_z(yaw)
         offset = self.strike_offset(surface, side)
         start = self.stand.sole_xyz[side].copy()
-        h = p.foot.strike_height_m
-        limits = self.limits(side, yaw)
+        heel = surface == "heel"
+        h = p.foot.heel_strike_height_m if heel else p.foot.strike_height_m
+        limits = self.limits(side, yaw, h)
         if request.ball_xy_m is None:
-            ball, free_path = self._natural_ball(start, r @ offset, u, limits, side)
+            fraction = p.foot.heel_contact_fraction if heel else p.foot.contact_fraction
+            ball, free_path = self._natural_ball(start, r @ offset, u, limits, side, fraction, v)
         else:
             ball, free_path = np.array(request.ball_xy_m, dtype=float), 0.0
         overlap = self._ball_clearance(ball, side)
@@ -426,8 +449,8 @@ class KickPlanner:
                 f"ball at ({ball[0]:.2f}, {ball[1]:.2f}) m is {outside:.2f} m outside the {side} foot's kick limits"
                 f" for a kick towards {request.direction_deg:.0f}°", distance_m=outside)
         clipped: list[str] = []
-        retraction = contact - u * p.foot.retraction_m
-        end = contact + u * (BALL_RADIUS_M + p.foot.follow_through_m)
+        retraction = contact - v * p.foot.retraction_m
+        end = contact + v * (BALL_RADIUS_M + p.foot.follow_through_m)
         r_clip = limits.clip_segment(contact[:2], retraction[:2])
         if np.linalg.norm(r_clip - retraction[:2]) > 1e-9:
             clipped.append("retraction")
