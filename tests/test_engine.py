@@ -223,7 +223,8 @@ def test_heel_swings_inwards_with_its_back_face_square_to_the_kick(engine: KickE
     inward = -1.0 if plan.kick_side == "left" else 1.0  # towards the support foot
     turn = math.degrees(math.atan2(path[1], path[0])) - direction
     turn = (turn + 180.0) % 360.0 - 180.0
-    assert turn * -inward == pytest.approx(engine.params.foot.heel_swing_deg, abs=1e-6)  # +angle is inwards for the left
+    fade = 1.0 - abs(math.degrees(plan.foot_yaw_rad)) / 45.0  # the swing fades out as the foot turns
+    assert turn * -inward == pytest.approx(engine.params.foot.heel_swing_deg * fade, abs=1e-6)  # +angle: inwards, left
     face = math.degrees(plan.foot_yaw_rad) + 180.0  # the back face's outward normal
     assert abs((face - direction + 180.0) % 360.0 - 180.0) < 1e-6
     assert plan.contact_m[2] == pytest.approx(engine.params.foot.heel_strike_height_m)

@@ -7,8 +7,8 @@ random corruptions are injected: NaN, ±inf, huge values, arrays of the wrong
 shape or missing, sudden jumps. Every command must be finite, within the joint
 limits, within the speed limits of the previous command, with both
 HipYawPitch equal, and the kick must still end. With ``zmp_feedback_gain = 0``
-(the shipped default) the sensors do not enter the command at all, so the
-properties are also checked with the feedback on.
+the sensors only enter the command through the lateral feedback, so the
+properties are also checked with the feedback on both axes and the gyro damping on.
 """
 
 from __future__ import annotations
@@ -45,7 +45,11 @@ Feed = Callable[[int, SensorReadings], SensorReadings]
 
 @cache
 def engine(gain: float) -> KickEngine:
-    return KickEngine(None, with_overrides(default_parameters(), {"balance.zmp_feedback_gain": gain}))
+    """The engine with the balance feedback at ``gain``; with the feedback on, the gyro damping is on too."""
+    damping = 0.08 if gain > 0.0 else 0.0
+    return KickEngine(None, with_overrides(default_parameters(), {
+        "balance.zmp_feedback_gain": gain, "balance.gyro_damping_pitch_s": damping,
+        "balance.gyro_damping_roll_s": damping}))
 
 
 def nominal(engine_: KickEngine, tick: int, command: JointCommand, kick_side: str) -> SensorReadings:
@@ -228,3 +232,26 @@ def test_non_finite_or_non_numeric_direction_is_a_parameter_error(direction: obj
     with pytest.raises(ParameterError, match="direction") as info:
         KickRequest(direction)  # type: ignore[arg-type]
     assert info.value.field == "direction_deg"
+
+
+def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
+    """A forward pitch rate raises the support ankle's pitch command by gain × rate, a roll rate its roll."""
+    gain = 0.05
+    params = with_overrides(default_parameters(), {"balance.gyro_damping_pitch_s": gain,  # alone: no ZMP feedback
+                                                   "balance.gyro_damping_roll_s": gain,
+                                                   "balance.zmp_feedback_gain": 0.0})
+    rate = np.array([0.2, 0.3, 0.0])  # rad/s about the torso's x and y (the kick has no torso yaw)
+
+    def spin(tick: int, reading: SensorReadings) -> SensorReadings:
+        reading.gyro_radps = rate.copy()
+        return reading
+
+    damped = run_kick_open(KickEngine(None, params), 0.0, [], feed=spin)
+    plain = run_kick_open(KickEngine(None, params), 0.0, [])
+    support = "R"  # a forward kick with the left foot
+    pitch, roll = JOINT_INDEX[f"{support}AnklePitch"], JOINT_INDEX[f"{support}AnkleRoll"]
+    for a, b in zip(damped[5:-2], plain[5:-2], strict=True):
+        assert a.positions_rad[pitch] - b.positions_rad[pitch] == pytest.approx(gain * rate[1], abs=1e-9)
+        assert a.positions_rad[roll] - b.positions_rad[roll] == pytest.approx(gain * rate[0], abs=1e-9)
+        others = [i for i in range(len(JOINT_NAMES)) if i not in (pitch, roll)]
+        np.testing.assert_allclose(a.positions_rad[others], b.positions_rad[others], atol=1e-12)

@@ -102,9 +102,9 @@ def test_spaces_map_vectors_onto_named_fields() -> None:
 
 
 def test_unknown_space_and_objective_are_errors_listing_the_valid_ones() -> None:
-    with pytest.raises(ParameterError, match="valid spaces: run1, run2, run3, full"):
+    with pytest.raises(ParameterError, match="valid spaces: run1, run2, run3, full, balance"):
         get_space("run4")
-    with pytest.raises(ParameterError, match="valid objectives: distance, accuracy, fast, efficient, pareto"):
+    with pytest.raises(ParameterError, match="valid objectives: distance, accuracy, fast, efficient, balance, pareto"):
         get_objective("longest")
     # the CLI repeats the names so that building its parser stays cheap; they must agree
     assert cli_commands.SPACE_NAMES == tuple(SPACES)
@@ -120,6 +120,11 @@ def test_penalties_and_robust_offsets() -> None:
     assert distance({**clean, "fell": True})[0] < distance({**clean, "ground_strike": True})[0]
     fast = get_objective("fast").score
     assert fast({**clean, "ball_distance_m": 0.2})[0] > fast(clean)[0]  # not kicking is not fast
+    balance = get_objective("balance").score
+    steady = {**clean, "zmp_error_max_m": 0.02}
+    assert balance(steady) == (0.02,)
+    assert balance({**steady, "ball_distance_m": 1.5})[0] == pytest.approx(0.02 + 0.05 * 0.5)  # short of 2 m
+    assert balance({**steady, "fell": True})[0] > balance({**steady, "zmp_error_max_m": 0.2})[0]
     offsets = np.array([robust_ball_offset(7, k) for k in range(1, 200)])
     assert np.all(np.linalg.norm(offsets, axis=1) <= ROBUST_BALL_OFFSET_M + 1e-12)
     assert np.linalg.norm(offsets, axis=1).max() > 0.8 * ROBUST_BALL_OFFSET_M

@@ -124,6 +124,9 @@ class KickEngine:
         self._delta = np.zeros(2)
         self._torso = self.stand.torso_xyz.copy()
         self._set_command(self.stand_q.copy())
+        self._out = self._cmd.copy()  # the command last sent: _cmd plus the gyro damping
+        self._ankles = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
+                        for side in ("left", "right")}
         self.last: Telemetry | None = None
 
     # -- planning --------------------------------------------------------------
@@ -155,6 +158,7 @@ class KickEngine:
         self.observer.reset(self.stand_com_g[:2])
         self._torso = self.stand.torso_xyz.copy()
         self._set_command(self.stand_q.copy())
+        self._out = self._cmd.copy()
         return plan
 
     def _current_plan(self) -> KickPlan:
@@ -303,7 +307,8 @@ class KickEngine:
             return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.IDLE.value, done=False)
         if self._tick * self.dt >= self.timeline.total_s:  # the kick is over: hold the stand pose
             self._tick += 1
-            return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.DONE.value, done=True)
+            self._out = self._limit(self._cmd, self._out)
+            return JointCommand(self._out.copy(), np.ones_like(self._cmd), Phase.DONE.value, done=True)
         plan = self.plan
         sensors = self._guard(sensors)
         k = min(self._tick, len(self._zref) - 1)
@@ -333,10 +338,35 @@ class KickEngine:
         if np.all(np.isfinite(q)):
             self._set_command(q)
         com_cmd = self._torso + rot_z(psi) @ self._com_cmd_in_torso
+        self._out = self._damped(self._cmd, sensors, plan.support_side, psi)
         self._tick += 1
         self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
-        return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
+        return JointCommand(self._out.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
+
+    def _damped(self, q: np.ndarray, sensors: SensorReadings, support: Side, psi: float) -> np.ndarray:
+        """The command sent: ``q`` with the gyro damping offsets on the support ankle.
+
+        The gyrometer's torso rates, turned into G by the torso yaw ``psi``, offset the
+        support ankle's pitch and roll commands (``balance.gyro_damping_pitch_s``,
+        ``..._roll_s``): a body rocking forwards (positive pitch rate) gets a larger ankle
+        pitch command, whose servo torque tilts the shank back, and likewise for roll. A
+        position servo of stiffness k so gains a damping k · gain [N m s/rad]. The
+        result stays within the joint limits and the speed limits from the last command
+        sent. Without a usable gyrometer (NaN from the sensor guard) there is no offset.
+        """
+        b = self.params.balance
+        out = q
+        gyro = np.asarray(sensors.gyro_radps, dtype=float)
+        if (b.gyro_damping_pitch_s > 0.0 or b.gyro_damping_roll_s > 0.0) and np.all(np.isfinite(gyro[:2])):
+            c, s_ = math.cos(psi), math.sin(psi)
+            rate_x = c * gyro[0] - s_ * gyro[1]  # torso rates about G's x and y
+            rate_y = s_ * gyro[0] + c * gyro[1]
+            out = q.copy()
+            pitch, roll = self._ankles[support]
+            out[pitch] += b.gyro_damping_pitch_s * rate_y
+            out[roll] += b.gyro_damping_roll_s * rate_x
+        return self._limit(out, self._out)
 
     def _feedback(self, com_planned: np.ndarray, zmp_desired: np.ndarray, zmp_meas: np.ndarray | None) -> np.ndarray:
         """Offset (2,) [m] of the CoM target from the balance feedback (``balance.zmp_feedback_gain``).

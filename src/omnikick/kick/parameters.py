@@ -133,6 +133,10 @@ class BalanceParams(_Section):
         multibody_compensation: Fraction of the whole-body ZMP deviation from the
             cart-table model (mostly the swinging leg) subtracted from the preview
             reference at planning time [-]; 0 is the paper's plain cart-table method.
+        gyro_damping_pitch_s, gyro_damping_roll_s: Gains [s] from the gyrometer's torso
+            pitch and roll rates [rad/s] to offsets [rad] of the support ankle's pitch and
+            roll commands: the position servos then push against the body's rocking on
+            its compliant joints, which damps it; 0 = off.
 
     """
 
@@ -150,6 +154,8 @@ class BalanceParams(_Section):
     zmp_feedback_gain: Annotated[float, Range(0.0, 1.0)]
     zmp_feedback_x_fraction: Annotated[float, Range(0.0, 1.0)]
     multibody_compensation: Annotated[float, Range(0.0, 1.0)]
+    gyro_damping_pitch_s: Annotated[float, Range(0.0, 0.3)]
+    gyro_damping_roll_s: Annotated[float, Range(0.0, 0.3)]
 
 
 @dataclass(frozen=True)
@@ -206,6 +212,9 @@ class FootParams(_Section):
         heel_swing_deg: A heel kick's foot path turns this much inwards (behind the
             support foot) of the kick direction; its back face stays square to the kick
             [deg]. Hip extension with adduction swings the foot faster than extension alone.
+        heel_max_yaw_deg: Largest foot yaw of a heel kick [deg]; a strong heel swing with
+            the foot turned further tips the robot when the ball is a little off its spot
+            (measured), so the outer side takes those directions.
 
     """
 
@@ -220,6 +229,7 @@ class FootParams(_Section):
     heel_strike_height_m: Annotated[float, Range(0.0, 0.06)]
     heel_contact_fraction: Annotated[float, Range(0.3, 0.9)]
     heel_swing_deg: Annotated[float, Range(0.0, 40.0)]
+    heel_max_yaw_deg: Annotated[float, Range(0.0, 45.0)]
 
 
 @dataclass(frozen=True)

@@ -309,7 +309,7 @@ class KickPlanner:
         for side in sides:
             for surface in _SURFACES:
                 aim = abs(math.remainder(request.direction_rad - _surface_normal(surface, side), 2 * math.pi))
-                if aim > math.radians(self.params.foot.max_foot_yaw_deg) + AIM_WINDOW:
+                if aim > self._max_yaw(surface) + AIM_WINDOW:
                     continue
                 try:
                     plan = self._plan_side(request, side, surface)
@@ -327,13 +327,19 @@ class KickPlanner:
             raise nearest
         return best
 
+    def _max_yaw(self, surface: Surface) -> float:
+        """Largest foot yaw [rad] for a striking surface (``foot.heel_max_yaw_deg`` caps the heel's)."""
+        f = self.params.foot
+        limit = min(f.max_foot_yaw_deg, f.heel_max_yaw_deg) if surface == "heel" else f.max_foot_yaw_deg
+        return math.radians(limit)
+
     def _surface_yaw(self, direction: float, side: Side, surface: Surface) -> tuple[float, float]:
         """Foot yaw [rad] turning ``surface``'s normal towards ``direction``, and the aim error.
 
         The yaw is clipped to the yaw limit; the aiming error [rad] is what the clipping
         leaves (the side kicks' deliberate aim towards the front is not an error).
         """
-        max_yaw = math.radians(self.params.foot.max_foot_yaw_deg)
+        max_yaw = self._max_yaw(surface)
         yaw = math.remainder(direction - _surface_normal(surface, side), 2 * math.pi)
         if surface in ("inner", "outer"):  # aim towards the front: side kicks drift backwards
             yaw -= math.copysign(math.radians(self.params.foot.side_aim_deg), math.sin(direction))
@@ -419,8 +425,10 @@ class KickPlanner:
         yaw, aim_error = self._surface_yaw(d, side, surface)
         # the foot's path: along the kick, except that a heel swings inwards (behind the support
         # foot) while its back face stays square to the kick; the face sets the ball's direction
+        # (fading out as the foot turns: a turned foot swinging across tips the robot, measured)
         inward = 1.0 if side == "left" else -1.0  # a backward path turns inwards with +angle for the left foot
-        swing_angle = d + inward * math.radians(p.foot.heel_swing_deg) if surface == "heel" else d
+        fade = max(0.0, 1.0 - abs(yaw) / math.radians(45.0))
+        swing_angle = d + inward * math.radians(p.foot.heel_swing_deg) * fade if surface == "heel" else d
         v = np.array([math.cos(swing_angle), math.sin(swing_angle), 0.0])
         r = rot_z(yaw)
         offset = self.strike_offset(surface, side)

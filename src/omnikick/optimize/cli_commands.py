@@ -20,8 +20,8 @@ _DEFAULT_TABLE1_TRIALS = 100
 #: The names of :data:`~omnikick.optimize.spaces.SPACES` and of the command-line objectives of
 #: :data:`~omnikick.optimize.objectives.OBJECTIVES`, repeated here so that building the parser imports
 #: neither module (they pull in the kick engine); a test checks that they agree.
-SPACE_NAMES: tuple[str, ...] = ("run1", "run2", "run3", "full")
-OBJECTIVE_NAMES: tuple[str, ...] = ("distance", "accuracy", "fast", "efficient", "pareto")
+SPACE_NAMES: tuple[str, ...] = ("run1", "run2", "run3", "full", "balance")
+OBJECTIVE_NAMES: tuple[str, ...] = ("distance", "accuracy", "fast", "efficient", "balance", "pareto")
 
 
 def _space(text: str) -> str:
@@ -43,7 +43,8 @@ def add_optimize_parsers(subparsers: Any) -> None:
         "(for omnikick kick --params), summary.json and convergence.png into the study folder. "
         "Spaces: run1 = T, percent; run2 = T, percent, one via fraction for x, y, z; run3 = T, percent, "
         "vx, vy, vz (the paper's Table 1); full = run3 plus retraction point and time, follow-through, "
-        "lift and strike heights, kick-limit margin and ZMP offsets.")
+        "lift and strike heights, kick-limit margin and ZMP offsets; balance = run3 plus retraction, "
+        "follow-through, lift, retract and return times and the balance controller's gains.")
     optimize.add_argument("--space", type=_space, required=True, metavar="NAME",
                           help=f"parameter space: {', '.join(SPACE_NAMES)}")
     optimize.add_argument("--trials", type=int_at_least(1), required=True, metavar="N",
@@ -57,7 +58,8 @@ def add_optimize_parsers(subparsers: Any) -> None:
                           help="distance (default): maximize the ball distance, falls and ground strikes "
                           "penalized; accuracy: minimize the direction error; fast: minimize the kick "
                           "duration; efficient: minimize the energy (fast and efficient kicks must move the "
-                          "ball >= 1 m); pareto: Pareto front of distance against duration and energy (NSGA-II)")
+                          "ball >= 1 m); balance: minimize the largest ZMP error in single support (the ball must move "
+                          ">= 2 m); pareto: Pareto front of distance against duration and energy (NSGA-II)")
     optimize.add_argument("--robust", type=int_at_least(1), default=1, metavar="K",
                           help="score each candidate by the mean of K episodes (ball moved by up to 1 cm, "
                           "sensor noise and model error in episodes 2..K; default 1)")

@@ -10,6 +10,9 @@ moved, minus :data:`FALL_PENALTY` or :data:`GROUND_STRIKE_PENALTY`.
 * ``fast``: minimize ``kick_duration_s`` [s]; ``efficient``: minimize ``energy_j`` [J].
   Both would be won by not kicking at all, so a ball that moves less than
   :data:`MIN_USEFUL_DISTANCE_M` is penalized as well.
+* ``balance``: minimize ``zmp_error_max_m`` [m] of a kick that still moves the ball
+  :data:`BALANCE_MIN_DISTANCE_M`; each metre short adds :data:`BALANCE_SHORT_PENALTY`
+  [m/m], a fall or ground strike adds :data:`BALANCE_FAIL_PENALTY_M`.
 * ``pareto``: three values (maximize distance, minimize duration, minimize energy)
   for a multi-objective sampler; falls and ground strikes are reported as a
   constraint (feasible when ``<= 0``) besides the penalties.
@@ -53,6 +56,9 @@ DIRECTION_PENALTY_DEG = 360.0  # added to the direction error of a failed kick [
 MIN_USEFUL_DISTANCE_M = 1.0  # a "fast" or "efficient" kick must move the ball at least this far [m]
 DURATION_PENALTY_S = 10.0  # added to the duration of a failed or useless kick [s]
 ENERGY_PENALTY_J = 1000.0  # added to the energy of a failed or useless kick [J]
+BALANCE_MIN_DISTANCE_M = 2.0  # a "balance" kick must move the ball this far (the paper's seed kick) [m]
+BALANCE_SHORT_PENALTY = 0.05  # added to its ZMP error per metre it falls short [m/m]
+BALANCE_FAIL_PENALTY_M = 0.5  # added to the ZMP error of a kick that falls or strikes the ground [m]
 ROBUST_BALL_OFFSET_M = 0.01  # largest random ball offset of a robust episode [m]
 SYNTHETIC_OPTIMUM = {  # optimum of the synthetic objectives, inside every space's bounds
     "kick.duration_s": 0.3, "kick.percent": 0.62, "kick.via": 0.4,
@@ -128,6 +134,13 @@ def _efficient(metrics: Metrics) -> tuple[float, ...]:
     return (energy + ENERGY_PENALTY_J if _useless(metrics) else energy,)
 
 
+def _balance(metrics: Metrics) -> tuple[float, ...]:
+    zmp = _number(metrics, "zmp_error_max_m", BALANCE_FAIL_PENALTY_M)
+    short = max(0.0, BALANCE_MIN_DISTANCE_M - _number(metrics, "ball_distance_m", 0.0))
+    fail = BALANCE_FAIL_PENALTY_M if failure_penalty(metrics) else 0.0
+    return (zmp + BALANCE_SHORT_PENALTY * short + fail,)
+
+
 def _pareto(metrics: Metrics) -> tuple[float, ...]:
     return (_distance(metrics)[0], _number(metrics, "kick_duration_s", DURATION_PENALTY_S),
             _number(metrics, "energy_j", ENERGY_PENALTY_J))
@@ -149,6 +162,8 @@ OBJECTIVES: dict[str, Objective] = {
                   f"minimize the kick duration (ball must move >= {MIN_USEFUL_DISTANCE_M:g} m)"),
         Objective("efficient", ("minimize",), ("energy_j",), _efficient,
                   f"minimize the energy (ball must move >= {MIN_USEFUL_DISTANCE_M:g} m)"),
+        Objective("balance", ("minimize",), ("zmp_error_max_m",), _balance,
+                  f"minimize the largest ZMP error in single support (ball must move >= {BALANCE_MIN_DISTANCE_M:g} m)"),
         Objective("pareto", ("maximize", "minimize", "minimize"), ("ball_distance_m", "kick_duration_s", "energy_j"),
                   _pareto, "Pareto front of distance against kick duration and energy (NSGA-II)"),
     )

@@ -151,6 +151,19 @@ SPACES: dict[str, ParameterSpace] = {
                         _field("limits.margin_m", 0.0, 0.03),
                         _field("balance.zmp_offset_x_m", -0.01, 0.03),
                         _field("balance.zmp_offset_y_m", -0.01, 0.025))),
+        ParameterSpace("balance", "the forward kick's shape and timing with the balance controller's gains: "
+                       "what the ZMP error in single support depends on",
+                       (_DURATION, _PERCENT, *_VIA,
+                        _field("foot.retraction_m", 0.04, 0.18),
+                        _field("foot.follow_through_m", 0.0, 0.2),
+                        _field("phases.lift_s", 0.2, 0.8),
+                        _field("phases.retract_s", 0.15, 0.8),
+                        _field("phases.return_s", 0.2, 1.0),
+                        _field("balance.zmp_feedback_gain", 0.0, 0.9),
+                        _field("balance.zmp_feedback_x_fraction", 0.0, 1.0),
+                        _field("balance.multibody_compensation", 0.0, 1.0),
+                        _field("balance.gyro_damping_pitch_s", 0.0, 0.08),
+                        _field("balance.gyro_damping_roll_s", 0.0, 0.08))),
     )
 }
 
