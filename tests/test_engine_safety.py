@@ -255,3 +255,38 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
         assert a.positions_rad[roll] - b.positions_rad[roll] == pytest.approx(gain * rate[0], abs=1e-9)
         others = [i for i in range(len(JOINT_NAMES)) if i not in (pitch, roll)]
         np.testing.assert_allclose(a.positions_rad[others], b.positions_rad[others], atol=1e-12)
+
+
+def test_ankle_zmp_control_turns_the_support_ankle_against_a_zmp_on_the_toes() -> None:
+    """Support FSRs loaded on the front pair only (ZMP ahead of the desired one): the ankle pitch command backs off."""
+    params = with_overrides(default_parameters(), {"balance.ankle_zmp_gain": 10.0, "balance.zmp_feedback_gain": 0.0,
+                                                   "balance.gyro_damping_pitch_s": 0.0,
+                                                   "balance.gyro_damping_roll_s": 0.0})
+
+    def toes(tick: int, reading: SensorReadings) -> SensorReadings:
+        if reading.fsr_right_n is not None and float(np.sum(reading.fsr_left_n)) == 0.0:  # single support on R
+            reading.fsr_right_n = np.array([24.0, 24.0, 0.0, 0.0])  # FL, FR, RL, RR
+        return reading
+
+    on_toes = run_kick_open(KickEngine(None, params), 0.0, [], feed=toes)
+    plain = run_kick_open(KickEngine(None, params), 0.0, [])
+    pitch = JOINT_INDEX["RAnklePitch"]
+    diffs = np.array([a.positions_rad[pitch] - b.positions_rad[pitch]
+                      for a, b in zip(on_toes, plain, strict=True) if a.phase == "kick"])
+    assert diffs.size and np.all(diffs < 0.0)  # pitch (toes down) lowered: less pressure on the toes
+
+
+def test_capture_point_feedback_moves_the_com_target_back_from_a_push() -> None:
+    params = with_overrides(default_parameters(), {"balance.dcm_feedback_x": 0.5, "balance.dcm_feedback_y": 0.25})
+    e = KickEngine(None, params)
+    e.start(KickRequest(0.0))
+    planned = e.preview.state
+    e.observer.reset(planned[0])
+    assert np.allclose(e._dcm_feedback(planned, sensors_usable=True), 0.0)
+    pushed = planned.copy()
+    pushed[1] += np.array([0.2, -0.1])  # the estimate runs ahead and to the right of the plan
+    e.observer._x[...] = pushed  # type: ignore[attr-defined]
+    omega = math.sqrt(e.robot.gravity_mps2 / params.balance.com_height_m)
+    offset = e._dcm_feedback(planned, sensors_usable=True)
+    np.testing.assert_allclose(offset, [-0.5 * 0.2 / omega, 0.25 * 0.1 / omega])
+    assert np.allclose(e._dcm_feedback(planned, sensors_usable=False), 0.0)

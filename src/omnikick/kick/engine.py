@@ -25,7 +25,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import medfilt
+from scipy.signal import bilinear, lfilter, lfilter_zi, medfilt
 
 from omnikick.balance.observer import ComKalmanFilter
 from omnikick.balance.preview import PreviewController, preview_gains
@@ -49,6 +49,8 @@ _HYP_R = JOINT_INDEX["RHipYawPitch"]
 MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction and of the feedback offset [m]
 FEEDBACK_COM_GAIN = 1.2  # k_c / ω of the balance feedback (stability needs k_c > ω)
 FEEDBACK_LEAK_S = 0.3  # time constant with which the feedback offset decays [s]
+ANKLE_LEAK_S = 0.5  # time constant with which the ankle ZMP control's offsets decay [s]
+MAX_ANKLE_OFFSET_RAD = 0.08  # bound of those offsets [rad]
 
 
 @dataclass(frozen=True)
@@ -124,7 +126,8 @@ class KickEngine:
         self._delta = np.zeros(2)
         self._torso = self.stand.torso_xyz.copy()
         self._set_command(self.stand_q.copy())
-        self._out = self._cmd.copy()  # the command last sent: _cmd plus the gyro damping
+        self._out = self._cmd.copy()  # the command last sent: _cmd plus the ankle offsets and gyro damping
+        self._ankle = np.zeros(2)  # support ankle pitch and roll offsets of the ZMP control [rad]
         self._ankles = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
                         for side in ("left", "right")}
         self.last: Telemetry | None = None
@@ -159,6 +162,7 @@ class KickEngine:
         self._torso = self.stand.torso_xyz.copy()
         self._set_command(self.stand_q.copy())
         self._out = self._cmd.copy()
+        self._ankle = np.zeros(2)
         return plan
 
     def _current_plan(self) -> KickPlan:
@@ -207,6 +211,7 @@ class KickEngine:
             upper = self.kin.upper_body_moment(q) / m_upper
             links[k] = torso + np.vstack([local, upper]) @ r_t.T
             c_t = self.kin.com_in_torso_with_legs(q, legs)
+        links = self._servo_lag(links)
         acc = np.zeros_like(links)
         acc[1:-1] = (links[2:] - 2.0 * links[1:-1] + links[:-2]) / (dt * dt)
         m = np.append(m_legs, m_upper)
@@ -227,6 +232,24 @@ class KickEngine:
         kernel /= kernel.sum()
         smooth = np.column_stack([np.convolve(despiked[:, i], kernel, mode="same") for i in range(2)])
         return np.clip(smooth, -MAX_COMPENSATION_M, MAX_COMPENSATION_M), psi
+
+    def _servo_lag(self, links: np.ndarray) -> np.ndarray:
+        """Link positions (n, links, 3) as the servos would follow them: a critically damped lag.
+
+        Position servos follow their commands through a second-order response of natural
+        frequency ω = ``balance.servo_bandwidth_radps`` (0 = no lag): ``ẍ = ω² (u − x) − 2 ω ẋ``,
+        discretized with the bilinear transform and run forwards in time from rest at the
+        first sample. The whole-body ZMP of the followed motion is smoother and later than
+        that of the commands, which jump wherever a speed limit starts or stops clamping.
+        """
+        omega = self.params.balance.servo_bandwidth_radps
+        if omega <= 0.0 or len(links) < 3:
+            return links
+        b, a = bilinear([omega * omega], [1.0, 2.0 * omega, omega * omega], fs=1.0 / self.dt)
+        flat = links.reshape(len(links), -1)
+        zi = lfilter_zi(b, a)[:, None] * flat[0][None, :]
+        out, _ = lfilter(b, a, flat, axis=0, zi=zi)
+        return np.asarray(out).reshape(links.shape)
 
     def _torso_yaw_for(self, plan: KickPlan, torso: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
                        guess: float) -> float:
@@ -323,12 +346,13 @@ class KickEngine:
         self.observer.update(com_meas, zmp_meas)
 
         # 3. preview controller (feedforward), then the balance feedback on its CoM target
-        planned_now = self.preview.com_xy  # the plan at the instant the observer estimates
+        planned_state = self.preview.state  # the plan at the instant the observer estimates
         if self._const[k]:
             self.preview.step_constant(zref)
         else:
             self.preview.step(self._zref[k + 1: k + 1 + self.gains.n_preview])
-        com_target = self.preview.com_xy + self._feedback(planned_now, zdesired, zmp_meas)
+        com_target = (self.preview.com_xy + self._feedback(planned_state[0], zdesired, zmp_meas)
+                      + self._dcm_feedback(planned_state, sensors_usable=com_meas is not None))
 
         # 4.–5. CoM placement and leg IK
         psi = float(self._psi[min(k, len(self._psi) - 1)])
@@ -338,6 +362,7 @@ class KickEngine:
         if np.all(np.isfinite(q)):
             self._set_command(q)
         com_cmd = self._torso + rot_z(psi) @ self._com_cmd_in_torso
+        self._ankle_zmp_control(phase, zmp_meas, zdesired)
         self._out = self._damped(self._cmd, sensors, plan.support_side, psi)
         self._tick += 1
         self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
@@ -356,17 +381,37 @@ class KickEngine:
         sent. Without a usable gyrometer (NaN from the sensor guard) there is no offset.
         """
         b = self.params.balance
-        out = q
+        out = q.copy()
+        pitch, roll = self._ankles[support]
+        out[pitch] += self._ankle[0]
+        out[roll] += self._ankle[1]
         gyro = np.asarray(sensors.gyro_radps, dtype=float)
         if (b.gyro_damping_pitch_s > 0.0 or b.gyro_damping_roll_s > 0.0) and np.all(np.isfinite(gyro[:2])):
             c, s_ = math.cos(psi), math.sin(psi)
             rate_x = c * gyro[0] - s_ * gyro[1]  # torso rates about G's x and y
             rate_y = s_ * gyro[0] + c * gyro[1]
-            out = q.copy()
-            pitch, roll = self._ankles[support]
             out[pitch] += b.gyro_damping_pitch_s * rate_y
             out[roll] += b.gyro_damping_roll_s * rate_x
         return self._limit(out, self._out)
+
+    def _ankle_zmp_control(self, phase: Phase, zmp_meas: np.ndarray | None, zmp_desired: np.ndarray) -> None:
+        """Update the support ankle's pitch and roll offsets [rad] that steer the measured ZMP to the desired one.
+
+        In single support the ZMP of the support foot is set by its ankle torque, and a
+        position servo's torque by its command: an offset Δq of the ankle pitch moves the
+        ZMP by about k Δq / (m g) (k the servo stiffness), some 2.6 cm per degree on the NAO.
+        A ZMP ahead of the desired one (too much pressure on the toes) turns the ankle
+        pitch command back, one outside of it turns the roll command in:
+        ``Δq̇ = ∓ balance.ankle_zmp_gain · (p − p_des) − Δq / ANKLE_LEAK_S``, bounded by
+        ``MAX_ANKLE_OFFSET_RAD``. Outside single support, or without an FSR ZMP, the
+        offsets only leak away.
+        """
+        gain = self.params.balance.ankle_zmp_gain
+        rate = -self._ankle / ANKLE_LEAK_S
+        if gain > 0.0 and phase.single_support and zmp_meas is not None:
+            error = zmp_meas - zmp_desired
+            rate = rate + gain * np.array([-error[0], error[1]])
+        self._ankle = np.clip(self._ankle + self.dt * rate, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD)
 
     def _feedback(self, com_planned: np.ndarray, zmp_desired: np.ndarray, zmp_meas: np.ndarray | None) -> np.ndarray:
         """Offset (2,) [m] of the CoM target from the balance feedback (``balance.zmp_feedback_gain``).
@@ -383,14 +428,36 @@ class KickEngine:
         gain = self.params.balance.zmp_feedback_gain
         if gain <= 0.0:
             return self._delta
-        omega = math.sqrt(self.robot.gravity_mps2 / self.params.balance.com_height_m)
-        rate = FEEDBACK_COM_GAIN * omega * (com_planned - self.observer.com_xy)
+        b = self.params.balance
+        omega = math.sqrt(self.robot.gravity_mps2 / b.com_height_m)
+        com_term = FEEDBACK_COM_GAIN * omega * (com_planned - self.observer.com_xy)
+        com_term[0] *= b.com_feedback_x_fraction
+        rate = com_term - self._delta / FEEDBACK_LEAK_S  # forget old corrections: a biased sensor cannot wind δ up
         if zmp_meas is not None:
-            rate = rate + gain * omega * (zmp_meas - zmp_desired)
-        rate = rate - self._delta / FEEDBACK_LEAK_S  # forget old corrections: a biased sensor cannot wind δ up
-        rate[0] *= self.params.balance.zmp_feedback_x_fraction
+            zmp_term = gain * omega * (zmp_meas - zmp_desired)
+            zmp_term[0] *= b.zmp_feedback_x_fraction
+            rate = rate + zmp_term
         self._delta = np.clip(self._delta + self.dt * rate, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)
         return self._delta
+
+    def _dcm_feedback(self, planned_state: np.ndarray, sensors_usable: bool) -> np.ndarray:
+        """Offset (2,) [m] of the CoM target against the capture-point error (``balance.dcm_feedback_x/_y``).
+
+        The divergent component of motion ``ξ = c + ċ / ω`` of the observer's estimate
+        (FK of the encoders fused with the FSR ZMP) is compared with the plan's; a
+        capture point ahead of the plan (a push forwards) moves the CoM target back by
+        ``K (ξ̂ − ξ_plan)``, which tilts the support ankle's servo target against the fall
+        and so puts the ZMP where the capture point needs it (the ankle strategy).
+        Bounded by ``MAX_COMPENSATION_M``; zero when the sensors are unusable.
+        """
+        b = self.params.balance
+        if (b.dcm_feedback_x <= 0.0 and b.dcm_feedback_y <= 0.0) or not sensors_usable:
+            return np.zeros(2)
+        omega = math.sqrt(self.robot.gravity_mps2 / b.com_height_m)
+        est = self.observer.state
+        error = (est[0] + est[1] / omega) - (planned_state[0] + planned_state[1] / omega)
+        offset = -np.array([b.dcm_feedback_x, b.dcm_feedback_y]) * error
+        return np.clip(offset, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)
 
     def _measure(self, sensors: SensorReadings, support: Side) -> tuple[np.ndarray | None, np.ndarray | None]:
         """CoM (2,) and FSR ZMP (2,) in G from the sensors; None where the readings are unusable."""

@@ -128,11 +128,22 @@ class BalanceParams(_Section):
         kalman_zmp_noise_m: Measurement noise of the observer's ZMP [m].
         kalman_jerk_noise_mps3: Process noise, CoM jerk [m/s³].
         zmp_feedback_gain: ZMP gain k_p of the CoM–ZMP balance feedback as a fraction of ω = √(g/z_c) [-]; 0 = open loop.
-        zmp_feedback_x_fraction: Share of ``zmp_feedback_gain`` applied fore-aft (x);
-            the lateral axis (y) always gets the full gain [-].
+        zmp_feedback_x_fraction: Share of the feedback's ZMP term applied fore-aft (x);
+            the lateral axis (y) always gets all of it [-].
+        com_feedback_x_fraction: Share of the feedback's CoM term (k_c = 1.2 ω, on while
+            ``zmp_feedback_gain`` > 0) applied fore-aft (x); y always gets all of it [-].
         multibody_compensation: Fraction of the whole-body ZMP deviation from the
             cart-table model (mostly the swinging leg) subtracted from the preview
             reference at planning time [-]; 0 is the paper's plain cart-table method.
+        ankle_zmp_gain: Gain [rad/(m s)] of the support ankle's ZMP control in single
+            support: its pitch and roll commands turn at this rate per metre of ZMP error
+            to steer the FSR ZMP onto the desired one; 0 = off.
+        dcm_feedback_x, dcm_feedback_y: Gains [-] of the capture-point feedback: the CoM
+            target moves back from the estimated capture point's error against the plan
+            by this multiple of it, fore-aft and sideways; 0 = off.
+        servo_bandwidth_radps: Natural frequency [rad/s] of the critically damped lag with
+            which the planning dry run lets the links follow their commands before it
+            takes the whole-body ZMP of the motion; 0 = the commands are followed exactly.
         gyro_damping_pitch_s, gyro_damping_roll_s: Gains [s] from the gyrometer's torso
             pitch and roll rates [rad/s] to offsets [rad] of the support ankle's pitch and
             roll commands: the position servos then push against the body's rocking on
@@ -153,7 +164,12 @@ class BalanceParams(_Section):
     kalman_jerk_noise_mps3: Annotated[float, Range(1e-3, 1e5)]
     zmp_feedback_gain: Annotated[float, Range(0.0, 1.0)]
     zmp_feedback_x_fraction: Annotated[float, Range(0.0, 1.0)]
+    com_feedback_x_fraction: Annotated[float, Range(0.0, 1.0)]
     multibody_compensation: Annotated[float, Range(0.0, 1.0)]
+    ankle_zmp_gain: Annotated[float, Range(0.0, 200.0)]
+    dcm_feedback_x: Annotated[float, Range(0.0, 3.0)]
+    dcm_feedback_y: Annotated[float, Range(0.0, 3.0)]
+    servo_bandwidth_radps: Annotated[float, Range(0.0, 500.0)]
     gyro_damping_pitch_s: Annotated[float, Range(0.0, 0.3)]
     gyro_damping_roll_s: Annotated[float, Range(0.0, 0.3)]
 
@@ -205,7 +221,10 @@ class FootParams(_Section):
         contact_fraction: Where along the foot's free path the planner puts a ball
             it places itself (request without a ball), 0 = retraction end [-].
         side_aim_deg: Side (inner/outer) kicks aim this much towards the front to
-            cancel their measured drift towards the back [deg].
+            cancel their measured drift towards the back [deg], at ±90°.
+        side_aim_per_deg: ... plus this much per degree the kick points further to the
+            front than ±90° (less behind it) [deg/deg]: the drift grows as the foot turns
+            towards the front.
         heel_strike_height_m: ``strike_height_m`` of heel kicks [m] (the heel's back face
             is lower than the toe, and a backward swing needs its own height).
         heel_contact_fraction: ``contact_fraction`` of heel kicks [-].
@@ -223,9 +242,10 @@ class FootParams(_Section):
     strike_height_m: Annotated[float, Range(0.0, 0.05)]
     retraction_m: Annotated[float, Range(0.02, 0.20)]
     follow_through_m: Annotated[float, Range(0.0, 0.25)]
-    max_foot_yaw_deg: Annotated[float, Range(0.0, 45.0)]
+    max_foot_yaw_deg: Annotated[float, Range(0.0, 60.0)]
     contact_fraction: Annotated[float, Range(0.3, 0.9)]
     side_aim_deg: Annotated[float, Range(-20.0, 20.0)]
+    side_aim_per_deg: Annotated[float, Range(-1.0, 1.0)]
     heel_strike_height_m: Annotated[float, Range(0.0, 0.06)]
     heel_contact_fraction: Annotated[float, Range(0.3, 0.9)]
     heel_swing_deg: Annotated[float, Range(0.0, 40.0)]

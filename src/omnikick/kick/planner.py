@@ -40,7 +40,6 @@ MIN_RUN_UP_M = 0.03  # the foot needs this much path before the ball to gather s
 #: ... and room to go on into the ball: the servos lag a fore-aft swing by 2–3 cm (measured), a
 #: sideways one (hip roll, lighter load) much less
 MIN_FOLLOW_M: dict[str, float] = {"front": 0.04, "heel": 0.04, "inner": 0.012, "outer": 0.012}
-_MAX_FOLLOW_M = max(MIN_FOLLOW_M.values())
 
 
 @dataclass(frozen=True)
@@ -118,7 +117,12 @@ class KickLimits:
         return float(d.min()) if d.size else math.inf
 
     def clip_segment(self, inside: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """The point of the segment inside → target farthest towards target that is still reachable."""
+        """The point of the segment inside → target farthest towards target that is still reachable.
+
+        The segment is sampled in 40 steps, so the point may fall short of the boundary by up to
+        1/40 of the segment (a margin the planner relies on: a foot sent to the very edge of
+        the reach dips when its leg straightens, measured).
+        """
         for f in np.linspace(1.0, 0.0, 41):
             p = inside + f * (target - inside)
             if self.contains(p):
@@ -342,12 +346,14 @@ class KickPlanner:
         max_yaw = self._max_yaw(surface)
         yaw = math.remainder(direction - _surface_normal(surface, side), 2 * math.pi)
         if surface in ("inner", "outer"):  # aim towards the front: side kicks drift backwards
-            yaw -= math.copysign(math.radians(self.params.foot.side_aim_deg), math.sin(direction))
+            f = self.params.foot
+            aim = f.side_aim_deg + f.side_aim_per_deg * (90.0 - abs(math.degrees(direction)))
+            yaw -= math.copysign(math.radians(aim), math.sin(direction))
         clipped = max(-max_yaw, min(max_yaw, yaw))
         return clipped, abs(yaw - clipped)
 
     def _natural_ball(self, start: np.ndarray, strike_offset: np.ndarray, u: np.ndarray,
-                      limits: KickLimits, side: Side, fraction: float,
+                      limits: KickLimits, side: Side, fraction: float, surface: Surface,
                       swing: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """Ball position (2,) for a request without one, and the length of the foot's free path [m].
 
@@ -355,9 +361,12 @@ class KickPlanner:
         with the longest reachable stretch (the free path) whose ball clears the feet; the
         foot meets the ball ``fraction`` of the way along it (``foot.contact_fraction``, or
         ``foot.heel_contact_fraction`` for the heel), where the planned foot is fast (the
-        servos lag the plan). ``swing`` is the foot's path direction (3,) when it differs
-        from the kick direction ``u`` (heel kicks).
+        servos lag the plan), but never closer to either end of it than the ``surface``'s
+        ``MIN_RUN_UP_M`` and ``MIN_FOLLOW_M``. ``swing`` is the foot's path direction (3,)
+        when it differs from the kick direction ``u`` (heel kicks).
         """
+        # with room to spare for the 5 mm grid and for clip_segment's 1/40 steps of a ≤ 0.2 m segment
+        follow = MIN_FOLLOW_M[surface] + 0.006
         path = u if swing is None else swing
         normal = np.array([-path[1], path[0]])
         steps = np.arange(-0.25, 0.2501, _GRID_STEP_M)
@@ -377,14 +386,16 @@ class KickPlanner:
             if best_run[1] < best_run[0]:
                 continue
             s_min, s_max = steps[best_run[0]], steps[best_run[1]]
-            s = s_min + fraction * (s_max - s_min)
+            if s_max - s_min < MIN_RUN_UP_M + follow:
+                continue
+            s = min(max(s_min + fraction * (s_max - s_min), s_min + MIN_RUN_UP_M), s_max - follow)
             ball = start[:2] + w * normal + s * path[:2] + strike_offset[:2] + u[:2] * BALL_RADIUS_M
             overlap = self._ball_clearance(ball, side)
             if overlap > 0.0:  # too close to the feet: slide the ball along the path until it clears them
                 ds = min(s_max - s, overlap + 1e-3)
                 ball = ball + ds * path[:2]
                 s += ds
-                if self._ball_clearance(ball, side) > 0.0 or s > s_max - _MAX_FOLLOW_M:
+                if self._ball_clearance(ball, side) > 0.0 or s > s_max - follow:
                     continue
             score = (s_max - s_min) - 0.2 * abs(w)
             if best is None or score > best[0]:
@@ -438,7 +449,7 @@ class KickPlanner:
         limits = self.limits(side, yaw, h)
         if request.ball_xy_m is None:
             fraction = p.foot.heel_contact_fraction if heel else p.foot.contact_fraction
-            ball, free_path = self._natural_ball(start, r @ offset, u, limits, side, fraction, v)
+            ball, free_path = self._natural_ball(start, r @ offset, u, limits, side, fraction, surface, v)
         else:
             ball, free_path = np.array(request.ball_xy_m, dtype=float), 0.0
         overlap = self._ball_clearance(ball, side)

@@ -162,6 +162,8 @@ SPACES: dict[str, ParameterSpace] = {
                         _field("balance.zmp_feedback_gain", 0.0, 0.9),
                         _field("balance.zmp_feedback_x_fraction", 0.0, 1.0),
                         _field("balance.multibody_compensation", 0.0, 1.0),
+                        _field("balance.servo_bandwidth_radps", 0.0, 80.0),
+                        _field("balance.ankle_zmp_gain", 0.0, 20.0),
                         _field("balance.gyro_damping_pitch_s", 0.0, 0.08),
                         _field("balance.gyro_damping_roll_s", 0.0, 0.08))),
     )
