@@ -277,7 +277,8 @@ def test_ankle_zmp_control_turns_the_support_ankle_against_a_zmp_on_the_toes() -
 
 
 def test_capture_point_feedback_moves_the_com_target_back_from_a_push() -> None:
-    params = with_overrides(default_parameters(), {"balance.dcm_feedback_x": 0.5, "balance.dcm_feedback_y": 0.25})
+    params = with_overrides(default_parameters(), {"balance.dcm_feedback_x": 0.5, "balance.dcm_feedback_y": 0.25,
+                                                   "balance.dcm_deadband_m": 0.0})
     e = KickEngine(None, params)
     e.start(KickRequest(0.0))
     planned = e.preview.state

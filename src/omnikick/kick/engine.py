@@ -446,7 +446,8 @@ class KickEngine:
         The divergent component of motion ``ξ = c + ċ / ω`` of the observer's estimate
         (FK of the encoders fused with the FSR ZMP) is compared with the plan's; a
         capture point ahead of the plan (a push forwards) moves the CoM target back by
-        ``K (ξ̂ − ξ_plan)``, which tilts the support ankle's servo target against the fall
+        ``K`` times the part of ``ξ̂ − ξ_plan`` beyond ``balance.dcm_deadband_m`` (the kick's
+        own motion leaves errors up to about 2 cm, measured), which tilts the support ankle's servo target against the fall
         and so puts the ZMP where the capture point needs it (the ankle strategy).
         Bounded by ``MAX_COMPENSATION_M``; zero when the sensors are unusable.
         """
@@ -456,7 +457,8 @@ class KickEngine:
         omega = math.sqrt(self.robot.gravity_mps2 / b.com_height_m)
         est = self.observer.state
         error = (est[0] + est[1] / omega) - (planned_state[0] + planned_state[1] / omega)
-        offset = -np.array([b.dcm_feedback_x, b.dcm_feedback_y]) * error
+        excess = np.sign(error) * np.maximum(np.abs(error) - b.dcm_deadband_m, 0.0)
+        offset = -np.array([b.dcm_feedback_x, b.dcm_feedback_y]) * excess
         return np.clip(offset, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)
 
     def _measure(self, sensors: SensorReadings, support: Side) -> tuple[np.ndarray | None, np.ndarray | None]:

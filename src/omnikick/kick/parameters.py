@@ -141,6 +141,7 @@ class BalanceParams(_Section):
         dcm_feedback_x, dcm_feedback_y: Gains [-] of the capture-point feedback: the CoM
             target moves back from the estimated capture point's error against the plan
             by this multiple of it, fore-aft and sideways; 0 = off.
+        dcm_deadband_m: Capture-point error [m] the feedback ignores (the kick's own).
         servo_bandwidth_radps: Natural frequency [rad/s] of the critically damped lag with
             which the planning dry run lets the links follow their commands before it
             takes the whole-body ZMP of the motion; 0 = the commands are followed exactly.
@@ -169,6 +170,7 @@ class BalanceParams(_Section):
     ankle_zmp_gain: Annotated[float, Range(0.0, 200.0)]
     dcm_feedback_x: Annotated[float, Range(0.0, 3.0)]
     dcm_feedback_y: Annotated[float, Range(0.0, 3.0)]
+    dcm_deadband_m: Annotated[float, Range(0.0, 0.1)]
     servo_bandwidth_radps: Annotated[float, Range(0.0, 500.0)]
     gyro_damping_pitch_s: Annotated[float, Range(0.0, 0.3)]
     gyro_damping_roll_s: Annotated[float, Range(0.0, 0.3)]
