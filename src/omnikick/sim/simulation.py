@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from omnikick._jit import jit
 from omnikick.errors import ParameterError, SimulationError
 from omnikick.interface import JointCommand, SensorReadings
 from omnikick.robot.nao import COUPLED_JOINTS, JOINT_NAMES, RobotModel, Side, nao_h25
@@ -132,6 +133,101 @@ def _bilinear_weights(quad: tuple[float, ...], px: float, py: float) -> np.ndarr
     return np.array([u * v, u * (1 - v), (1 - u) * v, (1 - u) * (1 - v)])
 
 
+@jit
+def _slew(setpoint: np.ndarray, target: np.ndarray, max_step: np.ndarray, out: np.ndarray) -> None:
+    """The servo setpoints of one control period's substeps into ``out`` (substeps, nu); ``setpoint`` ends there.
+
+    Per substep ``setpoint += clip(target − setpoint, −max_step, max_step)`` (NaN propagates as in np.clip).
+    """
+    for s in range(out.shape[0]):
+        for i in range(setpoint.shape[0]):
+            d = target[i] - setpoint[i]
+            lo = -max_step[i]
+            hi = max_step[i]
+            if d < lo:
+                d = lo
+            if d > hi:
+                d = hi
+            setpoint[i] += d
+            out[s, i] = setpoint[i]
+
+
+@jit
+def _clip_into(values: np.ndarray, index: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+               out: np.ndarray) -> None:
+    """``out[:] = np.clip(values[index], lower, upper)`` (NaN propagates)."""
+    for i in range(index.shape[0]):
+        v = values[index[i]]
+        if v < lower[i]:
+            v = lower[i]
+        if v > upper[i]:
+            v = upper[i]
+        out[i] = v
+
+
+@jit
+def _ball_touches_foot(xpos: np.ndarray, site_xpos: np.ndarray, ball_body: int, sole_sites: np.ndarray,
+                       near_m2: float, geom: np.ndarray, ball_geom: int, is_foot_geom: np.ndarray) -> bool:
+    """A foot geom touches the ball: contact pairs ``geom`` (ncon, 2); none if both soles are farther than √near_m2."""
+    nearest = math.inf
+    for k in range(sole_sites.shape[0]):
+        acc = 0.0
+        for a in range(3):
+            d = site_xpos[sole_sites[k], a] - xpos[ball_body, a]
+            acc += d * d
+        if not math.isnan(nearest) and (math.isnan(acc) or acc < nearest):  # NaN wins, as in np.min
+            nearest = acc
+    if nearest > near_m2:
+        return False
+    for c in range(geom.shape[0]):
+        g1, g2 = geom[c, 0], geom[c, 1]
+        if (g1 == ball_geom and is_foot_geom[g2]) or (g2 == ball_geom and is_foot_geom[g1]):
+            return True
+    return False
+
+
+@jit
+def _foot_loads(geom: np.ndarray, efc_address: np.ndarray, frame: np.ndarray, pos: np.ndarray,
+                efc_force: np.ndarray, floor: int, is_robot_geom: np.ndarray, side_code: np.ndarray,
+                foot_body: np.ndarray, xmat: np.ndarray, xpos: np.ndarray, out: np.ndarray) -> None:
+    """Per foot (columns left, right) the floor contacts' total sole-normal force and its moments into ``out`` (3, 2).
+
+    Rows: Σ f_n [N], Σ f_n · x and Σ f_n · y [N m] with x, y the contact point in the ankle frame; the
+    arithmetic of :meth:`Simulation._floor_contacts` and :meth:`Simulation.foot_contacts`, operation by operation.
+    """
+    out[:] = 0.0
+    fw = np.empty(3)
+    for k in range(geom.shape[0]):
+        g1, g2 = geom[k, 0], geom[k, 1]
+        floor1 = g1 == floor
+        other = g2 if floor1 else g1
+        adr = efc_address[k]
+        if not ((floor1 or g2 == floor) and is_robot_geom[other] and adr >= 0):
+            continue
+        side = side_code[other]
+        if side < 0:
+            continue
+        sign = 1.0 if floor1 else -1.0
+        for j in range(3):  # the floor's force on the robot in the world frame
+            acc = 0.0
+            for i in range(3):
+                acc += frame[k, 3 * i + j] * efc_force[adr + i]
+            fw[j] = acc * sign
+        body = foot_body[side]
+        f_n = 0.0
+        for j in range(3):
+            f_n += fw[j] * xmat[body, 3 * j + 2]
+        px = 0.0
+        py = 0.0
+        for j in range(3):
+            r = pos[k, j] - xpos[body, j]
+            px += r * xmat[body, 3 * j]
+            py += r * xmat[body, 3 * j + 1]
+        out[0, side] += f_n
+        out[1, side] += f_n * px
+        out[2, side] += f_n * py
+
+
 class Simulation:
     """The NAO in MuJoCo, stepped at the control period with servo-like position actuators.
 
@@ -163,6 +259,8 @@ class Simulation:
         self._target = np.zeros(self.model.nu)
         self._setpoint = np.zeros(self.model.nu)
         self._max_step = self._act_speed * physics_dt_s
+        self._substep_setpoints = np.zeros((self.substeps, self.model.nu))
+        self._loads = np.zeros((3, 2))
         self.reset()
 
     # -- construction -------------------------------------------------------------------------
@@ -178,6 +276,7 @@ class Simulation:
         if [m.actuator(i).name for i in range(m.nu)] != act_names:
             raise ParameterError("actuator order differs from the joint table")
         self._act_speed = np.array([self.robot.joints[i].max_speed_radps for i in self._act_joint])
+        self._act_dadr = self._dadr[self._act_joint]
         self._act_force_range = m.actuator_forcerange.copy()
         self._torso = m.body("Torso").id
         root = m.joint("root")
@@ -267,9 +366,12 @@ class Simulation:
         ``stiffness`` (0..1 per joint) scales each servo's torque limit, as the NAO's
         stiffness scales the motor's maximum current.
         """
-        q = command.positions_rad
-        self._target[:] = np.clip(q[self._act_joint], self.model.actuator_ctrlrange[:, 0],
-                                  self.model.actuator_ctrlrange[:, 1])
+        q = np.asarray(command.positions_rad, dtype=float)
+        ctrl_range = self.model.actuator_ctrlrange
+        if q.ndim == 1 and q.shape[0] == len(JOINT_NAMES):
+            _clip_into(q, self._act_joint, ctrl_range[:, 0], ctrl_range[:, 1], self._target)
+        else:  # let NumPy raise (or broadcast) as it always did
+            self._target[:] = np.clip(q[self._act_joint], ctrl_range[:, 0], ctrl_range[:, 1])
         stiffness = command.stiffness
         if self._stiffness is None or not np.array_equal(stiffness, self._stiffness):
             self._stiffness = np.array(stiffness, dtype=float)
@@ -285,13 +387,14 @@ class Simulation:
         it afterwards, which saves the per-substep contact scan.
         """
         m, d = self.model, self.data
-        setpoint, target, max_step = self._setpoint, self._target, self._max_step
+        setpoints = self._substep_setpoints
+        _slew(self._setpoint, self._target, self._max_step, setpoints)
         watch = self.watch_ball_contact and self._ball_geom is not None
         latch = False
-        for _ in range(self.substeps):
-            setpoint += np.clip(target - setpoint, -max_step, max_step)
-            d.ctrl[:] = setpoint
-            mujoco.mj_step(m, d)
+        ctrl, step = d.ctrl, mujoco.mj_step
+        for k in range(self.substeps):
+            ctrl[:] = setpoints[k]
+            step(m, d)
             if watch and not latch:
                 latch = self._ball_foot_now()
         self._ball_foot_latched = latch
@@ -299,15 +402,11 @@ class Simulation:
     def _ball_foot_now(self) -> bool:
         """A foot geom touches the ball in the current MuJoCo state."""
         d = self.data
-        if self._ball_geom is None or not d.ncon:
+        if self._ball_geom is None or self._ball_body is None or not d.ncon:
             return False
-        ball = d.xpos[self._ball_body]
-        soles = d.site_xpos[self._sole_site_ids]
-        if float(np.min(np.sum((soles - ball) ** 2, axis=1))) > _BALL_NEAR_FOOT_M ** 2:
-            return False  # too far from both feet to touch either (a cheap test before the contact list)
-        g1, g2 = d.contact.geom1, d.contact.geom2
-        return bool(np.any(((g1 == self._ball_geom) & self._is_foot_geom[g2])
-                           | ((g2 == self._ball_geom) & self._is_foot_geom[g1])))
+        # too far from both feet to touch either: a cheap test before the contact list
+        return bool(_ball_touches_foot(d.xpos, d.site_xpos, self._ball_body, self._sole_site_ids,
+                                       _BALL_NEAR_FOOT_M ** 2, d.contact.geom, self._ball_geom, self._is_foot_geom))
 
     # -- sensors ------------------------------------------------------------------------------
     def _floor_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -338,24 +437,42 @@ class Simulation:
 
     def foot_contacts(self) -> dict[str, FootContact]:
         """Each foot's floor contact reduced to normal force and CoP in its ankle frame."""
-        d = self.data
-        geoms, pos, f_world = self._floor_contacts()
-        side_of = self._geom_side_code[geoms]
-        feet = side_of >= 0
-        side_of, pos, f_world = side_of[feet], pos[feet], f_world[feet]
-        bodies = self._foot_body_ids[side_of]
-        rot = d.xmat[bodies].reshape(-1, 3, 3)                          # ankle orientation per contact
-        f_n = np.einsum("kj,kj->k", f_world, rot[:, :, 2])              # along the sole normal
-        p = np.einsum("kj,kji->ki", pos - d.xpos[bodies], rot[:, :, :2])  # ankle-frame x, y
-        total = np.bincount(side_of, weights=f_n, minlength=2)
-        moment_x = np.bincount(side_of, weights=f_n * p[:, 0], minlength=2)
-        moment_y = np.bincount(side_of, weights=f_n * p[:, 1], minlength=2)
+        loads = self._foot_loads()
         out: dict[str, FootContact] = {}
         for code, s in enumerate(_SIDES):
-            f = float(total[code])
-            cop = np.array([moment_x[code] / f, moment_y[code] / f]) if f > 1e-9 else np.zeros(2)
+            f = float(loads[0, code])
+            cop = np.array([loads[1, code] / f, loads[2, code] / f]) if f > 1e-9 else np.zeros(2)
             out[s] = FootContact(max(f, 0.0), cop)
         return out
+
+    def _foot_loads(self) -> np.ndarray:
+        """Per foot (columns left, right): Σ f_n, Σ f_n x, Σ f_n y of its floor contacts (3, 2), ankle frame.
+
+        One compiled pass over the contact list (:func:`_foot_loads`) with the arithmetic of
+        :meth:`_floor_contacts` followed by the per-foot reduction; the array is reused.
+        """
+        d = self.data
+        con = d.contact
+        loads = self._loads
+        _foot_loads(con.geom, con.efc_address, con.frame, con.pos, d.efc_force, self._floor, self._is_robot_geom,
+                    self._geom_side_code, self._foot_body_ids, d.xmat, d.xpos, loads)
+        return loads
+
+    def _fsr_forces_fast(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`fsr_forces` (left, right), the same numbers, from one compiled pass over the contacts."""
+        loads = self._foot_loads()
+        out = []
+        for code, s in enumerate(_SIDES):
+            f = float(loads[0, code])
+            force = max(f, 0.0)
+            if force <= 0.0:
+                out.append(np.zeros(4))
+            elif f > 1e-9:
+                out.append(force * _bilinear_weights(self._fsr_quad[s], float(loads[1, code]) / f,
+                                                     float(loads[2, code]) / f))
+            else:
+                out.append(force * _bilinear_weights(self._fsr_quad[s], 0.0, 0.0))
+        return out[0], out[1]
 
     def fsr_forces(self) -> dict[str, np.ndarray]:
         """Ideal FSR readings per foot, shape (4,) [N] in FL, FR, RL, RR order, before clipping."""
@@ -371,7 +488,7 @@ class Simulation:
     def read_sensors(self) -> SensorReadings:
         """What the NAO would report now: encoders, FSRs (0..fsr_max_n), gyro, accelerometer, torso tilt."""
         d = self.data
-        fsr = self.fsr_forces()
+        fsr_left, fsr_right = self._fsr_forces_fast()
         rot = d.xmat[self._torso].reshape(3, 3)
         roll = np.arctan2(rot[2, 1], rot[2, 2])
         pitch = np.arctan2(-rot[2, 0], np.hypot(rot[2, 1], rot[2, 2]))
@@ -379,8 +496,8 @@ class Simulation:
         return SensorReadings(
             time_s=float(d.time),
             joint_positions_rad=d.qpos[self._qadr].copy(),
-            fsr_left_n=np.clip(fsr["left"], 0.0, fmax),
-            fsr_right_n=np.clip(fsr["right"], 0.0, fmax),
+            fsr_left_n=np.clip(fsr_left, 0.0, fmax),
+            fsr_right_n=np.clip(fsr_right, 0.0, fmax),
             gyro_radps=d.sensordata[self._gyro_adr:self._gyro_adr + 3].copy(),
             accel_mps2=d.sensordata[self._acc_adr:self._acc_adr + 3].copy(),
             torso_roll_pitch_rad=np.array([roll, pitch]),
@@ -417,10 +534,22 @@ class Simulation:
             ball_foot_contact=ball_foot,
         )
 
+    def sole_position(self, side: Side) -> np.ndarray:
+        """The ground truth's ``sole_pos_m[side]`` alone (3,) [m], without building a :class:`GroundTruth`."""
+        return self.data.site_xpos[self._sole_site[side]].copy()
+
+    def com_position(self) -> np.ndarray:
+        """The ground truth's ``com_m`` alone (3,) [m]."""
+        return self.data.subtree_com[self._torso].copy()
+
+    def ball_foot_contact(self) -> bool:
+        """The ground truth's ``ball_foot_contact`` alone."""
+        return self._ball_foot_latched or self._ball_foot_now()
+
     def joint_power_w(self) -> float:
         """Σ |τ · q̇| over the servos now [W] (for the energy metric; cheaper than :meth:`truth`)."""
         d = self.data
-        return float(np.abs(d.actuator_force * d.qvel[self._dadr[self._act_joint]]).sum())
+        return float(np.abs(d.actuator_force * d.qvel[self._act_dadr]).sum())
 
     def ball_speed_mps(self) -> float:
         """Horizontal speed of the ball [m/s] (0 without a ball)."""
@@ -430,7 +559,8 @@ class Simulation:
 
     def torso_tilt_rad(self) -> float:
         """Angle between the torso's z axis and the vertical [rad]."""
-        return float(np.arccos(np.clip(self.data.xmat[self._torso, 8], -1.0, 1.0)))
+        z = float(self.data.xmat[self._torso, 8])
+        return float(np.arccos(min(max(z, -1.0), 1.0)))  # np.clip's result, NaN included, without its overhead
 
     def fell(self, max_tilt_rad: float = np.pi / 4, min_height_m: float = 0.20) -> bool:
         """DESIGN §5: torso tilt > 45° or torso height < 0.20 m."""
