@@ -94,6 +94,9 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     kick_end_s: float | None = None
     zmp_err: list[float] = []
     com_err: list[float] = []
+    # the loop reads only a few ground-truth fields per tick: a simulator whose truth() is the stock one
+    # gives them without building a whole GroundTruth (the same values)
+    light = type(sim).truth is Simulation.truth and trace is None
     prev_sole = sim.truth().sole_pos_m[kick]
     t0 = sim.time_s
     command_done = False
@@ -102,14 +105,14 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         command = engine.step(sensors)
         sim.apply(command)
         sim.step()
-        truth = sim.truth()
+        truth = None if light else sim.truth()
         if on_tick is not None:
             on_tick(sim)
         tel = engine.last
         fell = fell or sim.fell()
         energy += sim.joint_power_w() * dt
-        sole = truth.sole_pos_m[kick]
-        if contact_speed is None and truth.ball_foot_contact:
+        sole = sim.sole_position(kick) if truth is None else truth.sole_pos_m[kick]
+        if contact_speed is None and (sim.ball_foot_contact() if truth is None else truth.ball_foot_contact):
             contact_speed = float(np.linalg.norm(sole - prev_sole) / dt)
             sim.watch_ball_contact = False  # only the first touch is measured
         prev_sole = sole
@@ -120,10 +123,11 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
             kick_load = float(np.sum(sensors.fsr_left_n if kick == "left" else sensors.fsr_right_n))
             if tel.phase.single_support and tel.zmp_measured is not None and kick_load < SINGLE_SUPPORT_N:
                 zmp_err.append(float(np.linalg.norm(tel.zmp_measured - tel.zmp_ref)))
-            com_err.append(float(np.linalg.norm(truth.com_m[:2] - tel.com_target)))
+            com = sim.com_position() if truth is None else truth.com_m
+            com_err.append(float(np.linalg.norm(com[:2] - tel.com_target)))
             if kick_end_s is None and tel.phase in (Phase.SHIFT_BACK, Phase.STAND, Phase.DONE):
                 kick_end_s = sim.time_s - t0
-            if trace is not None:
+            if trace is not None and truth is not None:
                 _record(trace, sim.time_s - t0, tel, truth, kick)
     # the kick is over: the robot holds its stand pose while the ball rolls out
     done_at = sim.time_s
@@ -133,7 +137,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
             on_tick(sim)
         fell = fell or sim.fell()
         energy += sim.joint_power_w() * dt
-        if contact_speed is None and sim.truth().ball_foot_contact:
+        if contact_speed is None and (sim.ball_foot_contact() if light else sim.truth().ball_foot_contact):
             contact_speed = 0.0
             sim.watch_ball_contact = False
         after = sim.time_s - done_at
