@@ -29,16 +29,16 @@ from scipy.signal import medfilt
 
 from omnikick.balance.observer import ComKalmanFilter
 from omnikick.balance.preview import PreviewController, preview_gains
-from omnikick.balance.zmp import fsr_zmp
 from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand, SensorReadings
 from omnikick.kick.parameters import KickParameters, default_parameters
 from omnikick.kick.phases import Phase, PhaseTimeline
 from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
+from omnikick.kinematics import tick
 from omnikick.kinematics.com_ik import TwoLinkModel
 from omnikick.kinematics.forward import Kinematics, leg_angles
 from omnikick.kinematics.leg_ik import LegIK
-from omnikick.kinematics.transforms import rot_z, rpy, yaw_of
+from omnikick.kinematics.transforms import rot_z
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
 from omnikick.sensor_guard import SensorGuard
@@ -46,6 +46,7 @@ from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 _HYP_L = JOINT_INDEX["LHipYawPitch"]
 _HYP_R = JOINT_INDEX["RHipYawPitch"]
+_SIDE_CODE = {"left": tick.LEFT, "right": tick.RIGHT}
 MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction and of the feedback offset [m]
 FEEDBACK_COM_GAIN = 1.2  # k_c / ω of the balance feedback (stability needs k_c > ω)
 FEEDBACK_LEAK_S = 0.3  # time constant with which the feedback offset decays [s]
@@ -108,6 +109,17 @@ class KickEngine:
         self._max_step = self.robot.max_speeds_radps * self.dt
         self.fsr = self.robot.fsr_in_ankle_m
         self._guard = SensorGuard(self.robot)
+        # the per-tick kernels' constants and work buffers (omnikick.kinematics.tick)
+        (self._leg_idx, self._leg_offsets, self._leg_k, self._leg_k2, self._leg_mass, self._leg_com,
+         self._hips) = self.kin.stacked_leg_tables()
+        self._leg_lower, self._leg_upper = self.ik.stacked_limits()
+        self._fsr_stack = np.ascontiguousarray([self.fsr["left"], self.fsr["right"]])
+        self._forces = np.zeros((2, 4))
+        self._pos = np.zeros((2, 6, 3))
+        self._rot = np.zeros((2, 6, 3, 3))
+        self._measured = np.zeros(4)
+        self._no_tilt = np.full(2, np.nan)
+        self._no_upper = np.zeros(3)  # stands in for the arms' moment where a kernel does not use it
         self.stand_com_g = self.stand.torso_xyz + self.stand.com_in_torso
         self.preview = PreviewController(self.gains, self.stand_com_g[:2])
         self.observer = ComKalmanFilter(self.dt, b.com_height_m, g, b.kalman_com_noise_m, b.kalman_zmp_noise_m,
@@ -329,10 +341,9 @@ class KickEngine:
         psi = float(self._psi[min(k, len(self._psi) - 1)])
         q, self._torso, reachable = self._whole_body(plan, com_target, kick_sole, kick_yaw, self._cmd,
                                                      self._com_cmd_in_torso, psi)
-        q = self._limit(q, self._cmd)
-        if np.all(np.isfinite(q)):
+        if tick.limit(q, self._cmd, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R):  # in place
             self._set_command(q)
-        com_cmd = self._torso + rot_z(psi) @ self._com_cmd_in_torso
+        com_cmd = tick.com_in_ground(self._torso, psi, self._com_cmd_in_torso)
         self._tick += 1
         self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
@@ -363,30 +374,31 @@ class KickEngine:
         return self._delta
 
     def _measure(self, sensors: SensorReadings, support: Side) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """CoM (2,) and FSR ZMP (2,) in G from the sensors; None where the readings are unusable."""
+        """CoM (2,) and FSR ZMP (2,) in G from the sensors; None where the readings are unusable.
+
+        Forward kinematics of the measured legs puts the support sole flat at its stand
+        place (the inertial unit's tilt, when finite, replaces the torso's roll and pitch);
+        the arms and head hold their posture, so their share comes from the command.
+        One kernel call (:func:`omnikick.kinematics.tick.measure`).
+        """
         q = np.asarray(sensors.joint_positions_rad, dtype=float)
-        if q.shape != self._cmd.shape or not np.all(np.isfinite(q)):
+        if q.shape != self._cmd.shape:
             return None, None
-        legs = self.kin.legs_link_poses(q)
-        pos, rot = legs[support]
-        r_t = rot[5].T  # torso orientation in G if the support sole lies flat
-        tilt = sensors.torso_roll_pitch_rad
-        if np.all(np.isfinite(tilt)):  # the inertial unit sees the tilt of a foot rolling on its edge
-            r_t = rpy(float(tilt[0]), float(tilt[1]), yaw_of(r_t))
-        sole_t = pos[5] - rot[5][:, 2] * self.kin.foot_height_m
-        p_t = self.stand.sole_xyz[support] - r_t @ sole_t
-        # the arms and head hold their posture: their share comes from the command (cached)
-        com = p_t + r_t @ self.kin.com_in_torso_with_legs(self._cmd, legs)
-        points, forces = [], []
-        for side, reading in (("left", sensors.fsr_left_n), ("right", sensors.fsr_right_n)):
+        forces = self._forces
+        for row, reading in enumerate((sensors.fsr_left_n, sensors.fsr_right_n)):
             f = np.asarray(reading, dtype=float)
-            if f.shape != (4,):
-                continue
-            lp, lr = legs[side]
-            points.append(p_t + (lp[5] + self.fsr[side] @ lr[5].T) @ r_t.T)
-            forces.append(f)
-        zmp = fsr_zmp(np.vstack(points), np.concatenate(forces)) if points else None
-        return com[:2], zmp
+            forces[row] = f if f.shape == (4,) else 0.0  # a missing foot's sensors add nothing
+        tilt = np.asarray(sensors.torso_roll_pitch_rad, dtype=float)
+        if tilt.shape != (2,):
+            tilt = tilt[:2] if tilt.size >= 2 and np.all(np.isfinite(tilt)) else self._no_tilt
+        out = self._measured
+        found = tick.measure(q, _SIDE_CODE[support], tilt, self._leg_idx, self._leg_offsets, self._leg_k,
+                             self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg, self._upper_cmd,
+                             self.kin.foot_height_m, self.stand.sole_xyz[support], self._fsr_stack, forces,
+                             self._pos, self._rot, out)
+        if found == 0:
+            return None, None
+        return out[:2].copy(), (out[2:].copy() if found == 2 else None)
 
     def _whole_body(self, plan: KickPlan, com_target: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
                     q_prev: np.ndarray, com_prev_in_torso: np.ndarray,
@@ -394,49 +406,52 @@ class KickEngine:
         """Joints (26,) and torso position (3,) in G putting the CoM at ``com_target`` (2,).
 
         ``q_prev`` and ``com_prev_in_torso`` (the CoM of ``q_prev`` in the torso frame)
-        warm-start the exact method; ``psi`` is the torso yaw in G [rad].
+        warm-start the exact method; ``psi`` is the torso yaw in G [rad]. Analytic IK of
+        the kick leg (which sets HipYawPitch), then of the support leg
+        (:func:`omnikick.kinematics.tick.whole_body`).
         """
         sup, kick = plan.support_side, plan.kick_side
         z = self.stand.torso_xyz[2]
         sup_sole = self.stand.sole_xyz[sup]
-        r_t = rot_z(psi)  # torso orientation in G, upright
-        r_kick = r_t.T @ rot_z(kick_yaw)  # kick sole in the torso frame
-        q = q_prev.copy()
-        reachable = True
         if self.params.balance.com_method == "two-link" and self._two_link is not None:
             ankle_g = sup_sole + np.array([0.0, 0.0, self.kin.foot_height_m])
             com_rel = np.array([com_target[0] - ankle_g[0], com_target[1] - ankle_g[1],
                                 self.stand_com_g[2] - ankle_g[2]])
             hip_xy = ankle_g[:2] + self._two_link.hip_for_com(com_rel)
             torso = np.array([*(hip_xy - self.kin.hip_in_torso(sup)[:2]), z])
-            iterations = 1
+            exact, iterations = False, 1
         else:
-            c_g = r_t @ com_prev_in_torso
-            torso = np.array([com_target[0] - c_g[0], com_target[1] - c_g[1], z])
-            iterations = self.com_iterations
-        for it in range(iterations):
-            res_k = self.ik.solve_sole(kick, r_kick, r_t.T @ (kick_sole - torso))
-            res_s = self.ik.solve_sole(sup, r_t.T, r_t.T @ (sup_sole - torso),
-                                       hip_yaw_pitch_rad=float(res_k.angles_rad[0]))
-            reachable = res_k.reachable and res_s.reachable
-            q[self.kin.leg_indices(kick)] = res_k.angles_rad
-            q[self.kin.leg_indices(sup)] = res_s.angles_rad
-            if it + 1 < iterations:
-                torso[:2] = com_target - (r_t @ self._com_of(q))[:2]
-        return q, torso, reachable
+            torso = np.array([0.0, 0.0, z])
+            exact, iterations = True, self.com_iterations
+        upper = self.kin.upper_body_moment(q_prev) if iterations > 1 else self._no_upper
+        q = np.empty_like(self._cmd)
+        reachable = tick.whole_body(float(psi), float(kick_yaw), np.asarray(com_target, dtype=float),
+                                    np.asarray(kick_sole, dtype=float), sup_sole, torso, exact, iterations,
+                                    _SIDE_CODE[kick], np.asarray(q_prev, dtype=float),
+                                    np.asarray(com_prev_in_torso, dtype=float), self._leg_idx, self._hips,
+                                    self.ik.l1, self.ik.l2, self.ik.min_reach_m, self.ik.max_reach_m,
+                                    self._leg_lower, self._leg_upper, self.kin.foot_height_m, self._leg_offsets,
+                                    self._leg_k, self._leg_k2, self._leg_mass, self._leg_com,
+                                    self.kin.total_mass_kg, upper, self._pos, self._rot, q)
+        return q, torso, bool(reachable)
 
-    def _com_of(self, q: np.ndarray) -> np.ndarray:
-        """CoM of joint vector ``q`` in the torso frame (3,) [m]."""
-        return self.kin.com_in_torso_with_legs(q, self.kin.legs_link_poses(q))
+    def _com_of(self, q: np.ndarray, upper_moment: np.ndarray | None = None) -> np.ndarray:
+        """CoM of joint vector ``q`` in the torso frame (3,) [m] (``upper_moment``: that of its arms and head)."""
+        out = np.empty(3)
+        tick.command_com(np.asarray(q, dtype=float), self._leg_idx, self._leg_offsets, self._leg_k, self._leg_k2,
+                         self._leg_mass, self._leg_com, self.kin.total_mass_kg,
+                         self.kin.upper_body_moment(q) if upper_moment is None else upper_moment,
+                         self._pos, self._rot, out)
+        return out
 
     def _limit(self, q: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
         """``q`` clamped to the speed limits from ``q_prev`` and to the joint limits; HipYawPitch shared."""
-        q = np.clip(q, q_prev - self._max_step, q_prev + self._max_step)
-        q = np.clip(q, self._lower, self._upper)
-        q[_HYP_R] = q[_HYP_L]
+        q = np.array(q, dtype=float)
+        tick.limit(q, np.asarray(q_prev, dtype=float), self._max_step, self._lower, self._upper, _HYP_L, _HYP_R)
         return q
 
     def _set_command(self, q: np.ndarray) -> None:
         """Keep ``q`` as the current command and the CoM it puts in the torso frame."""
         self._cmd = q
-        self._com_cmd_in_torso = self._com_of(q)
+        self._upper_cmd = self.kin.upper_body_moment(q)
+        self._com_cmd_in_torso = self._com_of(q, self._upper_cmd)

@@ -128,6 +128,21 @@ class Kinematics:
         r, p = self.ankle_in_torso(side, q_leg)
         return r, p - r[:, 2] * self.foot_height_m
 
+    def stacked_leg_tables(self) -> tuple[np.ndarray, ...]:
+        """The legs' constants stacked per side (0 left, 1 right) for :mod:`omnikick.kinematics.tick`.
+
+        Returns joint indices (2, 6), offsets (2, 6, 3), K and K² (2, 6, 3, 3), link masses (2, 6),
+        link CoMs (2, 6, 3) and hip centres (2, 3), all C-contiguous copies.
+        """
+        sides = ("left", "right")
+        return (np.ascontiguousarray([self._leg_idx[s] for s in sides], dtype=np.int64),
+                np.ascontiguousarray([self._leg_offsets[s] for s in sides]),
+                np.ascontiguousarray([self._leg_k[s] for s in sides]),
+                np.ascontiguousarray([self._leg_k2[s] for s in sides]),
+                np.ascontiguousarray([self._leg_mass[s] for s in sides]),
+                np.ascontiguousarray([self._leg_com[s] for s in sides]),
+                np.ascontiguousarray([self._hip_offset[s] for s in sides]))
+
     def leg_indices(self, side: Side) -> np.ndarray:
         """Indices of the leg's 6 joints in JOINT_NAMES order."""
         return self._leg_idx[side]

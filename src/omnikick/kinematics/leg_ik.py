@@ -68,6 +68,11 @@ class LegIK:
         self.min_reach_m = math.sqrt(self.l1**2 + self.l2**2 + 2 * self.l1 * self.l2 * math.cos(knee_max))
         self.max_reach_m = self.l1 + self.l2
 
+    def stacked_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint limits of both legs (2, 6) [rad], rows left, right (leg order)."""
+        return (np.ascontiguousarray([self._limits[s][0] for s in ("left", "right")]),
+                np.ascontiguousarray([self._limits[s][1] for s in ("left", "right")]))
+
     def solve_sole(self, side: Side, sole_rotation: np.ndarray, sole_position: np.ndarray,
                    hip_yaw_pitch_rad: float | None = None) -> LegIKResult:
         """IK for a sole pose (sole frame = ankle orientation, on the sole plane) in the torso frame."""
