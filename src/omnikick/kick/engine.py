@@ -38,7 +38,6 @@ from omnikick.kinematics import tick
 from omnikick.kinematics.com_ik import TwoLinkModel
 from omnikick.kinematics.forward import Kinematics, leg_angles
 from omnikick.kinematics.leg_ik import LegIK
-from omnikick.kinematics.transforms import rot_z
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
 from omnikick.sensor_guard import SensorGuard
@@ -196,7 +195,6 @@ class KickEngine:
         leg_links = np.concatenate([self.kin.leg_indices("left"), self.kin.leg_indices("right")]) + 1
         m_legs = self.kin.mass[leg_links]
         m_upper = self.kin.total_mass_kg - float(m_legs.sum())
-        com_local = self.kin.com_local[leg_links]
         links = np.zeros((n, len(leg_links) + 1, 3))
         psi = np.zeros(n)
         torso = self.stand.torso_xyz.copy()
@@ -207,14 +205,10 @@ class KickEngine:
             psi[k] = self._torso_yaw_for(plan, torso, sole, yaw, psi[k - 1] if k else torso_yaw(yaw))
             q_new, torso, _ = self._whole_body(plan, preview.com_xy, sole, yaw, q, c_t, psi[k])
             q = self._limit(q_new, q)
-            legs = self.kin.legs_link_poses(q)
-            pos = np.concatenate([legs["left"][0], legs["right"][0]])
-            rot = np.concatenate([legs["left"][1], legs["right"][1]])
-            r_t = rot_z(psi[k])
-            local = pos + np.einsum("nij,nj->ni", rot, com_local)
-            upper = self.kin.upper_body_moment(q) / m_upper
-            links[k] = torso + np.vstack([local, upper]) @ r_t.T
-            c_t = self.kin.com_in_torso_with_legs(q, legs)
+            c_t = np.empty(3)  # FK of q: the link CoMs in G and the CoM in the torso frame, one kernel call
+            tick.dry_run_links(q, torso, float(psi[k]), self._leg_idx, self._leg_offsets, self._leg_k,
+                               self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg,
+                               self.kin.upper_body_moment(q), m_upper, self._pos, self._rot, links[k], c_t)
         acc = np.zeros_like(links)
         acc[1:-1] = (links[2:] - 2.0 * links[1:-1] + links[:-2]) / (dt * dt)
         m = np.append(m_legs, m_upper)
@@ -246,13 +240,16 @@ class KickEngine:
         if abs(kick_yaw) < 1e-9:
             return 0.0
         sup_sole = self.stand.sole_xyz[plan.support_side]
-        r_kick_g = rot_z(kick_yaw)
 
-        def f(psi: float) -> float:
-            r_t = rot_z(psi)
-            k = self.ik.solve_sole(plan.kick_side, r_t.T @ r_kick_g, r_t.T @ (kick_sole - torso))
-            s = self.ik.solve_sole(plan.support_side, r_t.T, r_t.T @ (sup_sole - torso))
-            return float(k.angles_rad[0] - s.angles_rad[0])
+        kick = _SIDE_CODE[plan.kick_side]
+        kick_sole = np.asarray(kick_sole, dtype=float)
+        torso = np.asarray(torso, dtype=float)
+
+        def f(psi: float) -> float:  # both legs' free IK at torso yaw psi (tick.hip_yaw_pitch_mismatch)
+            return float(tick.hip_yaw_pitch_mismatch(float(psi), float(kick_yaw), kick_sole, sup_sole, torso, kick,
+                                                     self._hips, self.ik.l1, self.ik.l2, self.ik.min_reach_m,
+                                                     self.ik.max_reach_m, self._leg_lower, self._leg_upper,
+                                                     self.kin.foot_height_m))
 
         x0, x1 = guess, guess + 0.02
         f0, f1 = f(x0), f(x1)

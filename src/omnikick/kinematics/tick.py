@@ -252,3 +252,58 @@ def command_com(q: np.ndarray, leg_idx: np.ndarray, offsets: np.ndarray, k: np.n
 def com_in_ground(torso: np.ndarray, psi: float, com_in_torso: np.ndarray) -> np.ndarray:
     """``torso + rot_z(psi) @ com_in_torso`` (3,)."""
     return torso + rot_z(psi) @ com_in_torso
+
+
+@jit
+def hip_yaw_pitch_mismatch(psi: float, kick_yaw: float, kick_sole: np.ndarray, sup_sole: np.ndarray,
+                           torso: np.ndarray, kick: int, hip: np.ndarray, l1: float, l2: float, min_reach: float,
+                           max_reach: float, lower: np.ndarray, upper: np.ndarray, foot_height: float) -> float:
+    """HipYawPitch of the kick leg's free IK minus the support leg's at torso yaw ``psi`` [rad].
+
+    The function whose root :meth:`omnikick.kick.engine.KickEngine._torso_yaw_for` seeks; soles in G.
+    """
+    sup = 1 - kick
+    r_t = rot_z(psi)
+    rel = np.empty(3)
+    for a in range(3):
+        rel[a] = kick_sole[a] - torso[a]
+    angles_k = np.empty(6)
+    angles_s = np.empty(6)
+    _solve_sole(kick == LEFT, r_t.T @ rot_z(kick_yaw), r_t.T @ rel, hip[kick], l1, l2, min_reach, max_reach,
+                math.nan, lower[kick], upper[kick], foot_height, angles_k)
+    for a in range(3):
+        rel[a] = sup_sole[a] - torso[a]
+    _solve_sole(sup == LEFT, np.ascontiguousarray(r_t.T), r_t.T @ rel, hip[sup], l1, l2, min_reach, max_reach,
+                math.nan, lower[sup], upper[sup], foot_height, angles_s)
+    return angles_k[0] - angles_s[0]
+
+
+@jit
+def dry_run_links(q: np.ndarray, torso: np.ndarray, psi: float, leg_idx: np.ndarray, offsets: np.ndarray,
+                  k: np.ndarray, k2: np.ndarray, leg_mass: np.ndarray, leg_com: np.ndarray, total_mass: float,
+                  upper_moment: np.ndarray, upper_mass: float, pos: np.ndarray, rot: np.ndarray,
+                  links: np.ndarray, com_in_torso: np.ndarray) -> None:
+    """One tick of :meth:`omnikick.kick.engine.KickEngine._dry_run`: the point masses' positions in G.
+
+    ``links`` (13, 3) gets the 12 leg links' CoMs (left leg, then right) and the upper body's
+    (torso, head and arms as one body, moment ``upper_moment`` of mass ``upper_mass``) for
+    joints ``q`` with the torso at ``torso`` (3,), yaw ``psi``; ``com_in_torso`` (3,) the
+    whole-body CoM in the torso frame.
+    """
+    legs_fk(q, leg_idx, offsets, k, k2, pos, rot)
+    local = np.empty((13, 3))
+    for side in range(2):
+        for n in range(6):
+            for i in range(3):
+                # np.einsum("nij,nj->ni") sums a contiguous 3-term product as (p0 + p2) + p1
+                p0 = rot[side, n, i, 0] * leg_com[side, n, 0]
+                p1 = rot[side, n, i, 1] * leg_com[side, n, 1]
+                p2 = rot[side, n, i, 2] * leg_com[side, n, 2]
+                local[6 * side + n, i] = pos[side, n, i] + ((p0 + p2) + p1)
+    for i in range(3):
+        local[12, i] = upper_moment[i] / upper_mass
+    in_ground = local @ rot_z(psi).T
+    for n in range(13):
+        for i in range(3):
+            links[n, i] = torso[i] + in_ground[n, i]
+    legs_com(upper_moment, pos, rot, leg_mass, leg_com, total_mass, com_in_torso)
