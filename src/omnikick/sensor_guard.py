@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from omnikick._jit import jit
 from omnikick.interface import SensorReadings
 from omnikick.robot.nao import RobotModel
 
@@ -59,13 +60,37 @@ class SensorGuard:
         for a, shape in zip(arrays, shapes, strict=True):
             if not isinstance(a, np.ndarray) or a.shape != shape or a.dtype != np.float64:
                 return False
-        q = s.joint_positions_rad
-        fsr = np.concatenate((s.fsr_left_n, s.fsr_right_n))
         return bool(isinstance(s.time_s, int | float) and math.isfinite(s.time_s)
-                    and (q >= self.lower).all() and (q <= self.upper).all()
-                    and (fsr >= 0.0).all() and (fsr <= self.fsr_max_n).all()
-                    and np.isfinite(s.gyro_radps).all() and np.isfinite(s.accel_mps2).all()
-                    and np.isfinite(s.torso_roll_pitch_rad).all())
+                    and _plausible_values(s.joint_positions_rad, self.lower, self.upper, s.fsr_left_n, s.fsr_right_n,
+                                          self.fsr_max_n, s.gyro_radps, s.accel_mps2, s.torso_roll_pitch_rad))
+
+
+@jit
+def _within(v: np.ndarray, lower: float, upper: float) -> bool:
+    for i in range(v.shape[0]):
+        if not (v[i] >= lower and v[i] <= upper):
+            return False
+    return True
+
+
+@jit
+def _all_finite(v: np.ndarray) -> bool:
+    for i in range(v.shape[0]):
+        if not math.isfinite(v[i]):
+            return False
+    return True
+
+
+@jit
+def _plausible_values(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, fsr_left: np.ndarray,
+                      fsr_right: np.ndarray, fsr_max_n: float, gyro: np.ndarray, accel: np.ndarray,
+                      tilt: np.ndarray) -> bool:
+    """Joints within ``[lower, upper]``, FSRs within ``[0, fsr_max_n]``, the rest finite (NaN fails every test)."""
+    for i in range(q.shape[0]):
+        if not (q[i] >= lower[i] and q[i] <= upper[i]):
+            return False
+    return (_within(fsr_left, 0.0, fsr_max_n) and _within(fsr_right, 0.0, fsr_max_n) and _all_finite(gyro)
+            and _all_finite(accel) and _all_finite(tilt))
 
 
 def guard_sensors(sensors: SensorReadings, robot: RobotModel) -> SensorReadings:
