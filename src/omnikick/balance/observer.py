@@ -124,10 +124,9 @@ class ComKalmanFilter:
     def predict(self, jerk_xy: npt.ArrayLike) -> None:
         """Time update ``x ← A x + b u``, ``P ← A P Aᵀ + Q_proc``; ``jerk_xy`` [m/s³] has shape (2,)."""
         u = np.asarray(jerk_xy, dtype=float)
-        if u.shape != (2,) or not np.all(np.isfinite(u)):
+        if u.shape != (2,) or not (math.isfinite(u[0]) and math.isfinite(u[1])):
             raise ParameterError(f"jerk_xy must be a finite (x, y) pair, got {jerk_xy!r}", field="jerk_xy")
-        self._x = self._a @ self._x + np.outer(self._b, u)
-        self._p = self._a @ self._p @ self._a.T + self._q_proc
+        _predict(self._a, self._b, self._q_proc, u, self._x, self._p)
 
     def update(self, com_xy: npt.ArrayLike | None, zmp_xy: npt.ArrayLike | None) -> None:
         """Measurement update with the kinematic CoM and/or the FSR ZMP [m], each shape (2,) or ``None``.
@@ -142,6 +141,19 @@ class ComKalmanFilter:
             if z is None:
                 continue
             _scalar_update(self._x, self._p, h, z, r)
+
+
+@jit
+def _predict(a: np.ndarray, b: np.ndarray, q_proc: np.ndarray, u: np.ndarray, x: np.ndarray, p: np.ndarray) -> None:
+    """``x ← A x + b uᵀ``, ``P ← A P Aᵀ + Q_proc`` in place (the products as NumPy forms them)."""
+    ax = a @ x
+    for i in range(3):
+        for j in range(2):
+            x[i, j] = ax[i, j] + b[i] * u[j]
+    apa = a @ p @ a.T
+    for i in range(3):
+        for j in range(3):
+            p[i, j] = apa[i, j] + q_proc[i, j]
 
 
 @jit
@@ -182,6 +194,6 @@ def _usable(measurement: npt.ArrayLike | None) -> FloatArray | None:
     if measurement is None:
         return None
     z = np.asarray(measurement, dtype=float)
-    if z.shape != (2,) or not np.all(np.isfinite(z)):
+    if z.shape != (2,) or not (math.isfinite(z[0]) and math.isfinite(z[1])):
         return None
     return z

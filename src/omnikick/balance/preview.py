@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 
+from omnikick._jit import jit
 from omnikick.balance.zmp import GRAVITY_MPS2
 from omnikick.errors import ParameterError
 
@@ -269,10 +270,21 @@ class PreviewController:
         return self._advance(self._f_sum * ref)
 
     def _advance(self, feedforward: FloatArray) -> FloatArray:
-        u = feedforward - self._k @ self._x
-        self._x = self._a @ self._x + np.outer(self._b, u)
-        self._u = u
+        _advance(self._a, self._b, self._k, np.asarray(feedforward, dtype=float), self._x, self._u)
         return self._x.copy()
+
+
+@jit
+def _advance(a: np.ndarray, b: np.ndarray, k: np.ndarray, feedforward: np.ndarray, x: np.ndarray,
+             u_out: np.ndarray) -> None:
+    """``u = feedforward − K x``, ``x ← A x + b uᵀ`` in place, ``u`` into ``u_out`` (products as NumPy forms them)."""
+    u = feedforward - k @ x
+    ax = a @ x
+    for i in range(3):
+        for j in range(2):
+            x[i, j] = ax[i, j] + b[i] * u[j]
+    for j in range(2):
+        u_out[j] = u[j]
 
 
 def _xy(value: npt.ArrayLike, field: str) -> FloatArray:
