@@ -362,12 +362,19 @@ class KickEngine:
         if gain <= 0.0:
             return self._delta
         omega = math.sqrt(self.robot.gravity_mps2 / self.params.balance.com_height_m)
-        rate = FEEDBACK_COM_GAIN * omega * (com_planned - self.observer.com_xy)
+        # per axis in scalars (the same operations as on the (2,) arrays, without NumPy's per-call cost)
+        com_gain = FEEDBACK_COM_GAIN * omega
+        estimate = self.observer.com_xy
+        delta = self._delta
+        rate = [com_gain * (float(com_planned[i]) - float(estimate[i])) for i in range(2)]
         if zmp_meas is not None:
-            rate = rate + gain * omega * (zmp_meas - zmp_desired)
-        rate = rate - self._delta / FEEDBACK_LEAK_S  # forget old corrections: a biased sensor cannot wind δ up
+            zmp_gain = gain * omega
+            rate = [rate[i] + zmp_gain * (float(zmp_meas[i]) - float(zmp_desired[i])) for i in range(2)]
+        # forget old corrections: a biased sensor cannot wind δ up
+        rate = [rate[i] - float(delta[i]) / FEEDBACK_LEAK_S for i in range(2)]
         rate[0] *= self.params.balance.zmp_feedback_x_fraction
-        self._delta = np.clip(self._delta + self.dt * rate, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)
+        self._delta = np.array([tick.np_clip(float(delta[i]) + self.dt * rate[i], -MAX_COMPENSATION_M,
+                                             MAX_COMPENSATION_M) for i in range(2)])
         return self._delta
 
     def _measure(self, sensors: SensorReadings, support: Side) -> tuple[np.ndarray | None, np.ndarray | None]:

@@ -8,6 +8,7 @@ time is up. ``IDLE`` is before any kick, ``DONE`` after it.
 from __future__ import annotations
 
 import enum
+import functools
 from dataclasses import dataclass
 
 from omnikick.kick.parameters import KickParameters
@@ -51,7 +52,7 @@ class PhaseTimeline:
         return cls((ph.shift_s, ph.lift_s, ph.retract_s, t, ph.return_s,
                     ph.put_down_s, ph.shift_back_s, ph.settle_s))
 
-    @property
+    @functools.cached_property
     def starts_s(self) -> tuple[float, ...]:
         out, t = [], 0.0
         for d in self.durations_s:
