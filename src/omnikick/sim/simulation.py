@@ -228,6 +228,64 @@ def _foot_loads(geom: np.ndarray, efc_address: np.ndarray, frame: np.ndarray, po
         out[2, side] += f_n * py
 
 
+@jit
+def _bilinear_into(quad: np.ndarray, px: float, py: float, force: float, out: np.ndarray) -> None:
+    """``force`` × :func:`_bilinear_weights` (``quad`` the 8 floats as an array) into ``out`` (4,), same operations."""
+    flx, fly, frx, fry, rlx, rly, rrx, rry = quad[0], quad[1], quad[2], quad[3], quad[4], quad[5], quad[6], quad[7]
+    u = v = 0.5
+    for _ in range(_NEWTON_STEPS):
+        a, b, c, e = (1 - u) * (1 - v), (1 - u) * v, u * (1 - v), u * v  # RR, RL, FR, FL
+        rx = px - (a * rrx + b * rlx + c * frx + e * flx)
+        ry = py - (a * rry + b * rly + c * fry + e * fly)
+        if rx * rx + ry * ry < 1e-24:
+            break
+        dux, duy = (1 - v) * (frx - rrx) + v * (flx - rlx), (1 - v) * (fry - rry) + v * (fly - rly)
+        dvx, dvy = (1 - u) * (rlx - rrx) + u * (flx - frx), (1 - u) * (rly - rry) + u * (fly - fry)
+        det = dux * dvy - duy * dvx
+        u += (rx * dvy - ry * dvx) / det
+        v += (dux * ry - duy * rx) / det
+    # Python's min(max(u, 0.0), 1.0), NaN included
+    if 0.0 > u:
+        u = 0.0
+    if 1.0 < u:
+        u = 1.0
+    if 0.0 > v:
+        v = 0.0
+    if 1.0 < v:
+        v = 1.0
+    out[0] = force * (u * v)
+    out[1] = force * (u * (1 - v))
+    out[2] = force * ((1 - u) * v)
+    out[3] = force * ((1 - u) * (1 - v))
+
+
+@jit
+def _fsr_readings(loads: np.ndarray, quads: np.ndarray, fsr_max_n: float, clip: bool, out: np.ndarray) -> None:
+    """Both feet's FSR readings (2, 4) [N] from :func:`_foot_loads` (``clip``: to the sensors' 0..fsr_max_n).
+
+    :meth:`Simulation.foot_contacts` then :meth:`Simulation.fsr_forces`, operation by operation:
+    the CoP is the moment over the force above 1e-9 N (else the centre), the force is clipped at 0.
+    """
+    for side in range(2):
+        f = loads[0, side]
+        force = 0.0 if 0.0 > f else f  # Python's max(f, 0.0)
+        if force <= 0.0:
+            for i in range(4):
+                out[side, i] = 0.0
+        elif f > 1e-9:
+            _bilinear_into(quads[side], loads[1, side] / f, loads[2, side] / f, force, out[side])
+        else:
+            _bilinear_into(quads[side], 0.0, 0.0, force, out[side])
+        if clip:
+            for i in range(4):
+                x = out[side, i]
+                if not (math.isnan(x) or x > 0.0):
+                    x = 0.0
+                if not (math.isnan(x) or x < fsr_max_n):
+                    x = fsr_max_n
+                out[side, i] = x
+
+
 class Simulation:
     """The NAO in MuJoCo, stepped at the control period with servo-like position actuators.
 
@@ -297,6 +355,7 @@ class Simulation:
         if m.opt.cone != mujoco.mjtCone.mjCONE_ELLIPTIC:
             raise SimulationError("the contact reading assumes elliptic friction cones (see mjcf.IMPRATIO)")
         self._fsr_quad: dict[str, tuple[float, ...]] = {s: tuple(float(c) for c in self.robot.fsr_in_ankle_m[s][:, :2].ravel()) for s in _SIDES}
+        self._fsr_quads = np.array([self._fsr_quad[s] for s in _SIDES])
         sens = {n: int(m.sensor_adr[m.sensor(n).id]) for n in ("accelerometer", "gyrometer")}
         self._acc_adr, self._gyro_adr = sens["accelerometer"], sens["gyrometer"]
         if self.ball_xy is not None:
@@ -458,22 +517,6 @@ class Simulation:
                     self._geom_side_code, self._foot_body_ids, d.xmat, d.xpos, loads)
         return loads
 
-    def _fsr_forces_fast(self) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`fsr_forces` (left, right), the same numbers, from one compiled pass over the contacts."""
-        loads = self._foot_loads()
-        out = []
-        for code, s in enumerate(_SIDES):
-            f = float(loads[0, code])
-            force = max(f, 0.0)
-            if force <= 0.0:
-                out.append(np.zeros(4))
-            elif f > 1e-9:
-                out.append(force * _bilinear_weights(self._fsr_quad[s], float(loads[1, code]) / f,
-                                                     float(loads[2, code]) / f))
-            else:
-                out.append(force * _bilinear_weights(self._fsr_quad[s], 0.0, 0.0))
-        return out[0], out[1]
-
     def fsr_forces(self) -> dict[str, np.ndarray]:
         """Ideal FSR readings per foot, shape (4,) [N] in FL, FR, RL, RR order, before clipping."""
         out = {}
@@ -488,16 +531,16 @@ class Simulation:
     def read_sensors(self) -> SensorReadings:
         """What the NAO would report now: encoders, FSRs (0..fsr_max_n), gyro, accelerometer, torso tilt."""
         d = self.data
-        fsr_left, fsr_right = self._fsr_forces_fast()
+        fsr = np.empty((2, 4))
+        _fsr_readings(self._foot_loads(), self._fsr_quads, self.robot.fsr_max_n, True, fsr)
         rot = d.xmat[self._torso].reshape(3, 3)
         roll = np.arctan2(rot[2, 1], rot[2, 2])
         pitch = np.arctan2(-rot[2, 0], np.hypot(rot[2, 1], rot[2, 2]))
-        fmax = self.robot.fsr_max_n
         return SensorReadings(
             time_s=float(d.time),
-            joint_positions_rad=d.qpos[self._qadr].copy(),
-            fsr_left_n=np.clip(fsr_left, 0.0, fmax),
-            fsr_right_n=np.clip(fsr_right, 0.0, fmax),
+            joint_positions_rad=d.qpos[self._qadr],  # fancy indexing copies
+            fsr_left_n=fsr[0],
+            fsr_right_n=fsr[1],
             gyro_radps=d.sensordata[self._gyro_adr:self._gyro_adr + 3].copy(),
             accel_mps2=d.sensordata[self._acc_adr:self._acc_adr + 3].copy(),
             torso_roll_pitch_rad=np.array([roll, pitch]),
