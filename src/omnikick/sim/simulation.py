@@ -286,6 +286,29 @@ def _fsr_readings(loads: np.ndarray, quads: np.ndarray, fsr_max_n: float, clip: 
                 out[side, i] = x
 
 
+@jit
+def _joint_power(force: np.ndarray, qvel: np.ndarray, dof: np.ndarray) -> float:
+    """``np.abs(force * qvel[dof]).sum()`` for 8 ≤ n ≤ 128 servos, summed in NumPy's order.
+
+    NumPy's float sum of a contiguous array of 8 to 128 entries runs eight strided
+    accumulators, adds them pairwise and the leftover entries one by one.
+    """
+    n = force.shape[0]
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = abs(force[j] * qvel[dof[j]])
+    i = 8
+    while i < n - n % 8:
+        for j in range(8):
+            r[j] += abs(force[i + j] * qvel[dof[i + j]])
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += abs(force[i] * qvel[dof[i]])
+        i += 1
+    return 0.0 + res
+
+
 class Simulation:
     """The NAO in MuJoCo, stepped at the control period with servo-like position actuators.
 
@@ -592,6 +615,8 @@ class Simulation:
     def joint_power_w(self) -> float:
         """Σ |τ · q̇| over the servos now [W] (for the energy metric; cheaper than :meth:`truth`)."""
         d = self.data
+        if 8 <= self.model.nu <= 128:
+            return float(_joint_power(d.actuator_force, d.qvel, self._act_dadr))
         return float(np.abs(d.actuator_force * d.qvel[self._act_dadr]).sum())
 
     def ball_speed_mps(self) -> float:
