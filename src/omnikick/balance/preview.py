@@ -251,13 +251,21 @@ class PreviewController:
             raise ParameterError(f"ref_future must have shape (M ≥ 1, 2), got {ref.shape}", field="ref_future")
         if not np.isfinite(ref).all():
             raise ParameterError("ref_future contains a non-finite reference ZMP", field="ref_future")
+        self.advance_checked(ref)
+        return self._x.copy()
+
+    def advance_checked(self, ref: FloatArray) -> None:
+        """:meth:`step` for a reference the caller has already checked: a finite float array (M ≥ 1, 2).
+
+        For a caller that validates its whole reference once instead of every slice of it.
+        """
         m = ref.shape[0]
         if m >= self._n:
             feedforward = self._f @ ref[: self._n]
         else:
             # Held last row: Σ_{i>M} f_i · p_ref(k+M), without building a padded array.
             feedforward = self._f[:m] @ ref + self._f[m:].sum() * ref[-1]
-        return self._advance(feedforward)
+        _advance(self._a, self._b, self._k, feedforward, self._x, self._u)
 
     def step_constant(self, ref_xy: npt.ArrayLike) -> FloatArray:
         """Advance one tick with a reference held constant over the preview (paper's simplification).

@@ -67,6 +67,12 @@ class Telemetry:
     ik_reachable: bool
 
 
+def _finite_reference(zref: np.ndarray) -> bool:
+    """A ZMP reference the preview can take unchecked: a finite float array of shape (M ≥ 1, 2)."""
+    return bool(zref.ndim == 2 and zref.shape[0] > 0 and zref.shape[1] == 2 and zref.dtype == np.float64
+                and np.isfinite(zref).all())
+
+
 def _smooth(s: float) -> float:
     """Quintic smoothstep on [0, 1]: zero velocity and acceleration at both ends."""
     s = min(1.0, max(0.0, s))
@@ -134,6 +140,8 @@ class KickEngine:
         self._tick = 0
         self._delta = np.zeros(2)
         self._torso = self.stand.torso_xyz.copy()
+        self._targets: list[tuple[Phase, np.ndarray, float]] = []
+        self._zref_finite = False
         self._set_command(self.stand_q.copy())
         self.last: Telemetry | None = None
 
@@ -152,8 +160,10 @@ class KickEngine:
         self._zdesired = np.array([self._zmp_reference(t) for t in times])
         self._zref = self._zdesired.copy()  # what the preview tracks
         self._two_link = self._make_two_link(plan.support_side)
+        self._targets = []
         deviation, self._psi = self._dry_run(self._zref, n)
         self._zref[:n] -= p.balance.multibody_compensation * deviation
+        self._zref_finite = _finite_reference(self._zref)
         same = np.all(np.abs(np.diff(self._zref, axis=0)) < 1e-12, axis=1)
         run = np.zeros(len(self._zref) + 1, dtype=int)  # length of the constant run starting at k
         run[-2:] = n_prev  # past the end the reference stays where it ends
@@ -190,6 +200,9 @@ class KickEngine:
         """
         plan, g, dt = self._current_plan(), self.robot.gravity_mps2, self.dt
         preview = PreviewController(self.gains, self.stand_com_g[:2])
+        # checked once here rather than every slice (a non-finite reference raises in preview.step)
+        advance = preview.advance_checked if _finite_reference(zref) else preview.step
+        targets = []
         q, c_t = self.stand_q.copy(), self.stand.com_in_torso
         # point masses: each leg link, and the torso with head and arms as one rigid body
         leg_links = np.concatenate([self.kin.leg_indices("left"), self.kin.leg_indices("right")]) + 1
@@ -200,8 +213,10 @@ class KickEngine:
         torso = self.stand.torso_xyz.copy()
         for k in range(n):
             if k + 1 < len(zref):
-                preview.step(zref[k + 1: k + 1 + self.gains.n_preview])
-            _, sole, yaw = self.kick_sole_target(k * dt)
+                advance(zref[k + 1: k + 1 + self.gains.n_preview])
+            target = self.kick_sole_target(k * dt)
+            targets.append(target)
+            _, sole, yaw = target
             psi[k] = self._torso_yaw_for(plan, torso, sole, yaw, psi[k - 1] if k else torso_yaw(yaw))
             q_new, torso, _ = self._whole_body(plan, preview.com_xy, sole, yaw, q, c_t, psi[k])
             q = self._limit(q_new, q)
@@ -209,6 +224,7 @@ class KickEngine:
             tick.dry_run_links(q, torso, float(psi[k]), self._leg_idx, self._leg_offsets, self._leg_k,
                                self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg,
                                self.kin.upper_body_moment(q), m_upper, self._pos, self._rot, links[k], c_t)
+        self._targets = targets  # the step's kick-foot targets at the same times (a pure function of t)
         acc = np.zeros_like(links)
         acc[1:-1] = (links[2:] - 2.0 * links[1:-1] + links[:-2]) / (dt * dt)
         m = np.append(m_legs, m_upper)
@@ -317,7 +333,10 @@ class KickEngine:
         sensors = self._guard(sensors)
         k = min(self._tick, len(self._zref) - 1)
         t = self._tick * self.dt
-        phase, kick_sole, kick_yaw = self.kick_sole_target(t)
+        if self._tick < len(self._targets):  # computed by the dry run for this very t
+            phase, kick_sole, kick_yaw = self._targets[self._tick]
+        else:
+            phase, kick_sole, kick_yaw = self.kick_sole_target(t)
         zref = self._zref[k]
         zdesired = self._zdesired[k]
 
@@ -331,7 +350,11 @@ class KickEngine:
         if self._const[k]:
             self.preview.step_constant(zref)
         else:
-            self.preview.step(self._zref[k + 1: k + 1 + self.gains.n_preview])
+            ref = self._zref[k + 1: k + 1 + self.gains.n_preview]
+            if self._zref_finite and len(ref):
+                self.preview.advance_checked(ref)
+            else:
+                self.preview.step(ref)
         com_target = self.preview.com_xy + self._feedback(planned_now, zdesired, zmp_meas)
 
         # 4.–5. CoM placement and leg IK
