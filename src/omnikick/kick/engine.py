@@ -37,6 +37,7 @@ from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
 from omnikick.kinematics import tick
 from omnikick.kinematics.com_ik import TwoLinkModel
 from omnikick.kinematics.forward import Kinematics, leg_angles
+from omnikick.kinematics.kernels import np_clip
 from omnikick.kinematics.leg_ik import LegIK
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
@@ -396,7 +397,7 @@ class KickEngine:
         # forget old corrections: a biased sensor cannot wind δ up
         rate = [rate[i] - float(delta[i]) / FEEDBACK_LEAK_S for i in range(2)]
         rate[0] *= self.params.balance.zmp_feedback_x_fraction
-        self._delta = np.array([tick.np_clip(float(delta[i]) + self.dt * rate[i], -MAX_COMPENSATION_M,
+        self._delta = np.array([np_clip(float(delta[i]) + self.dt * rate[i], -MAX_COMPENSATION_M,
                                              MAX_COMPENSATION_M) for i in range(2)])
         return self._delta
 

@@ -20,6 +20,16 @@ _QUARTER_PI = math.pi / 4.0
 
 
 @jit
+def np_clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of a float: NaN propagates, ties return the bound (NumPy's _NPY_MIN(_NPY_MAX(x, lo), hi))."""
+    if not (math.isnan(x) or x > lo):
+        x = lo
+    if not (math.isnan(x) or x < hi):
+        x = hi
+    return x
+
+
+@jit
 def chain_fk(angles: np.ndarray, offsets: np.ndarray, k: np.ndarray, k2: np.ndarray,
              pos: np.ndarray, rot: np.ndarray) -> None:
     """Forward kinematics of a serial chain into ``pos`` (n, 3) and ``rot`` (n, 3, 3).

@@ -23,22 +23,12 @@ import math
 import numpy as np
 
 from omnikick._jit import jit
-from omnikick.kinematics.kernels import chain_fk, leg_ik, links_moment
+from omnikick.kinematics.kernels import chain_fk, leg_ik, links_moment, np_clip
 
 LEFT, RIGHT = 0, 1
 #: ``leg_ik``'s tolerance beyond a joint limit before a joint counts as clamped [rad]
 #: (as :meth:`omnikick.kinematics.leg_ik.LegIK.solve`).
 LIMIT_TOLERANCE_RAD = 1e-12
-
-
-@jit
-def np_clip(x: float, lo: float, hi: float) -> float:
-    """``np.clip`` of a float: NaN propagates, ties return the bound (NumPy's _NPY_MIN(_NPY_MAX(x, lo), hi))."""
-    if not (math.isnan(x) or x > lo):
-        x = lo
-    if not (math.isnan(x) or x < hi):
-        x = hi
-    return x
 
 
 @jit

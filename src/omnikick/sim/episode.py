@@ -19,7 +19,7 @@ from omnikick.kick.engine import KickEngine, Telemetry
 from omnikick.kick.parameters import KickParameters
 from omnikick.kick.phases import Phase
 from omnikick.kick.planner import KickPlan, KickRequest
-from omnikick.robot.nao import RobotModel, nao_h25
+from omnikick.robot.nao import RobotModel, Side, nao_h25
 from omnikick.sim.simulation import GroundTruth, Simulation
 
 STAND_AFTER_S = 2.0  # the robot must still stand this long after the kick (DESIGN §3.5)
@@ -171,8 +171,10 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     return EpisodeResult(metrics, plan, trace)
 
 
-def _foot_on_floor(sim: Simulation, side: str) -> bool:
+def _foot_on_floor(sim: Simulation, side: Side) -> bool:
     """The kick foot presses on the floor (more than 2 N)."""
+    if type(sim).foot_contacts is Simulation.foot_contacts:
+        return sim.foot_normal_force_n(side) > 2.0  # the same number without the per-foot records
     return sim.foot_contacts()[side].normal_force_n > 2.0
 
 

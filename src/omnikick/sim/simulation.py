@@ -26,10 +26,12 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import numpy.typing as npt
 
 from omnikick._jit import jit
 from omnikick.errors import ParameterError, SimulationError
 from omnikick.interface import JointCommand, SensorReadings
+from omnikick.kinematics.kernels import np_clip
 from omnikick.robot.nao import COUPLED_JOINTS, JOINT_NAMES, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
 from omnikick.sim.mjcf import build_model, foot_geom_names
@@ -141,14 +143,7 @@ def _slew(setpoint: np.ndarray, target: np.ndarray, max_step: np.ndarray, out: n
     """
     for s in range(out.shape[0]):
         for i in range(setpoint.shape[0]):
-            d = target[i] - setpoint[i]
-            lo = -max_step[i]
-            hi = max_step[i]
-            if d < lo:
-                d = lo
-            if d > hi:
-                d = hi
-            setpoint[i] += d
+            setpoint[i] += np_clip(target[i] - setpoint[i], -max_step[i], max_step[i])
             out[s, i] = setpoint[i]
 
 
@@ -157,12 +152,22 @@ def _clip_into(values: np.ndarray, index: np.ndarray, lower: np.ndarray, upper: 
                out: np.ndarray) -> None:
     """``out[:] = np.clip(values[index], lower, upper)`` (NaN propagates)."""
     for i in range(index.shape[0]):
-        v = values[index[i]]
-        if v < lower[i]:
-            v = lower[i]
-        if v > upper[i]:
-            v = upper[i]
-        out[i] = v
+        out[i] = np_clip(values[index[i]], lower[i], upper[i])
+
+
+@jit
+def _equal(a: np.ndarray, b: np.ndarray) -> bool:
+    for i in range(a.shape[0]):
+        if not a[i] == b[i]:
+            return False
+    return True
+
+
+def _same_values(a: npt.ArrayLike, b: np.ndarray) -> bool:
+    """``np.array_equal(a, b)`` for a float vector ``b``, compiled for the usual float-vector ``a``."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == b.shape and a.ndim == 1:
+        return bool(_equal(a, b))
+    return bool(np.array_equal(a, b))
 
 
 @jit
@@ -278,12 +283,7 @@ def _fsr_readings(loads: np.ndarray, quads: np.ndarray, fsr_max_n: float, clip: 
             _bilinear_into(quads[side], 0.0, 0.0, force, out[side])
         if clip:
             for i in range(4):
-                x = out[side, i]
-                if not (math.isnan(x) or x > 0.0):
-                    x = 0.0
-                if not (math.isnan(x) or x < fsr_max_n):
-                    x = fsr_max_n
-                out[side, i] = x
+                out[side, i] = np_clip(out[side, i], 0.0, fsr_max_n)
 
 
 @jit
@@ -455,7 +455,7 @@ class Simulation:
         else:  # let NumPy raise (or broadcast) as it always did
             self._target[:] = np.clip(q[self._act_joint], ctrl_range[:, 0], ctrl_range[:, 1])
         stiffness = command.stiffness
-        if self._stiffness is None or not np.array_equal(stiffness, self._stiffness):
+        if self._stiffness is None or not _same_values(stiffness, self._stiffness):
             self._stiffness = np.array(stiffness, dtype=float)
             scale = np.clip(self._stiffness[self._act_joint], 0.0, 1.0)
             self.model.actuator_forcerange[:] = self._act_force_range * scale[:, None]
@@ -526,6 +526,10 @@ class Simulation:
             cop = np.array([loads[1, code] / f, loads[2, code] / f]) if f > 1e-9 else np.zeros(2)
             out[s] = FootContact(max(f, 0.0), cop)
         return out
+
+    def foot_normal_force_n(self, side: Side) -> float:
+        """``foot_contacts()[side].normal_force_n`` alone [N]."""
+        return max(float(self._foot_loads()[0, _SIDES.index(side)]), 0.0)
 
     def _foot_loads(self) -> np.ndarray:
         """Per foot (columns left, right): Σ f_n, Σ f_n x, Σ f_n y of its floor contacts (3, 2), ankle frame.
