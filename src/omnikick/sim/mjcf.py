@@ -37,6 +37,8 @@ Model layout:
 
 from __future__ import annotations
 
+import copy
+import functools
 from collections.abc import Iterable, Sequence
 
 import mujoco
@@ -278,8 +280,19 @@ def build_mjcf(robot: RobotModel | None, ball_xy: tuple[float, float] | None = (
 
 
 def build_model(robot: RobotModel | None, **kw: object) -> mujoco.MjModel:
-    """Compile :func:`build_mjcf` (same keyword arguments) into a MuJoCo model."""
+    """Compile :func:`build_mjcf` (same keyword arguments) into a MuJoCo model.
+
+    Every call returns a model of its own (callers edit theirs, e.g. for model error);
+    the compiled models of the last few distinct MJCF texts are kept, and a repeated
+    text gets a copy (``mj_copyModel``: the same numbers as a fresh compile, faster).
+    """
     xml = build_mjcf(robot, **kw)  # type: ignore[arg-type]
+    return copy.copy(_compiled(xml))
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled(xml: str) -> mujoco.MjModel:
+    """The compiled model of ``xml``; never handed out itself, only copies of it."""
     try:
         return mujoco.MjModel.from_xml_string(xml)
     except ValueError as err:  # MuJoCo reports compile errors as ValueError
