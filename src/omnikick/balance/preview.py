@@ -259,13 +259,15 @@ class PreviewController:
 
         For a caller that validates its whole reference once instead of every slice of it.
         """
+        advance_state(self._a, self._b, self._k, self.feedforward(ref), self._x, self._u)
+
+    def feedforward(self, ref: FloatArray) -> FloatArray:
+        """``Σ_i f_i p_ref(k+i)`` (2,) for a checked reference (M ≥ 1, 2); if M < N the last row is held."""
         m = ref.shape[0]
         if m >= self._n:
-            feedforward = self._f @ ref[: self._n]
-        else:
-            # Held last row: Σ_{i>M} f_i · p_ref(k+M), without building a padded array.
-            feedforward = self._f[:m] @ ref + self._f[m:].sum() * ref[-1]
-        _advance(self._a, self._b, self._k, feedforward, self._x, self._u)
+            return np.asarray(self._f @ ref[: self._n])
+        # Held last row: Σ_{i>M} f_i · p_ref(k+M), without building a padded array.
+        return np.asarray(self._f[:m] @ ref + self._f[m:].sum() * ref[-1])
 
     def step_constant(self, ref_xy: npt.ArrayLike) -> FloatArray:
         """Advance one tick with a reference held constant over the preview (paper's simplification).
@@ -278,12 +280,12 @@ class PreviewController:
         return self._advance(self._f_sum * ref)
 
     def _advance(self, feedforward: FloatArray) -> FloatArray:
-        _advance(self._a, self._b, self._k, np.asarray(feedforward, dtype=float), self._x, self._u)
+        advance_state(self._a, self._b, self._k, np.asarray(feedforward, dtype=float), self._x, self._u)
         return self._x.copy()
 
 
 @jit
-def _advance(a: np.ndarray, b: np.ndarray, k: np.ndarray, feedforward: np.ndarray, x: np.ndarray,
+def advance_state(a: np.ndarray, b: np.ndarray, k: np.ndarray, feedforward: np.ndarray, x: np.ndarray,
              u_out: np.ndarray) -> None:
     """``u = feedforward − K x``, ``x ← A x + b uᵀ`` in place, ``u`` into ``u_out`` (products as NumPy forms them)."""
     u = feedforward - k @ x

@@ -31,6 +31,7 @@ from omnikick.balance.observer import ComKalmanFilter
 from omnikick.balance.preview import PreviewController, preview_gains
 from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand, SensorReadings
+from omnikick.kick.dry_run import dry_run_loop
 from omnikick.kick.parameters import KickParameters, default_parameters
 from omnikick.kick.phases import Phase, PhaseTimeline
 from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
@@ -199,33 +200,18 @@ class KickEngine:
         ``p = Σ m_i (x_i (z̈_i + g) − z_i ẍ_i) / Σ m_i (z̈_i + g)`` (rotational inertia
         neglected), accelerations by central differences.
         """
-        plan, g, dt = self._current_plan(), self.robot.gravity_mps2, self.dt
-        preview = PreviewController(self.gains, self.stand_com_g[:2])
-        # checked once here rather than every slice (a non-finite reference raises in preview.step)
-        advance = preview.advance_checked if _finite_reference(zref) else preview.step
-        targets = []
-        q, c_t = self.stand_q.copy(), self.stand.com_in_torso
+        self._current_plan()
+        g, dt = self.robot.gravity_mps2, self.dt
         # point masses: each leg link, and the torso with head and arms as one rigid body
         leg_links = np.concatenate([self.kin.leg_indices("left"), self.kin.leg_indices("right")]) + 1
         m_legs = self.kin.mass[leg_links]
         m_upper = self.kin.total_mass_kg - float(m_legs.sum())
         links = np.zeros((n, len(leg_links) + 1, 3))
         psi = np.zeros(n)
-        torso = self.stand.torso_xyz.copy()
-        for k in range(n):
-            if k + 1 < len(zref):
-                advance(zref[k + 1: k + 1 + self.gains.n_preview])
-            target = self.kick_sole_target(k * dt)
-            targets.append(target)
-            _, sole, yaw = target
-            psi[k] = self._torso_yaw_for(plan, torso, sole, yaw, psi[k - 1] if k else torso_yaw(yaw))
-            q_new, torso, _ = self._whole_body(plan, preview.com_xy, sole, yaw, q, c_t, psi[k])
-            q = self._limit(q_new, q)
-            c_t = np.empty(3)  # FK of q: the link CoMs in G and the CoM in the torso frame, one kernel call
-            tick.dry_run_links(q, torso, float(psi[k]), self._leg_idx, self._leg_offsets, self._leg_k,
-                               self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg,
-                               self.kin.upper_body_moment(q), m_upper, self._pos, self._rot, links[k], c_t)
-        self._targets = targets  # the step's kick-foot targets at the same times (a pure function of t)
+        # the kick-foot targets (a pure function of t): also the step's, at the same times
+        self._targets = [self.kick_sole_target(k * dt) for k in range(n)]
+        if not self._dry_run_compiled(zref, n, m_upper, links, psi):
+            self._dry_run_stepwise(zref, n, m_upper, links, psi)
         acc = np.zeros_like(links)
         acc[1:-1] = (links[2:] - 2.0 * links[1:-1] + links[:-2]) / (dt * dt)
         m = np.append(m_legs, m_upper)
@@ -246,6 +232,60 @@ class KickEngine:
         kernel /= kernel.sum()
         smooth = np.column_stack([np.convolve(despiked[:, i], kernel, mode="same") for i in range(2)])
         return np.clip(smooth, -MAX_COMPENSATION_M, MAX_COMPENSATION_M), psi
+
+    def _dry_run_compiled(self, zref: np.ndarray, n: int, upper_mass: float, links: np.ndarray,
+                          psi: np.ndarray) -> bool:
+        """The dry run's tick loop in one kernel (:func:`omnikick.kick.dry_run.dry_run_loop`); False if it cannot.
+
+        It covers a finite reference with the exact CoM method while the arms and head hold
+        their posture; otherwise :meth:`_dry_run_stepwise` runs (the same arithmetic).
+        """
+        if not _finite_reference(zref) or (self.params.balance.com_method == "two-link"
+                                           and self._two_link is not None):
+            return False
+        plan = self._current_plan()
+        preview = PreviewController(self.gains, self.stand_com_g[:2])
+        n_prev = self.gains.n_preview
+        advances = np.array([k + 1 < len(zref) for k in range(n)])
+        feedforward = np.zeros((n, 2))
+        for k in np.flatnonzero(advances):
+            feedforward[k] = preview.feedforward(zref[k + 1: k + 1 + n_prev])
+        soles = np.array([np.asarray(target[1], dtype=float) for target in self._targets]).reshape(n, 3)
+        yaws = np.array([float(target[2]) for target in self._targets])
+        q = self.stand_q.copy()
+        upper_joints = np.setdiff1d(np.arange(len(q)), self._leg_idx.ravel())
+        x = preview.state
+        gains = self.gains
+        return bool(dry_run_loop(feedforward, advances, gains.A, gains.b, gains.K, x, soles, yaws,
+                                 self.stand.sole_xyz[plan.support_side], float(self.stand.torso_xyz[2]),
+                                 self.com_iterations, _SIDE_CODE[plan.kick_side], q,
+                                 np.asarray(self.stand.com_in_torso, dtype=float), self.stand.torso_xyz.copy(),
+                                 upper_joints, self.kin.upper_body_moment(q), upper_mass, self._leg_idx, self._hips,
+                                 self.ik.l1, self.ik.l2, self.ik.min_reach_m, self.ik.max_reach_m, self._leg_lower,
+                                 self._leg_upper, self.kin.foot_height_m, self._leg_offsets, self._leg_k,
+                                 self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg,
+                                 self._max_step, self._lower, self._upper, _HYP_L, _HYP_R, psi, links))
+
+    def _dry_run_stepwise(self, zref: np.ndarray, n: int, upper_mass: float, links: np.ndarray,
+                          psi: np.ndarray) -> None:
+        """The dry run's tick loop in Python, one kernel call per step, into ``links`` and ``psi``."""
+        plan, dt = self._current_plan(), self.dt
+        preview = PreviewController(self.gains, self.stand_com_g[:2])
+        # checked once here rather than every slice (a non-finite reference raises in preview.step)
+        advance = preview.advance_checked if _finite_reference(zref) else preview.step
+        q, c_t = self.stand_q.copy(), self.stand.com_in_torso
+        torso = self.stand.torso_xyz.copy()
+        for k in range(n):
+            if k + 1 < len(zref):
+                advance(zref[k + 1: k + 1 + self.gains.n_preview])
+            _, sole, yaw = self._targets[k] if k < len(self._targets) else self.kick_sole_target(k * dt)
+            psi[k] = self._torso_yaw_for(plan, torso, sole, yaw, psi[k - 1] if k else torso_yaw(yaw))
+            q_new, torso, _ = self._whole_body(plan, preview.com_xy, sole, yaw, q, c_t, psi[k])
+            q = self._limit(q_new, q)
+            c_t = np.empty(3)  # FK of q: the link CoMs in G and the CoM in the torso frame, one kernel call
+            tick.dry_run_links(q, torso, float(psi[k]), self._leg_idx, self._leg_offsets, self._leg_k,
+                               self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg,
+                               self.kin.upper_body_moment(q), upper_mass, self._pos, self._rot, links[k], c_t)
 
     def _torso_yaw_for(self, plan: KickPlan, torso: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
                        guess: float) -> float:
