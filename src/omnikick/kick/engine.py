@@ -159,7 +159,7 @@ class KickEngine:
         n = int(math.ceil(self.timeline.total_s / self.dt)) + 1
         n_prev = self.gains.n_preview
         times = np.arange(n + n_prev) * self.dt
-        self._zdesired = np.array([self._zmp_reference(t) for t in times])
+        self._zdesired = self._zmp_references(times)
         self._zref = self._zdesired.copy()  # what the preview tracks
         self._two_link = self._make_two_link(plan.support_side)
         self._targets = []
@@ -319,6 +319,10 @@ class KickEngine:
 
     def _zmp_reference(self, t: float) -> np.ndarray:
         """Planned ZMP (2,) at kick time ``t``: to the support foot during the shift, back after."""
+        return self._zmp_references(np.array([t]))[0]
+
+    def _zmp_references(self, times: np.ndarray) -> np.ndarray:
+        """:meth:`_zmp_reference` at each of ``times`` (n,), shape (n, 2)."""
         plan = self._current_plan()
         tl = self.timeline
         if tl is None:
@@ -327,11 +331,9 @@ class KickEngine:
         support = plan.zmp_support_m
         shift, back = tl.durations_s[0], tl.durations_s[6]
         t_back = tl.start_of(Phase.SHIFT_BACK)
-        if t < t_back:
-            s = _smooth((t - 0.1 * shift) / (0.5 * shift))
-        else:
-            s = 1.0 - _smooth((t - t_back - 0.1 * back) / (0.5 * back))
-        return home + s * (support - home)
+        s = np.array([_smooth((t - 0.1 * shift) / (0.5 * shift)) if t < t_back
+                      else 1.0 - _smooth((t - t_back - 0.1 * back) / (0.5 * back)) for t in times.tolist()])
+        return np.asarray(home + s[:, None] * (support - home))
 
     # -- targets ------------------------------------------------------------------
     def kick_sole_target(self, t: float) -> tuple[Phase, np.ndarray, float]:

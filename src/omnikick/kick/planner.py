@@ -205,6 +205,7 @@ class KickPlanner:
         self.stand_q = np.array(stand_q, dtype=float)
         self.stand = StandGeometry.from_joints(kin, stand_q)
         self.sole = robot.sole
+        self._sole_boxes: dict[float, list[tuple[np.ndarray, np.ndarray]]] = {}  # see _ball_clearance
 
     # -- geometry ---------------------------------------------------------------
     def strike_offset(self, surface: Surface, side: Side) -> np.ndarray:
@@ -389,9 +390,15 @@ class KickPlanner:
     def _ball_clearance(self, ball: np.ndarray, side: Side) -> float:
         """How far the ball (2,) overlaps either sole at rest, grown by the margin [m] (0 if clear)."""
         worst = 0.0
-        for s in ("left", "right"):
-            rect = _rect(self.sole, s, self.stand.sole_xyz[s], 0.0, self.params.limits.margin_m)  # type: ignore[arg-type]
-            lo, hi = rect.min(axis=0), rect.max(axis=0)
+        margin = self.params.limits.margin_m
+        boxes = self._sole_boxes.get(margin)
+        if boxes is None:  # the soles at rest do not move: their boxes are kept per margin
+            boxes = []
+            for s in ("left", "right"):
+                rect = _rect(self.sole, s, self.stand.sole_xyz[s], 0.0, margin)  # type: ignore[arg-type]
+                boxes.append((rect.min(axis=0), rect.max(axis=0)))
+            self._sole_boxes[margin] = boxes
+        for lo, hi in boxes:
             nearest = np.clip(ball, lo, hi)
             worst = max(worst, BALL_RADIUS_M - float(np.linalg.norm(ball - nearest)))
         return max(0.0, worst)
