@@ -136,11 +136,13 @@ class ComKalmanFilter:
         """
         # R is diagonal, so the two measurements can be applied one after the other
         # (sequential scalar updates give exactly the batch result, without a matrix solve)
-        for measurement, h, r in ((com_xy, self._h_com, self._r_com), (zmp_xy, self._h_zmp, self._r_zmp)):
-            z = _usable(measurement)
-            if z is None:
-                continue
-            _scalar_update(self._x, self._p, h, z, r)
+        com, zmp = _usable(com_xy), _usable(zmp_xy)
+        if com is not None and zmp is not None:
+            _two_updates(self._x, self._p, self._h_com, com, self._r_com, self._h_zmp, zmp, self._r_zmp)
+        elif com is not None:
+            _scalar_update(self._x, self._p, self._h_com, com, self._r_com)
+        elif zmp is not None:
+            _scalar_update(self._x, self._p, self._h_zmp, zmp, self._r_zmp)
 
 
 @jit
@@ -188,6 +190,14 @@ def _scalar_update(x: np.ndarray, p: np.ndarray, h: np.ndarray, z: np.ndarray, r
     for a in range(3):
         for b in range(3):
             p[a, b] = 0.5 * (new[a, b] + new[b, a])
+
+
+@jit
+def _two_updates(x: np.ndarray, p: np.ndarray, h1: np.ndarray, z1: np.ndarray, r1: float, h2: np.ndarray,
+                 z2: np.ndarray, r2: float) -> None:
+    """:func:`_scalar_update` with (h1, z1, r1), then with (h2, z2, r2), in one call."""
+    _scalar_update(x, p, h1, z1, r1)
+    _scalar_update(x, p, h2, z2, r2)
 
 
 def _usable(measurement: npt.ArrayLike | None) -> FloatArray | None:

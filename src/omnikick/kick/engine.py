@@ -38,7 +38,6 @@ from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
 from omnikick.kinematics import tick
 from omnikick.kinematics.com_ik import TwoLinkModel
 from omnikick.kinematics.forward import Kinematics, leg_angles
-from omnikick.kinematics.kernels import np_clip
 from omnikick.kinematics.leg_ik import LegIK
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
@@ -73,6 +72,15 @@ def _finite_reference(zref: np.ndarray) -> bool:
     """A ZMP reference the preview can take unchecked: a finite float array of shape (M ≥ 1, 2)."""
     return bool(zref.ndim == 2 and zref.shape[0] > 0 and zref.shape[1] == 2 and zref.dtype == np.float64
                 and np.isfinite(zref).all())
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of a float in plain Python (NaN propagates, ties return the bound), as ``kernels.np_clip``."""
+    if not (math.isnan(x) or x > lo):
+        x = lo
+    if not (math.isnan(x) or x < hi):
+        x = hi
+    return x
 
 
 def _smooth(s: float) -> float:
@@ -430,17 +438,21 @@ class KickEngine:
         omega = math.sqrt(self.robot.gravity_mps2 / self.params.balance.com_height_m)
         # per axis in scalars (the same operations as on the (2,) arrays, without NumPy's per-call cost)
         com_gain = FEEDBACK_COM_GAIN * omega
-        estimate = self.observer.com_xy
-        delta = self._delta
-        rate = [com_gain * (float(com_planned[i]) - float(estimate[i])) for i in range(2)]
+        ex, ey = self.observer.com_xy.tolist()
+        px, py = np.asarray(com_planned, dtype=float).tolist()
+        dx, dy = self._delta.tolist()
+        rx, ry = com_gain * (px - ex), com_gain * (py - ey)
         if zmp_meas is not None:
             zmp_gain = gain * omega
-            rate = [rate[i] + zmp_gain * (float(zmp_meas[i]) - float(zmp_desired[i])) for i in range(2)]
+            mx, my = np.asarray(zmp_meas, dtype=float).tolist()
+            zx, zy = np.asarray(zmp_desired, dtype=float).tolist()
+            rx, ry = rx + zmp_gain * (mx - zx), ry + zmp_gain * (my - zy)
         # forget old corrections: a biased sensor cannot wind δ up
-        rate = [rate[i] - float(delta[i]) / FEEDBACK_LEAK_S for i in range(2)]
-        rate[0] *= self.params.balance.zmp_feedback_x_fraction
-        self._delta = np.array([np_clip(float(delta[i]) + self.dt * rate[i], -MAX_COMPENSATION_M,
-                                             MAX_COMPENSATION_M) for i in range(2)])
+        rx, ry = rx - dx / FEEDBACK_LEAK_S, ry - dy / FEEDBACK_LEAK_S
+        rx *= self.params.balance.zmp_feedback_x_fraction
+        dt = self.dt
+        self._delta = np.array([_clip(dx + dt * rx, -MAX_COMPENSATION_M, MAX_COMPENSATION_M),
+                                _clip(dy + dt * ry, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)])
         return self._delta
 
     def _measure(self, sensors: SensorReadings, support: Side) -> tuple[np.ndarray | None, np.ndarray | None]:
