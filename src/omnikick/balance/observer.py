@@ -107,6 +107,15 @@ class ComKalmanFilter:
         """ZMP of the estimated state, ``C x`` [m], shape (2,)."""
         return np.asarray(self._h_zmp @ self._x)
 
+    def kernel_state(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, float,
+                                    FloatArray, float]:
+        """The arrays compiled callers update in place (see :mod:`omnikick.kick.control`).
+
+        A, b, Q_proc, the state x (3, 2), the covariance P, the CoM row and its variance, the
+        ZMP row and its variance.
+        """
+        return self._a, self._b, self._q_proc, self._x, self._p, self._h_com, self._r_com, self._h_zmp, self._r_zmp
+
     @property
     def covariance(self) -> FloatArray:
         """Error covariance of ``[c, ċ, c̈]``, shape (3, 3), the same for both axes."""
@@ -126,7 +135,7 @@ class ComKalmanFilter:
         u = np.asarray(jerk_xy, dtype=float)
         if u.shape != (2,) or not (math.isfinite(u[0]) and math.isfinite(u[1])):
             raise ParameterError(f"jerk_xy must be a finite (x, y) pair, got {jerk_xy!r}", field="jerk_xy")
-        _predict(self._a, self._b, self._q_proc, u, self._x, self._p)
+        predict_state(self._a, self._b, self._q_proc, u, self._x, self._p)
 
     def update(self, com_xy: npt.ArrayLike | None, zmp_xy: npt.ArrayLike | None) -> None:
         """Measurement update with the kinematic CoM and/or the FSR ZMP [m], each shape (2,) or ``None``.
@@ -140,13 +149,13 @@ class ComKalmanFilter:
         if com is not None and zmp is not None:
             _two_updates(self._x, self._p, self._h_com, com, self._r_com, self._h_zmp, zmp, self._r_zmp)
         elif com is not None:
-            _scalar_update(self._x, self._p, self._h_com, com, self._r_com)
+            scalar_update(self._x, self._p, self._h_com, com, self._r_com)
         elif zmp is not None:
-            _scalar_update(self._x, self._p, self._h_zmp, zmp, self._r_zmp)
+            scalar_update(self._x, self._p, self._h_zmp, zmp, self._r_zmp)
 
 
 @jit
-def _predict(a: np.ndarray, b: np.ndarray, q_proc: np.ndarray, u: np.ndarray, x: np.ndarray, p: np.ndarray) -> None:
+def predict_state(a: np.ndarray, b: np.ndarray, q_proc: np.ndarray, u: np.ndarray, x: np.ndarray, p: np.ndarray) -> None:
     """``x ← A x + b uᵀ``, ``P ← A P Aᵀ + Q_proc`` in place (the products as NumPy forms them)."""
     ax = a @ x
     for i in range(3):
@@ -159,7 +168,7 @@ def _predict(a: np.ndarray, b: np.ndarray, q_proc: np.ndarray, u: np.ndarray, x:
 
 
 @jit
-def _scalar_update(x: np.ndarray, p: np.ndarray, h: np.ndarray, z: np.ndarray, r: float) -> None:
+def scalar_update(x: np.ndarray, p: np.ndarray, h: np.ndarray, z: np.ndarray, r: float) -> None:
     """One scalar Kalman update of both axes in place: x (3, 2), P (3, 3), row h (3,), z (2,), variance r.
 
     ``k = P hᵀ / (h P hᵀ + r)``, ``x ← x + k (z − h x)``, and the Joseph form
@@ -195,9 +204,9 @@ def _scalar_update(x: np.ndarray, p: np.ndarray, h: np.ndarray, z: np.ndarray, r
 @jit
 def _two_updates(x: np.ndarray, p: np.ndarray, h1: np.ndarray, z1: np.ndarray, r1: float, h2: np.ndarray,
                  z2: np.ndarray, r2: float) -> None:
-    """:func:`_scalar_update` with (h1, z1, r1), then with (h2, z2, r2), in one call."""
-    _scalar_update(x, p, h1, z1, r1)
-    _scalar_update(x, p, h2, z2, r2)
+    """:func:`scalar_update` with (h1, z1, r1), then with (h2, z2, r2), in one call."""
+    scalar_update(x, p, h1, z1, r1)
+    scalar_update(x, p, h2, z2, r2)
 
 
 def _usable(measurement: npt.ArrayLike | None) -> FloatArray | None:

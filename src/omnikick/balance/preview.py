@@ -213,6 +213,10 @@ class PreviewController:
         """Model ZMP ``C x`` (paper eq. 7) [m], shape (2,)."""
         return np.asarray(self._c @ self._x)
 
+    def kernel_state(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The arrays compiled callers update in place: A, b, K, C, state x (3, 2), last jerk u (2,)."""
+        return self._a, self._b, self._k, self._c, self._x, self._u
+
     @property
     def jerk_xy(self) -> FloatArray:
         """Jerk ``u`` [m/s³] applied by the last step, shape (2,); zero after a reset."""

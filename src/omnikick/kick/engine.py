@@ -31,6 +31,7 @@ from omnikick.balance.observer import ComKalmanFilter
 from omnikick.balance.preview import PreviewController, preview_gains
 from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand, SensorReadings
+from omnikick.kick.control import COMMANDED, POSTURE_CHANGED, REACHABLE, control_tick
 from omnikick.kick.dry_run import dry_run_loop
 from omnikick.kick.parameters import KickParameters, default_parameters
 from omnikick.kick.phases import Phase, PhaseTimeline
@@ -135,6 +136,8 @@ class KickEngine:
         self._measured = np.zeros(4)
         self._no_tilt = np.full(2, np.nan)
         self._no_upper = np.zeros(3)  # stands in for the arms' moment where a kernel does not use it
+        self._upper_joints = np.setdiff1d(np.arange(len(self.robot.joints)), self._leg_idx.ravel())
+        self._fused = False  # step through control.control_tick (set per plan)
         self.stand_com_g = self.stand.torso_xyz + self.stand.com_in_torso
         self.preview = PreviewController(self.gains, self.stand_com_g[:2])
         self.observer = ComKalmanFilter(self.dt, b.com_height_m, g, b.kalman_com_noise_m, b.kalman_zmp_noise_m,
@@ -152,6 +155,9 @@ class KickEngine:
         self._torso = self.stand.torso_xyz.copy()
         self._targets: list[tuple[Phase, np.ndarray, float]] = []
         self._zref_finite = False
+        self._cmd: np.ndarray
+        self._upper_cmd: np.ndarray  # the arms' and head's moment of the command (Kinematics.upper_body_moment)
+        self._com_cmd_in_torso: np.ndarray
         self._set_command(self.stand_q.copy())
         self.last: Telemetry | None = None
 
@@ -174,6 +180,9 @@ class KickEngine:
         deviation, self._psi = self._dry_run(self._zref, n)
         self._zref[:n] -= p.balance.multibody_compensation * deviation
         self._zref_finite = _finite_reference(self._zref)
+        # the usual case runs steps 2–5 in one kernel; the two-link method, or a reference the
+        # preview would reject, step by step
+        self._fused = self._zref_finite and not (p.balance.com_method == "two-link" and self._two_link is not None)
         same = np.all(np.abs(np.diff(self._zref, axis=0)) < 1e-12, axis=1)
         run = np.zeros(len(self._zref) + 1, dtype=int)  # length of the constant run starting at k
         run[-2:] = n_prev  # past the end the reference stays where it ends
@@ -261,7 +270,7 @@ class KickEngine:
         soles = np.array([np.asarray(target[1], dtype=float) for target in self._targets]).reshape(n, 3)
         yaws = np.array([float(target[2]) for target in self._targets])
         q = self.stand_q.copy()
-        upper_joints = np.setdiff1d(np.arange(len(q)), self._leg_idx.ravel())
+        upper_joints = self._upper_joints
         x = preview.state
         gains = self.gains
         return bool(dry_run_loop(feedforward, advances, gains.A, gains.b, gains.K, x, soles, yaws,
@@ -393,6 +402,8 @@ class KickEngine:
 
         # 2. observer
         com_meas, zmp_meas = self._measure(sensors, plan.support_side)
+        if self._fused and self._tick_fused(k, t, phase, kick_sole, kick_yaw, com_meas, zmp_meas):
+            return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
         self.observer.predict(self.preview.jerk_xy)
         self.observer.update(com_meas, zmp_meas)
 
@@ -419,6 +430,60 @@ class KickEngine:
         self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
         return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
+
+    def _tick_fused(self, k: int, t: float, phase: Phase, kick_sole: np.ndarray, kick_yaw: float,
+                    com_meas: np.ndarray | None, zmp_meas: np.ndarray | None) -> bool:
+        """Steps 2–5 of :meth:`step` after the measurement in one kernel (:func:`omnikick.kick.control.control_tick`).
+
+        The same arithmetic as the step-by-step code; False (nothing done) where that code
+        would do something else than the kernel: a jerk that is not finite (the observer
+        raises), an empty reference slice (the preview raises).
+        """
+        pre_a, pre_b, pre_k, pre_c, pre_x, pre_u = self.preview.kernel_state()
+        if not (math.isfinite(pre_u[0]) and math.isfinite(pre_u[1])):
+            return False
+        if self._const[k]:
+            feedforward = self.gains.f_sum * self._zref[k]
+        else:
+            ref = self._zref[k + 1: k + 1 + self.gains.n_preview]
+            if not len(ref):
+                return False
+            feedforward = self.preview.feedforward(ref)
+        obs_a, obs_b, obs_q, obs_x, obs_p, h_com, r_com, h_zmp, r_zmp = self.observer.kernel_state()
+        plan = self._current_plan()
+        b = self.params.balance
+        omega = math.sqrt(self.robot.gravity_mps2 / b.com_height_m)
+        psi = float(self._psi[min(k, len(self._psi) - 1)])
+        zdesired = self._zdesired[k]
+        delta, com_target, q = np.empty(2), np.empty(2), np.empty_like(self._cmd)
+        torso, com_in_torso, com_cmd, zmp_model = np.empty(3), np.empty(3), np.empty(3), np.empty(2)
+        status = control_tick(
+            obs_a, obs_b, obs_q, obs_x, obs_p, h_com, r_com, h_zmp, r_zmp,
+            self._no_tilt if com_meas is None else com_meas, com_meas is not None,
+            self._no_tilt if zmp_meas is None else zmp_meas, zmp_meas is not None,
+            pre_a, pre_b, pre_k, pre_c, pre_x, pre_u, feedforward,
+            b.zmp_feedback_gain, FEEDBACK_COM_GAIN * omega, b.zmp_feedback_gain * omega, b.zmp_feedback_x_fraction,
+            FEEDBACK_LEAK_S, self.dt, MAX_COMPENSATION_M, self._delta, zdesired,
+            psi, float(kick_yaw), np.asarray(kick_sole, dtype=float), self.stand.sole_xyz[plan.support_side],
+            float(self.stand.torso_xyz[2]), self.com_iterations, _SIDE_CODE[plan.kick_side], self._cmd,
+            self._com_cmd_in_torso, self._upper_cmd, self._upper_joints, self._leg_idx, self._hips,
+            self.ik.l1, self.ik.l2, self.ik.min_reach_m, self.ik.max_reach_m, self._leg_lower, self._leg_upper,
+            self.kin.foot_height_m, self._leg_offsets, self._leg_k, self._leg_k2, self._leg_mass, self._leg_com,
+            self.kin.total_mass_kg, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R, self._pos, self._rot,
+            delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model)
+        self._delta = delta
+        self._torso = torso
+        if status & COMMANDED:
+            self._cmd = q
+            self._com_cmd_in_torso = com_in_torso  # the arms held their posture: self._upper_cmd stays
+        else:
+            if status & POSTURE_CHANGED:
+                self._set_command(q)
+            com_cmd = tick.com_in_ground(self._torso, psi, self._com_cmd_in_torso)
+        self._tick += 1
+        self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, zmp_model, com_target,
+                              self.observer.com_xy, com_cmd, kick_sole, bool(status & REACHABLE))
+        return True
 
     def _feedback(self, com_planned: np.ndarray, zmp_desired: np.ndarray, zmp_meas: np.ndarray | None) -> np.ndarray:
         """Offset (2,) [m] of the CoM target from the balance feedback (``balance.zmp_feedback_gain``).

@@ -1,0 +1,114 @@
+"""Steps 2–5 of the engine's tick after the measurement, fused into one compiled kernel.
+
+:meth:`omnikick.kick.engine.KickEngine.step` calls, per tick, the observer's predict and
+update, the preview controller's advance, the balance feedback, the CoM placement with
+both legs' IK, the joint and speed limits and the command's CoM. Each is a small kernel
+or a few scalar operations; :func:`control_tick` runs them all in one call with the same
+arithmetic in the same order (the same kernels where there are), so the results are the
+same bit for bit and only the per-call overhead goes.
+
+The engine takes this path in the usual case (exact CoM method, a finite reference and
+jerk); anything else goes step by step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from omnikick._jit import jit
+from omnikick.balance.observer import predict_state, scalar_update
+from omnikick.balance.preview import advance_state
+from omnikick.kinematics import tick
+from omnikick.kinematics.kernels import np_clip
+
+#: :func:`control_tick` status bits.
+REACHABLE = 1  # both legs reached their targets
+COMMANDED = 2  # the new joints were finite and are the command now; their CoM is in ``com_in_torso``
+POSTURE_CHANGED = 4  # finite, but the arms or head moved: the caller works out the command's CoM
+
+
+@jit
+def _same_float(a: float, b: float) -> bool:
+    """``a`` and ``b`` are the same float, zero signs included."""
+    return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
+@jit
+def control_tick(obs_a: np.ndarray, obs_b: np.ndarray, obs_q: np.ndarray, obs_x: np.ndarray, obs_p: np.ndarray,
+                 h_com: np.ndarray, r_com: float, h_zmp: np.ndarray, r_zmp: float, com_meas: np.ndarray,
+                 com_ok: bool, zmp_meas: np.ndarray, zmp_ok: bool, pre_a: np.ndarray, pre_b: np.ndarray,
+                 pre_k: np.ndarray, pre_c: np.ndarray, pre_x: np.ndarray, pre_u: np.ndarray,
+                 feedforward: np.ndarray, feedback_gain: float, com_gain: float, zmp_gain: float,
+                 x_fraction: float, leak_s: float, dt: float, max_offset: float, delta: np.ndarray,
+                 zmp_desired: np.ndarray, psi: float, kick_yaw: float, kick_sole: np.ndarray,
+                 sup_sole: np.ndarray, z: float, iterations: int, kick: int, q_prev: np.ndarray,
+                 com_prev_in_torso: np.ndarray, upper_moment: np.ndarray, upper_joints: np.ndarray,
+                 leg_idx: np.ndarray, hip: np.ndarray, l1: float, l2: float, min_reach: float, max_reach: float,
+                 leg_lower: np.ndarray, leg_upper: np.ndarray, foot_height: float, offsets: np.ndarray,
+                 k: np.ndarray, k2: np.ndarray, leg_mass: np.ndarray, leg_com: np.ndarray, total_mass: float,
+                 max_step: np.ndarray, lower: np.ndarray, upper: np.ndarray, hyp_left: int, hyp_right: int,
+                 pos: np.ndarray, rot: np.ndarray, new_delta: np.ndarray, com_target: np.ndarray,
+                 q: np.ndarray, torso: np.ndarray, com_in_torso: np.ndarray, com_cmd: np.ndarray,
+                 zmp_model: np.ndarray) -> int:
+    """One tick from the measured CoM/ZMP to the new command; returns the status bits.
+
+    In order: observer predict with the preview's last jerk ``pre_u`` and update with the
+    usable measurements (``com_ok``/``zmp_ok``: present); the preview advance with
+    ``feedforward``; the feedback offset ``new_delta`` from ``delta`` (``zmp_ok`` decides
+    whether the ZMP term counts, as ``zmp_meas is not None`` does); the CoM target; CoM
+    placement and IK from ``q_prev`` (the command, its CoM ``com_prev_in_torso`` and its
+    arms' moment ``upper_moment``) into ``q`` and ``torso``; the limits; then, if ``q`` is
+    finite and the arms held their posture, its CoM into ``com_in_torso`` and ``com_cmd``
+    (in G). ``zmp_model`` gets the preview's model ZMP.
+    """
+    # 2. observer
+    predict_state(obs_a, obs_b, obs_q, pre_u, obs_x, obs_p)
+    if com_ok and math.isfinite(com_meas[0]) and math.isfinite(com_meas[1]):
+        scalar_update(obs_x, obs_p, h_com, com_meas, r_com)
+    if zmp_ok and math.isfinite(zmp_meas[0]) and math.isfinite(zmp_meas[1]):
+        scalar_update(obs_x, obs_p, h_zmp, zmp_meas, r_zmp)
+    # 3. preview (feedforward), then the balance feedback on its CoM target
+    planned_x, planned_y = pre_x[0, 0], pre_x[0, 1]
+    advance_state(pre_a, pre_b, pre_k, feedforward, pre_x, pre_u)
+    if feedback_gain <= 0.0:
+        new_delta[0] = delta[0]
+        new_delta[1] = delta[1]
+    else:
+        rx = com_gain * (planned_x - obs_x[0, 0])
+        ry = com_gain * (planned_y - obs_x[0, 1])
+        if zmp_ok:
+            rx = rx + zmp_gain * (zmp_meas[0] - zmp_desired[0])
+            ry = ry + zmp_gain * (zmp_meas[1] - zmp_desired[1])
+        rx = rx - delta[0] / leak_s
+        ry = ry - delta[1] / leak_s
+        rx *= x_fraction
+        new_delta[0] = np_clip(delta[0] + dt * rx, -max_offset, max_offset)
+        new_delta[1] = np_clip(delta[1] + dt * ry, -max_offset, max_offset)
+    com_target[0] = pre_x[0, 0] + new_delta[0]
+    com_target[1] = pre_x[0, 1] + new_delta[1]
+    zm = pre_c @ pre_x
+    zmp_model[0] = zm[0]
+    zmp_model[1] = zm[1]
+    # 4.–5. CoM placement, leg IK, limits
+    torso[0] = 0.0
+    torso[1] = 0.0
+    torso[2] = z
+    reachable = tick.whole_body(psi, kick_yaw, com_target, kick_sole, sup_sole, torso, True, iterations, kick,
+                                q_prev, com_prev_in_torso, leg_idx, hip, l1, l2, min_reach, max_reach, leg_lower,
+                                leg_upper, foot_height, offsets, k, k2, leg_mass, leg_com, total_mass,
+                                upper_moment, pos, rot, q)
+    status = REACHABLE if reachable else 0
+    if not tick.limit(q, q_prev, max_step, lower, upper, hyp_left, hyp_right):
+        return status
+    for i in range(upper_joints.shape[0]):
+        j = upper_joints[i]
+        if not _same_float(q[j], q_prev[j]):
+            return status | POSTURE_CHANGED
+    tick.command_com(q, leg_idx, offsets, k, k2, leg_mass, leg_com, total_mass, upper_moment, pos, rot,
+                     com_in_torso)
+    g = tick.com_in_ground(torso, psi, com_in_torso)
+    for a in range(3):
+        com_cmd[a] = g[a]
+    return status | COMMANDED
