@@ -113,18 +113,18 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         energy += sim.joint_power_w() * dt
         sole = sim.sole_position(kick) if truth is None else truth.sole_pos_m[kick]
         if contact_speed is None and (sim.ball_foot_contact() if truth is None else truth.ball_foot_contact):
-            contact_speed = float(np.linalg.norm(sole - prev_sole) / dt)
+            contact_speed = _norm(sole - prev_sole) / dt
             sim.watch_ball_contact = False  # only the first touch is measured
         prev_sole = sole
         command_done = command.done
         if tel is not None and not command_done:
             if tel.phase in (Phase.RETRACT, Phase.KICK, Phase.RETURN) and _foot_on_floor(sim, kick):
                 ground_strike = True
-            kick_load = float(np.sum(sensors.fsr_left_n if kick == "left" else sensors.fsr_right_n))
+            kick_load = float(np.asarray(sensors.fsr_left_n if kick == "left" else sensors.fsr_right_n).sum())
             if tel.phase.single_support and tel.zmp_measured is not None and kick_load < SINGLE_SUPPORT_N:
-                zmp_err.append(float(np.linalg.norm(tel.zmp_measured - tel.zmp_ref)))
+                zmp_err.append(_norm(tel.zmp_measured - tel.zmp_ref))
             com = sim.com_position() if truth is None else truth.com_m
-            com_err.append(float(np.linalg.norm(com[:2] - tel.com_target)))
+            com_err.append(_norm(com[:2] - tel.com_target))
             if kick_end_s is None and tel.phase in (Phase.SHIFT_BACK, Phase.STAND, Phase.DONE):
                 kick_end_s = sim.time_s - t0
             if trace is not None and truth is not None:
@@ -169,6 +169,14 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         "direction_deg": float(request.direction_deg),
     }
     return EpisodeResult(metrics, plan, trace)
+
+
+def _norm(v: np.ndarray) -> float:
+    """``float(np.linalg.norm(v))`` of a real vector: its ``sqrt(v·v)``, without the dispatch."""
+    v = np.asarray(v)
+    if v.ndim != 1 or v.dtype != np.float64:
+        return float(np.linalg.norm(v))
+    return math.sqrt(float(v.dot(v)))
 
 
 def _foot_on_floor(sim: Simulation, side: Side) -> bool:
