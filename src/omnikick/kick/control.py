@@ -36,22 +36,22 @@ def _same_float(a: float, b: float) -> bool:
 
 
 @jit
-def control_tick(obs_a: np.ndarray, obs_b: np.ndarray, obs_q: np.ndarray, obs_x: np.ndarray, obs_p: np.ndarray,
-                 h_com: np.ndarray, r_com: float, h_zmp: np.ndarray, r_zmp: float, com_meas: np.ndarray,
-                 com_ok: bool, zmp_meas: np.ndarray, zmp_ok: bool, pre_a: np.ndarray, pre_b: np.ndarray,
-                 pre_k: np.ndarray, pre_c: np.ndarray, pre_x: np.ndarray, pre_u: np.ndarray,
-                 feedforward: np.ndarray, feedback_gain: float, com_gain: float, zmp_gain: float,
-                 x_fraction: float, leak_s: float, dt: float, max_offset: float, delta: np.ndarray,
-                 zmp_desired: np.ndarray, psi: float, kick_yaw: float, kick_sole: np.ndarray,
-                 sup_sole: np.ndarray, z: float, iterations: int, kick: int, q_prev: np.ndarray,
-                 com_prev_in_torso: np.ndarray, upper_moment: np.ndarray, upper_joints: np.ndarray,
-                 leg_idx: np.ndarray, hip: np.ndarray, l1: float, l2: float, min_reach: float, max_reach: float,
-                 leg_lower: np.ndarray, leg_upper: np.ndarray, foot_height: float, offsets: np.ndarray,
-                 k: np.ndarray, k2: np.ndarray, leg_mass: np.ndarray, leg_com: np.ndarray, total_mass: float,
-                 max_step: np.ndarray, lower: np.ndarray, upper: np.ndarray, hyp_left: int, hyp_right: int,
-                 pos: np.ndarray, rot: np.ndarray, new_delta: np.ndarray, com_target: np.ndarray,
-                 q: np.ndarray, torso: np.ndarray, com_in_torso: np.ndarray, com_cmd: np.ndarray,
-                 zmp_model: np.ndarray) -> int:
+def control_tick(obs_x: np.ndarray, obs_p: np.ndarray, com_meas: np.ndarray, com_ok: bool, zmp_meas: np.ndarray,
+                 zmp_ok: bool, pre_x: np.ndarray, pre_u: np.ndarray, feedforward: np.ndarray, delta: np.ndarray,
+                 zmp_desired: np.ndarray, psi: float, kick_yaw: float, kick_sole: np.ndarray, q_prev: np.ndarray,
+                 com_prev_in_torso: np.ndarray, upper_moment: np.ndarray, new_delta: np.ndarray,
+                 com_target: np.ndarray, q: np.ndarray, torso: np.ndarray, com_in_torso: np.ndarray,
+                 com_cmd: np.ndarray, zmp_model: np.ndarray,
+                 # the constants of a plan (KickEngine._control_constants)
+                 obs_a: np.ndarray, obs_b: np.ndarray, obs_q: np.ndarray, h_com: np.ndarray, r_com: float,
+                 h_zmp: np.ndarray, r_zmp: float, pre_a: np.ndarray, pre_b: np.ndarray, pre_k: np.ndarray,
+                 pre_c: np.ndarray, feedback_gain: float, com_gain: float, zmp_gain: float, x_fraction: float,
+                 leak_s: float, dt: float, max_offset: float, sup_sole: np.ndarray, z: float, iterations: int,
+                 kick: int, upper_joints: np.ndarray, leg_idx: np.ndarray, hip: np.ndarray, l1: float, l2: float,
+                 min_reach: float, max_reach: float, leg_lower: np.ndarray, leg_upper: np.ndarray,
+                 foot_height: float, offsets: np.ndarray, k: np.ndarray, k2: np.ndarray, leg_mass: np.ndarray,
+                 leg_com: np.ndarray, total_mass: float, max_step: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 hyp_left: int, hyp_right: int, pos: np.ndarray, rot: np.ndarray) -> int:
     """One tick from the measured CoM/ZMP to the new command; returns the status bits.
 
     In order: observer predict with the preview's last jerk ``pre_u`` and update with the

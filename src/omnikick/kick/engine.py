@@ -138,6 +138,7 @@ class KickEngine:
         self._no_upper = np.zeros(3)  # stands in for the arms' moment where a kernel does not use it
         self._upper_joints = np.setdiff1d(np.arange(len(self.robot.joints)), self._leg_idx.ravel())
         self._fused = False  # step through control.control_tick (set per plan)
+        self._control_constants: tuple[object, ...] = ()
         self.stand_com_g = self.stand.torso_xyz + self.stand.com_in_torso
         self.preview = PreviewController(self.gains, self.stand_com_g[:2])
         self.observer = ComKalmanFilter(self.dt, b.com_height_m, g, b.kalman_com_noise_m, b.kalman_zmp_noise_m,
@@ -183,6 +184,7 @@ class KickEngine:
         # the usual case runs steps 2–5 in one kernel; the two-link method, or a reference the
         # preview would reject, step by step
         self._fused = self._zref_finite and not (p.balance.com_method == "two-link" and self._two_link is not None)
+        self._control_constants = self._make_control_constants(plan)
         same = np.all(np.abs(np.diff(self._zref, axis=0)) < 1e-12, axis=1)
         run = np.zeros(len(self._zref) + 1, dtype=int)  # length of the constant run starting at k
         run[-2:] = n_prev  # past the end the reference stays where it ends
@@ -431,6 +433,21 @@ class KickEngine:
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
         return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
 
+    def _make_control_constants(self, plan: KickPlan) -> tuple[object, ...]:
+        """The arguments of :func:`omnikick.kick.control.control_tick` that stay fixed during a kick."""
+        obs_a, obs_b, obs_q, _, _, h_com, r_com, h_zmp, r_zmp = self.observer.kernel_state()
+        pre_a, pre_b, pre_k, pre_c = self.preview.kernel_state()[:4]
+        b = self.params.balance
+        omega = math.sqrt(self.robot.gravity_mps2 / b.com_height_m)
+        return (obs_a, obs_b, obs_q, h_com, r_com, h_zmp, r_zmp, pre_a, pre_b, pre_k, pre_c,
+                b.zmp_feedback_gain, FEEDBACK_COM_GAIN * omega, b.zmp_feedback_gain * omega,
+                b.zmp_feedback_x_fraction, FEEDBACK_LEAK_S, self.dt, MAX_COMPENSATION_M,
+                self.stand.sole_xyz[plan.support_side], float(self.stand.torso_xyz[2]), self.com_iterations,
+                _SIDE_CODE[plan.kick_side], self._upper_joints, self._leg_idx, self._hips, self.ik.l1, self.ik.l2,
+                self.ik.min_reach_m, self.ik.max_reach_m, self._leg_lower, self._leg_upper, self.kin.foot_height_m,
+                self._leg_offsets, self._leg_k, self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg,
+                self._max_step, self._lower, self._upper, _HYP_L, _HYP_R, self._pos, self._rot)
+
     def _tick_fused(self, k: int, t: float, phase: Phase, kick_sole: np.ndarray, kick_yaw: float,
                     com_meas: np.ndarray | None, zmp_meas: np.ndarray | None) -> bool:
         """Steps 2–5 of :meth:`step` after the measurement in one kernel (:func:`omnikick.kick.control.control_tick`).
@@ -439,7 +456,7 @@ class KickEngine:
         would do something else than the kernel: a jerk that is not finite (the observer
         raises), an empty reference slice (the preview raises).
         """
-        pre_a, pre_b, pre_k, pre_c, pre_x, pre_u = self.preview.kernel_state()
+        pre_x, pre_u = self.preview.kernel_state()[4:]
         if not (math.isfinite(pre_u[0]) and math.isfinite(pre_u[1])):
             return False
         if self._const[k]:
@@ -449,28 +466,17 @@ class KickEngine:
             if not len(ref):
                 return False
             feedforward = self.preview.feedforward(ref)
-        obs_a, obs_b, obs_q, obs_x, obs_p, h_com, r_com, h_zmp, r_zmp = self.observer.kernel_state()
-        plan = self._current_plan()
-        b = self.params.balance
-        omega = math.sqrt(self.robot.gravity_mps2 / b.com_height_m)
+        obs_x, obs_p = self.observer.kernel_state()[3:5]
         psi = float(self._psi[min(k, len(self._psi) - 1)])
         zdesired = self._zdesired[k]
         delta, com_target, q = np.empty(2), np.empty(2), np.empty_like(self._cmd)
         torso, com_in_torso, com_cmd, zmp_model = np.empty(3), np.empty(3), np.empty(3), np.empty(2)
         status = control_tick(
-            obs_a, obs_b, obs_q, obs_x, obs_p, h_com, r_com, h_zmp, r_zmp,
-            self._no_tilt if com_meas is None else com_meas, com_meas is not None,
-            self._no_tilt if zmp_meas is None else zmp_meas, zmp_meas is not None,
-            pre_a, pre_b, pre_k, pre_c, pre_x, pre_u, feedforward,
-            b.zmp_feedback_gain, FEEDBACK_COM_GAIN * omega, b.zmp_feedback_gain * omega, b.zmp_feedback_x_fraction,
-            FEEDBACK_LEAK_S, self.dt, MAX_COMPENSATION_M, self._delta, zdesired,
-            psi, float(kick_yaw), np.asarray(kick_sole, dtype=float), self.stand.sole_xyz[plan.support_side],
-            float(self.stand.torso_xyz[2]), self.com_iterations, _SIDE_CODE[plan.kick_side], self._cmd,
-            self._com_cmd_in_torso, self._upper_cmd, self._upper_joints, self._leg_idx, self._hips,
-            self.ik.l1, self.ik.l2, self.ik.min_reach_m, self.ik.max_reach_m, self._leg_lower, self._leg_upper,
-            self.kin.foot_height_m, self._leg_offsets, self._leg_k, self._leg_k2, self._leg_mass, self._leg_com,
-            self.kin.total_mass_kg, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R, self._pos, self._rot,
-            delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model)
+            obs_x, obs_p, self._no_tilt if com_meas is None else com_meas, com_meas is not None,
+            self._no_tilt if zmp_meas is None else zmp_meas, zmp_meas is not None, pre_x, pre_u, feedforward,
+            self._delta, zdesired, psi, float(kick_yaw), np.asarray(kick_sole, dtype=float), self._cmd,
+            self._com_cmd_in_torso, self._upper_cmd, delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model,
+            *self._control_constants)
         self._delta = delta
         self._torso = torso
         if status & COMMANDED:
