@@ -139,6 +139,7 @@ class KickEngine:
         self._upper_joints = np.setdiff1d(np.arange(len(self.robot.joints)), self._leg_idx.ravel())
         self._fused = False  # step through control.control_tick (set per plan)
         self._control_constants: tuple[object, ...] = ()
+        self._control_params, self._control_iterations = self.params, self.com_iterations
         self.stand_com_g = self.stand.torso_xyz + self.stand.com_in_torso
         self.preview = PreviewController(self.gains, self.stand_com_g[:2])
         self.observer = ComKalmanFilter(self.dt, b.com_height_m, g, b.kalman_com_noise_m, b.kalman_zmp_noise_m,
@@ -185,6 +186,7 @@ class KickEngine:
         # preview would reject, step by step
         self._fused = self._zref_finite and not (p.balance.com_method == "two-link" and self._two_link is not None)
         self._control_constants = self._make_control_constants(plan)
+        self._control_params, self._control_iterations = self.params, self.com_iterations
         same = np.all(np.abs(np.diff(self._zref, axis=0)) < 1e-12, axis=1)
         run = np.zeros(len(self._zref) + 1, dtype=int)  # length of the constant run starting at k
         run[-2:] = n_prev  # past the end the reference stays where it ends
@@ -454,8 +456,11 @@ class KickEngine:
 
         The same arithmetic as the step-by-step code; False (nothing done) where that code
         would do something else than the kernel: a jerk that is not finite (the observer
-        raises), an empty reference slice (the preview raises).
+        raises), an empty reference slice (the preview raises), or parameters replaced since
+        :meth:`start` (the fixed arguments were gathered from the old ones).
         """
+        if self.params is not self._control_params or self.com_iterations != self._control_iterations:
+            return False
         pre_x, pre_u = self.preview.kernel_state()[4:]
         if not (math.isfinite(pre_u[0]) and math.isfinite(pre_u[1])):
             return False
