@@ -1,6 +1,6 @@
-"""Steps 2–5 of the engine's tick after the measurement, fused into one compiled kernel.
+"""Steps 2–5 of the engine's tick, from the measurement on, fused into one compiled kernel.
 
-:meth:`omnikick.kick.engine.KickEngine.step` calls, per tick, the observer's predict and
+:meth:`omnikick.kick.engine.KickEngine.step` calls, per tick, the measurement, the observer's predict and
 update, the preview controller's advance, the balance feedback, the CoM placement with
 both legs' IK, the joint and speed limits and the command's CoM. Each is a small kernel
 or a few scalar operations; :func:`control_tick` runs them all in one call with the same
@@ -27,6 +27,8 @@ from omnikick.kinematics.kernels import np_clip
 REACHABLE = 1  # both legs reached their targets
 COMMANDED = 2  # the new joints were finite and are the command now; their CoM is in ``com_in_torso``
 POSTURE_CHANGED = 4  # finite, but the arms or head moved: the caller works out the command's CoM
+COM_MEASURED = 8  # ``measured[:2]`` holds a CoM measurement
+ZMP_MEASURED = 16  # ``measured[2:]`` holds an FSR ZMP
 
 
 @jit
@@ -36,14 +38,14 @@ def _same_float(a: float, b: float) -> bool:
 
 
 @jit
-def control_tick(obs_x: np.ndarray, obs_p: np.ndarray, com_meas: np.ndarray, com_ok: bool, zmp_meas: np.ndarray,
-                 zmp_ok: bool, pre_x: np.ndarray, pre_u: np.ndarray, feedforward: np.ndarray, delta: np.ndarray,
+def control_tick(q_meas: np.ndarray, measurable: bool, tilt: np.ndarray, forces: np.ndarray, measured: np.ndarray,
+                 obs_x: np.ndarray, obs_p: np.ndarray, pre_x: np.ndarray, pre_u: np.ndarray, feedforward: np.ndarray, delta: np.ndarray,
                  zmp_desired: np.ndarray, psi: float, kick_yaw: float, kick_sole: np.ndarray, q_prev: np.ndarray,
                  com_prev_in_torso: np.ndarray, upper_moment: np.ndarray, new_delta: np.ndarray,
                  com_target: np.ndarray, q: np.ndarray, torso: np.ndarray, com_in_torso: np.ndarray,
                  com_cmd: np.ndarray, zmp_model: np.ndarray,
                  # the constants of a plan (KickEngine._control_constants)
-                 obs_a: np.ndarray, obs_b: np.ndarray, obs_q: np.ndarray, h_com: np.ndarray, r_com: float,
+                 support: int, fsr: np.ndarray, obs_a: np.ndarray, obs_b: np.ndarray, obs_q: np.ndarray, h_com: np.ndarray, r_com: float,
                  h_zmp: np.ndarray, r_zmp: float, pre_a: np.ndarray, pre_b: np.ndarray, pre_k: np.ndarray,
                  pre_c: np.ndarray, feedback_gain: float, com_gain: float, zmp_gain: float, x_fraction: float,
                  leak_s: float, dt: float, max_offset: float, sup_sole: np.ndarray, z: float, iterations: int,
@@ -52,17 +54,25 @@ def control_tick(obs_x: np.ndarray, obs_p: np.ndarray, com_meas: np.ndarray, com
                  foot_height: float, offsets: np.ndarray, k: np.ndarray, k2: np.ndarray, leg_mass: np.ndarray,
                  leg_com: np.ndarray, total_mass: float, max_step: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  hyp_left: int, hyp_right: int, pos: np.ndarray, rot: np.ndarray) -> int:
-    """One tick from the measured CoM/ZMP to the new command; returns the status bits.
+    """One tick from the sensor readings to the new command; returns the status bits.
 
-    In order: observer predict with the preview's last jerk ``pre_u`` and update with the
-    usable measurements (``com_ok``/``zmp_ok``: present); the preview advance with
-    ``feedforward``; the feedback offset ``new_delta`` from ``delta`` (``zmp_ok`` decides
-    whether the ZMP term counts, as ``zmp_meas is not None`` does); the CoM target; CoM
+    In order: the measured CoM and FSR ZMP (:func:`omnikick.kinematics.tick.measure`, if
+    ``measurable``: the encoders have the right shape) into ``measured`` (4,); observer predict with the preview's last jerk ``pre_u`` and update with the
+    usable measurements; the preview advance with
+    ``feedforward``; the feedback offset ``new_delta`` from ``delta`` (with the ZMP term
+    when there is a measured ZMP); the CoM target; CoM
     placement and IK from ``q_prev`` (the command, its CoM ``com_prev_in_torso`` and its
     arms' moment ``upper_moment``) into ``q`` and ``torso``; the limits; then, if ``q`` is
     finite and the arms held their posture, its CoM into ``com_in_torso`` and ``com_cmd``
     (in G). ``zmp_model`` gets the preview's model ZMP.
     """
+    found = 0
+    if measurable:
+        found = tick.measure(q_meas, support, tilt, leg_idx, offsets, k, k2, leg_mass, leg_com, total_mass,
+                             upper_moment, foot_height, sup_sole, fsr, forces, pos, rot, measured)
+    com_ok, zmp_ok = found >= 1, found == 2
+    com_meas, zmp_meas = measured[0:2], measured[2:4]
+    measured_bits = (COM_MEASURED if com_ok else 0) | (ZMP_MEASURED if zmp_ok else 0)
     # 2. observer
     predict_state(obs_a, obs_b, obs_q, pre_u, obs_x, obs_p)
     if com_ok and math.isfinite(com_meas[0]) and math.isfinite(com_meas[1]):
@@ -99,7 +109,7 @@ def control_tick(obs_x: np.ndarray, obs_p: np.ndarray, com_meas: np.ndarray, com
                                 q_prev, com_prev_in_torso, leg_idx, hip, l1, l2, min_reach, max_reach, leg_lower,
                                 leg_upper, foot_height, offsets, k, k2, leg_mass, leg_com, total_mass,
                                 upper_moment, pos, rot, q)
-    status = REACHABLE if reachable else 0
+    status = (REACHABLE if reachable else 0) | measured_bits
     if not tick.limit(q, q_prev, max_step, lower, upper, hyp_left, hyp_right):
         return status
     for i in range(upper_joints.shape[0]):

@@ -31,7 +31,7 @@ from omnikick.balance.observer import ComKalmanFilter
 from omnikick.balance.preview import PreviewController, preview_gains
 from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand, SensorReadings
-from omnikick.kick.control import COMMANDED, POSTURE_CHANGED, REACHABLE, control_tick
+from omnikick.kick.control import COMMANDED, POSTURE_CHANGED, REACHABLE, ZMP_MEASURED, control_tick
 from omnikick.kick.dry_run import dry_run_loop
 from omnikick.kick.parameters import KickParameters, default_parameters
 from omnikick.kick.phases import Phase, PhaseTimeline
@@ -404,10 +404,11 @@ class KickEngine:
         zref = self._zref[k]
         zdesired = self._zdesired[k]
 
+        if self._fused and self._tick_fused(k, t, phase, kick_sole, kick_yaw, sensors):
+            return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
+
         # 2. observer
         com_meas, zmp_meas = self._measure(sensors, plan.support_side)
-        if self._fused and self._tick_fused(k, t, phase, kick_sole, kick_yaw, com_meas, zmp_meas):
-            return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
         self.observer.predict(self.preview.jerk_xy)
         self.observer.update(com_meas, zmp_meas)
 
@@ -441,7 +442,7 @@ class KickEngine:
         pre_a, pre_b, pre_k, pre_c = self.preview.kernel_state()[:4]
         b = self.params.balance
         omega = math.sqrt(self.robot.gravity_mps2 / b.com_height_m)
-        return (obs_a, obs_b, obs_q, h_com, r_com, h_zmp, r_zmp, pre_a, pre_b, pre_k, pre_c,
+        return (_SIDE_CODE[plan.support_side], self._fsr_stack, obs_a, obs_b, obs_q, h_com, r_com, h_zmp, r_zmp, pre_a, pre_b, pre_k, pre_c,
                 b.zmp_feedback_gain, FEEDBACK_COM_GAIN * omega, b.zmp_feedback_gain * omega,
                 b.zmp_feedback_x_fraction, FEEDBACK_LEAK_S, self.dt, MAX_COMPENSATION_M,
                 self.stand.sole_xyz[plan.support_side], float(self.stand.torso_xyz[2]), self.com_iterations,
@@ -451,8 +452,8 @@ class KickEngine:
                 self._max_step, self._lower, self._upper, _HYP_L, _HYP_R, self._pos, self._rot)
 
     def _tick_fused(self, k: int, t: float, phase: Phase, kick_sole: np.ndarray, kick_yaw: float,
-                    com_meas: np.ndarray | None, zmp_meas: np.ndarray | None) -> bool:
-        """Steps 2–5 of :meth:`step` after the measurement in one kernel (:func:`omnikick.kick.control.control_tick`).
+                    sensors: SensorReadings) -> bool:
+        """Steps 2–5 of :meth:`step` in one kernel (:func:`omnikick.kick.control.control_tick`).
 
         The same arithmetic as the step-by-step code; False (nothing done) where that code
         would do something else than the kernel: a jerk that is not finite (the observer
@@ -476,9 +477,11 @@ class KickEngine:
         zdesired = self._zdesired[k]
         delta, com_target, q = np.empty(2), np.empty(2), np.empty_like(self._cmd)
         torso, com_in_torso, com_cmd, zmp_model = np.empty(3), np.empty(3), np.empty(3), np.empty(2)
+        q_meas, tilt = self._measure_inputs(sensors)
+        measured = np.empty(4)
         status = control_tick(
-            obs_x, obs_p, self._no_tilt if com_meas is None else com_meas, com_meas is not None,
-            self._no_tilt if zmp_meas is None else zmp_meas, zmp_meas is not None, pre_x, pre_u, feedforward,
+            self._cmd if q_meas is None else q_meas, q_meas is not None, tilt, self._forces, measured,
+            obs_x, obs_p, pre_x, pre_u, feedforward,
             self._delta, zdesired, psi, float(kick_yaw), np.asarray(kick_sole, dtype=float), self._cmd,
             self._com_cmd_in_torso, self._upper_cmd, delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model,
             *self._control_constants)
@@ -492,6 +495,7 @@ class KickEngine:
                 self._set_command(q)
             com_cmd = tick.com_in_ground(self._torso, psi, self._com_cmd_in_torso)
         self._tick += 1
+        zmp_meas = measured[2:].copy() if status & ZMP_MEASURED else None
         self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, zmp_model, com_target,
                               self.observer.com_xy, com_cmd, kick_sole, bool(status & REACHABLE))
         return True
@@ -539,9 +543,23 @@ class KickEngine:
         the arms and head hold their posture, so their share comes from the command.
         One kernel call (:func:`omnikick.kinematics.tick.measure`).
         """
-        q = np.asarray(sensors.joint_positions_rad, dtype=float)
-        if q.shape != self._cmd.shape:
+        q, tilt = self._measure_inputs(sensors)
+        if q is None:
             return None, None
+        out = self._measured
+        found = tick.measure(q, _SIDE_CODE[support], tilt, self._leg_idx, self._leg_offsets, self._leg_k,
+                             self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg, self._upper_cmd,
+                             self.kin.foot_height_m, self.stand.sole_xyz[support], self._fsr_stack, self._forces,
+                             self._pos, self._rot, out)
+        if found == 0:
+            return None, None
+        return out[:2].copy(), (out[2:].copy() if found == 2 else None)
+
+    def _measure_inputs(self, sensors: SensorReadings) -> tuple[np.ndarray | None, np.ndarray]:
+        """The measurement kernel's inputs: encoders (None if of the wrong shape) and tilt (NaN if unusable).
+
+        The FSR readings go into ``self._forces`` (2, 4), zeros for a foot whose array has the wrong shape.
+        """
         forces = self._forces
         for row, reading in enumerate((sensors.fsr_left_n, sensors.fsr_right_n)):
             f = np.asarray(reading, dtype=float)
@@ -549,14 +567,8 @@ class KickEngine:
         tilt = np.asarray(sensors.torso_roll_pitch_rad, dtype=float)
         if tilt.shape != (2,):
             tilt = tilt[:2] if tilt.size >= 2 and np.all(np.isfinite(tilt)) else self._no_tilt
-        out = self._measured
-        found = tick.measure(q, _SIDE_CODE[support], tilt, self._leg_idx, self._leg_offsets, self._leg_k,
-                             self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg, self._upper_cmd,
-                             self.kin.foot_height_m, self.stand.sole_xyz[support], self._fsr_stack, forces,
-                             self._pos, self._rot, out)
-        if found == 0:
-            return None, None
-        return out[:2].copy(), (out[2:].copy() if found == 2 else None)
+        q = np.asarray(sensors.joint_positions_rad, dtype=float)
+        return (q if q.shape == self._cmd.shape else None), tilt
 
     def _whole_body(self, plan: KickPlan, com_target: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
                     q_prev: np.ndarray, com_prev_in_torso: np.ndarray,
