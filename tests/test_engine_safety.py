@@ -291,3 +291,32 @@ def test_capture_point_feedback_moves_the_com_target_back_from_a_push() -> None:
     offset = e._dcm_feedback(planned, sensors_usable=True)
     np.testing.assert_allclose(offset, [-0.5 * 0.2 / omega, 0.25 * 0.1 / omega])
     assert np.allclose(e._dcm_feedback(planned, sensors_usable=False), 0.0)
+
+
+class _StepwiseEngine(KickEngine):
+    """The engine with its fused tick (omnikick.kick.control) switched off: every tick step by step."""
+
+    def start(self, request: KickRequest):  # type: ignore[no-untyped-def]
+        plan = super().start(request)
+        self._fused = False
+        return plan
+
+
+@pytest.mark.parametrize("overrides", [{}, {"balance.zmp_feedback_x_fraction": 0.5, "balance.com_feedback_x_fraction": 0.3,
+                                            "balance.ankle_zmp_gain": 5.0, "balance.zmp_feedback_gain": 0.6}])
+def test_fused_tick_gives_the_same_commands_as_the_step_by_step_code(overrides: dict) -> None:
+    params = with_overrides(default_parameters(), overrides)
+    rng = np.random.default_rng(3)
+    noise = rng.normal(0.0, 1.0, (400, 8))
+
+    def noisy(tick: int, reading: SensorReadings) -> SensorReadings:
+        reading.fsr_left_n = np.clip(np.asarray(reading.fsr_left_n) + noise[tick % 400, :4], 0.0, 25.0)
+        reading.fsr_right_n = np.clip(np.asarray(reading.fsr_right_n) + noise[tick % 400, 4:], 0.0, 25.0)
+        reading.gyro_radps = 0.05 * noise[tick % 400, :3]
+        return reading
+
+    fused = run_kick_open(KickEngine(None, params), 30.0, [], feed=noisy)
+    stepwise = run_kick_open(_StepwiseEngine(None, params), 30.0, [], feed=noisy)
+    assert len(fused) == len(stepwise)
+    for a, b in zip(fused, stepwise, strict=True):
+        np.testing.assert_array_equal(a.positions_rad, b.positions_rad)

@@ -107,6 +107,15 @@ class ComKalmanFilter:
         """ZMP of the estimated state, ``C x`` [m], shape (2,)."""
         return np.asarray(self._h_zmp @ self._x)
 
+    def kernel_state(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, float,
+                                    FloatArray, float]:
+        """The arrays compiled callers update in place (see :mod:`omnikick.kick.control`).
+
+        A, b, Q_proc, the state x (3, 2), the covariance P, the CoM row and its variance, the
+        ZMP row and its variance.
+        """
+        return self._a, self._b, self._q_proc, self._x, self._p, self._h_com, self._r_com, self._h_zmp, self._r_zmp
+
     @property
     def covariance(self) -> FloatArray:
         """Error covariance of ``[c, ċ, c̈]``, shape (3, 3), the same for both axes."""
@@ -124,10 +133,9 @@ class ComKalmanFilter:
     def predict(self, jerk_xy: npt.ArrayLike) -> None:
         """Time update ``x ← A x + b u``, ``P ← A P Aᵀ + Q_proc``; ``jerk_xy`` [m/s³] has shape (2,)."""
         u = np.asarray(jerk_xy, dtype=float)
-        if u.shape != (2,) or not np.all(np.isfinite(u)):
+        if u.shape != (2,) or not (math.isfinite(u[0]) and math.isfinite(u[1])):
             raise ParameterError(f"jerk_xy must be a finite (x, y) pair, got {jerk_xy!r}", field="jerk_xy")
-        self._x = self._a @ self._x + np.outer(self._b, u)
-        self._p = self._a @ self._p @ self._a.T + self._q_proc
+        predict_state(self._a, self._b, self._q_proc, u, self._x, self._p)
 
     def update(self, com_xy: npt.ArrayLike | None, zmp_xy: npt.ArrayLike | None) -> None:
         """Measurement update with the kinematic CoM and/or the FSR ZMP [m], each shape (2,) or ``None``.
@@ -137,15 +145,30 @@ class ComKalmanFilter:
         """
         # R is diagonal, so the two measurements can be applied one after the other
         # (sequential scalar updates give exactly the batch result, without a matrix solve)
-        for measurement, h, r in ((com_xy, self._h_com, self._r_com), (zmp_xy, self._h_zmp, self._r_zmp)):
-            z = _usable(measurement)
-            if z is None:
-                continue
-            _scalar_update(self._x, self._p, h, z, r)
+        com, zmp = _usable(com_xy), _usable(zmp_xy)
+        if com is not None and zmp is not None:
+            _two_updates(self._x, self._p, self._h_com, com, self._r_com, self._h_zmp, zmp, self._r_zmp)
+        elif com is not None:
+            scalar_update(self._x, self._p, self._h_com, com, self._r_com)
+        elif zmp is not None:
+            scalar_update(self._x, self._p, self._h_zmp, zmp, self._r_zmp)
 
 
 @jit
-def _scalar_update(x: np.ndarray, p: np.ndarray, h: np.ndarray, z: np.ndarray, r: float) -> None:
+def predict_state(a: np.ndarray, b: np.ndarray, q_proc: np.ndarray, u: np.ndarray, x: np.ndarray, p: np.ndarray) -> None:
+    """``x ← A x + b uᵀ``, ``P ← A P Aᵀ + Q_proc`` in place (the products as NumPy forms them)."""
+    ax = a @ x
+    for i in range(3):
+        for j in range(2):
+            x[i, j] = ax[i, j] + b[i] * u[j]
+    apa = a @ p @ a.T
+    for i in range(3):
+        for j in range(3):
+            p[i, j] = apa[i, j] + q_proc[i, j]
+
+
+@jit
+def scalar_update(x: np.ndarray, p: np.ndarray, h: np.ndarray, z: np.ndarray, r: float) -> None:
     """One scalar Kalman update of both axes in place: x (3, 2), P (3, 3), row h (3,), z (2,), variance r.
 
     ``k = P hᵀ / (h P hᵀ + r)``, ``x ← x + k (z − h x)``, and the Joseph form
@@ -178,10 +201,18 @@ def _scalar_update(x: np.ndarray, p: np.ndarray, h: np.ndarray, z: np.ndarray, r
             p[a, b] = 0.5 * (new[a, b] + new[b, a])
 
 
+@jit
+def _two_updates(x: np.ndarray, p: np.ndarray, h1: np.ndarray, z1: np.ndarray, r1: float, h2: np.ndarray,
+                 z2: np.ndarray, r2: float) -> None:
+    """:func:`scalar_update` with (h1, z1, r1), then with (h2, z2, r2), in one call."""
+    scalar_update(x, p, h1, z1, r1)
+    scalar_update(x, p, h2, z2, r2)
+
+
 def _usable(measurement: npt.ArrayLike | None) -> FloatArray | None:
     if measurement is None:
         return None
     z = np.asarray(measurement, dtype=float)
-    if z.shape != (2,) or not np.all(np.isfinite(z)):
+    if z.shape != (2,) or not (math.isfinite(z[0]) and math.isfinite(z[1])):
         return None
     return z

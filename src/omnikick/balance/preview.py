@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 
+from omnikick._jit import jit
 from omnikick.balance.zmp import GRAVITY_MPS2
 from omnikick.errors import ParameterError
 
@@ -212,6 +213,10 @@ class PreviewController:
         """Model ZMP ``C x`` (paper eq. 7) [m], shape (2,)."""
         return np.asarray(self._c @ self._x)
 
+    def kernel_state(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The arrays compiled callers update in place: A, b, K, C, state x (3, 2), last jerk u (2,)."""
+        return self._a, self._b, self._k, self._c, self._x, self._u
+
     @property
     def jerk_xy(self) -> FloatArray:
         """Jerk ``u`` [m/s³] applied by the last step, shape (2,); zero after a reset."""
@@ -250,13 +255,23 @@ class PreviewController:
             raise ParameterError(f"ref_future must have shape (M ≥ 1, 2), got {ref.shape}", field="ref_future")
         if not np.isfinite(ref).all():
             raise ParameterError("ref_future contains a non-finite reference ZMP", field="ref_future")
+        self.advance_checked(ref)
+        return self._x.copy()
+
+    def advance_checked(self, ref: FloatArray) -> None:
+        """:meth:`step` for a reference the caller has already checked: a finite float array (M ≥ 1, 2).
+
+        For a caller that validates its whole reference once instead of every slice of it.
+        """
+        advance_state(self._a, self._b, self._k, self.feedforward(ref), self._x, self._u)
+
+    def feedforward(self, ref: FloatArray) -> FloatArray:
+        """``Σ_i f_i p_ref(k+i)`` (2,) for a checked reference (M ≥ 1, 2); if M < N the last row is held."""
         m = ref.shape[0]
         if m >= self._n:
-            feedforward = self._f @ ref[: self._n]
-        else:
-            # Held last row: Σ_{i>M} f_i · p_ref(k+M), without building a padded array.
-            feedforward = self._f[:m] @ ref + self._f[m:].sum() * ref[-1]
-        return self._advance(feedforward)
+            return np.asarray(self._f @ ref[: self._n])
+        # Held last row: Σ_{i>M} f_i · p_ref(k+M), without building a padded array.
+        return np.asarray(self._f[:m] @ ref + self._f[m:].sum() * ref[-1])
 
     def step_constant(self, ref_xy: npt.ArrayLike) -> FloatArray:
         """Advance one tick with a reference held constant over the preview (paper's simplification).
@@ -269,10 +284,21 @@ class PreviewController:
         return self._advance(self._f_sum * ref)
 
     def _advance(self, feedforward: FloatArray) -> FloatArray:
-        u = feedforward - self._k @ self._x
-        self._x = self._a @ self._x + np.outer(self._b, u)
-        self._u = u
+        advance_state(self._a, self._b, self._k, np.asarray(feedforward, dtype=float), self._x, self._u)
         return self._x.copy()
+
+
+@jit
+def advance_state(a: np.ndarray, b: np.ndarray, k: np.ndarray, feedforward: np.ndarray, x: np.ndarray,
+             u_out: np.ndarray) -> None:
+    """``u = feedforward − K x``, ``x ← A x + b uᵀ`` in place, ``u`` into ``u_out`` (products as NumPy forms them)."""
+    u = feedforward - k @ x
+    ax = a @ x
+    for i in range(3):
+        for j in range(2):
+            x[i, j] = ax[i, j] + b[i] * u[j]
+    for j in range(2):
+        u_out[j] = u[j]
 
 
 def _xy(value: npt.ArrayLike, field: str) -> FloatArray:

@@ -29,16 +29,17 @@ from scipy.signal import bilinear, lfilter, lfilter_zi, medfilt
 
 from omnikick.balance.observer import ComKalmanFilter
 from omnikick.balance.preview import PreviewController, preview_gains
-from omnikick.balance.zmp import fsr_zmp
 from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand, SensorReadings
+from omnikick.kick.control import COMMANDED, POSTURE_CHANGED, REACHABLE, ZMP_MEASURED, control_tick
+from omnikick.kick.dry_run import dry_run_loop
 from omnikick.kick.parameters import KickParameters, default_parameters
 from omnikick.kick.phases import Phase, PhaseTimeline
 from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
+from omnikick.kinematics import tick
 from omnikick.kinematics.com_ik import TwoLinkModel
 from omnikick.kinematics.forward import Kinematics, leg_angles
 from omnikick.kinematics.leg_ik import LegIK
-from omnikick.kinematics.transforms import rot_z, rpy, yaw_of
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
 from omnikick.sensor_guard import SensorGuard
@@ -46,6 +47,7 @@ from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 _HYP_L = JOINT_INDEX["LHipYawPitch"]
 _HYP_R = JOINT_INDEX["RHipYawPitch"]
+_SIDE_CODE = {"left": tick.LEFT, "right": tick.RIGHT}
 MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction and of the feedback offset [m]
 FEEDBACK_COM_GAIN = 1.2  # k_c / ω of the balance feedback (stability needs k_c > ω)
 FEEDBACK_LEAK_S = 0.3  # time constant with which the feedback offset decays [s]
@@ -67,6 +69,21 @@ class Telemetry:
     com_commanded: np.ndarray  # CoM of the commanded joints (3,), model
     kick_sole_target: np.ndarray  # (3,)
     ik_reachable: bool
+
+
+def _finite_reference(zref: np.ndarray) -> bool:
+    """A ZMP reference the preview can take unchecked: a finite float array of shape (M ≥ 1, 2)."""
+    return bool(zref.ndim == 2 and zref.shape[0] > 0 and zref.shape[1] == 2 and zref.dtype == np.float64
+                and np.isfinite(zref).all())
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of a float in plain Python (NaN propagates, ties return the bound), as ``kernels.np_clip``."""
+    if not (math.isnan(x) or x > lo):
+        x = lo
+    if not (math.isnan(x) or x < hi):
+        x = hi
+    return x
 
 
 def _smooth(s: float) -> float:
@@ -110,6 +127,21 @@ class KickEngine:
         self._max_step = self.robot.max_speeds_radps * self.dt
         self.fsr = self.robot.fsr_in_ankle_m
         self._guard = SensorGuard(self.robot)
+        # the per-tick kernels' constants and work buffers (omnikick.kinematics.tick)
+        (self._leg_idx, self._leg_offsets, self._leg_k, self._leg_k2, self._leg_mass, self._leg_com,
+         self._hips) = self.kin.stacked_leg_tables()
+        self._leg_lower, self._leg_upper = self.ik.stacked_limits()
+        self._fsr_stack = np.ascontiguousarray([self.fsr["left"], self.fsr["right"]])
+        self._forces = np.zeros((2, 4))
+        self._pos = np.zeros((2, 6, 3))
+        self._rot = np.zeros((2, 6, 3, 3))
+        self._measured = np.zeros(4)
+        self._no_tilt = np.full(2, np.nan)
+        self._no_upper = np.zeros(3)  # stands in for the arms' moment where a kernel does not use it
+        self._upper_joints = np.setdiff1d(np.arange(len(self.robot.joints)), self._leg_idx.ravel())
+        self._fused = False  # step through control.control_tick (set per plan)
+        self._control_constants: tuple[object, ...] = ()
+        self._control_params, self._control_iterations = self.params, self.com_iterations
         self.stand_com_g = self.stand.torso_xyz + self.stand.com_in_torso
         self.preview = PreviewController(self.gains, self.stand_com_g[:2])
         self.observer = ComKalmanFilter(self.dt, b.com_height_m, g, b.kalman_com_noise_m, b.kalman_zmp_noise_m,
@@ -125,6 +157,11 @@ class KickEngine:
         self._tick = 0
         self._delta = np.zeros(2)
         self._torso = self.stand.torso_xyz.copy()
+        self._targets: list[tuple[Phase, np.ndarray, float]] = []
+        self._zref_finite = False
+        self._cmd: np.ndarray
+        self._upper_cmd: np.ndarray  # the arms' and head's moment of the command (Kinematics.upper_body_moment)
+        self._com_cmd_in_torso: np.ndarray
         self._set_command(self.stand_q.copy())
         self._out = self._cmd.copy()  # the command last sent: _cmd plus the ankle offsets and gyro damping
         self._ankle = np.zeros(2)  # support ankle pitch and roll offsets of the ZMP control [rad]
@@ -144,11 +181,19 @@ class KickEngine:
         n = int(math.ceil(self.timeline.total_s / self.dt)) + 1
         n_prev = self.gains.n_preview
         times = np.arange(n + n_prev) * self.dt
-        self._zdesired = np.array([self._zmp_reference(t) for t in times])
+        self._zdesired = self._zmp_references(times)
         self._zref = self._zdesired.copy()  # what the preview tracks
         self._two_link = self._make_two_link(plan.support_side)
+        self._targets = []
         deviation, self._psi = self._dry_run(self._zref, n)
         self._zref[:n] -= p.balance.multibody_compensation * deviation
+        self._zref_finite = _finite_reference(self._zref)
+        # the usual case runs steps 2–5 in one kernel; the two-link method, or a reference the
+        # preview would reject, step by step
+        self._fused = self._zref_finite and not (p.balance.com_method == "two-link" and self._two_link is not None) \
+            and p.balance.dcm_feedback_x <= 0.0 and p.balance.dcm_feedback_y <= 0.0  # the kernel has no DCM term
+        self._control_constants = self._make_control_constants(plan)
+        self._control_params, self._control_iterations = self.params, self.com_iterations
         same = np.all(np.abs(np.diff(self._zref, axis=0)) < 1e-12, axis=1)
         run = np.zeros(len(self._zref) + 1, dtype=int)  # length of the constant run starting at k
         run[-2:] = n_prev  # past the end the reference stays where it ends
@@ -185,32 +230,18 @@ class KickEngine:
         ``p = Σ m_i (x_i (z̈_i + g) − z_i ẍ_i) / Σ m_i (z̈_i + g)`` (rotational inertia
         neglected), accelerations by central differences.
         """
-        plan, g, dt = self._current_plan(), self.robot.gravity_mps2, self.dt
-        preview = PreviewController(self.gains, self.stand_com_g[:2])
-        q, c_t = self.stand_q.copy(), self.stand.com_in_torso
+        self._current_plan()
+        g, dt = self.robot.gravity_mps2, self.dt
         # point masses: each leg link, and the torso with head and arms as one rigid body
         leg_links = np.concatenate([self.kin.leg_indices("left"), self.kin.leg_indices("right")]) + 1
         m_legs = self.kin.mass[leg_links]
         m_upper = self.kin.total_mass_kg - float(m_legs.sum())
-        com_local = self.kin.com_local[leg_links]
         links = np.zeros((n, len(leg_links) + 1, 3))
         psi = np.zeros(n)
-        torso = self.stand.torso_xyz.copy()
-        for k in range(n):
-            if k + 1 < len(zref):
-                preview.step(zref[k + 1: k + 1 + self.gains.n_preview])
-            _, sole, yaw = self.kick_sole_target(k * dt)
-            psi[k] = self._torso_yaw_for(plan, torso, sole, yaw, psi[k - 1] if k else torso_yaw(yaw))
-            q_new, torso, _ = self._whole_body(plan, preview.com_xy, sole, yaw, q, c_t, psi[k])
-            q = self._limit(q_new, q)
-            legs = self.kin.legs_link_poses(q)
-            pos = np.concatenate([legs["left"][0], legs["right"][0]])
-            rot = np.concatenate([legs["left"][1], legs["right"][1]])
-            r_t = rot_z(psi[k])
-            local = pos + np.einsum("nij,nj->ni", rot, com_local)
-            upper = self.kin.upper_body_moment(q) / m_upper
-            links[k] = torso + np.vstack([local, upper]) @ r_t.T
-            c_t = self.kin.com_in_torso_with_legs(q, legs)
+        # the kick-foot targets (a pure function of t): also the step's, at the same times
+        self._targets = [self.kick_sole_target(k * dt) for k in range(n)]
+        if not self._dry_run_compiled(zref, n, m_upper, links, psi):
+            self._dry_run_stepwise(zref, n, m_upper, links, psi)
         links = self._servo_lag(links)
         acc = np.zeros_like(links)
         acc[1:-1] = (links[2:] - 2.0 * links[1:-1] + links[:-2]) / (dt * dt)
@@ -251,6 +282,60 @@ class KickEngine:
         out, _ = lfilter(b, a, flat, axis=0, zi=zi)
         return np.asarray(out).reshape(links.shape)
 
+    def _dry_run_compiled(self, zref: np.ndarray, n: int, upper_mass: float, links: np.ndarray,
+                          psi: np.ndarray) -> bool:
+        """The dry run's tick loop in one kernel (:func:`omnikick.kick.dry_run.dry_run_loop`); False if it cannot.
+
+        It covers a finite reference with the exact CoM method while the arms and head hold
+        their posture; otherwise :meth:`_dry_run_stepwise` runs (the same arithmetic).
+        """
+        if not _finite_reference(zref) or (self.params.balance.com_method == "two-link"
+                                           and self._two_link is not None):
+            return False
+        plan = self._current_plan()
+        preview = PreviewController(self.gains, self.stand_com_g[:2])
+        n_prev = self.gains.n_preview
+        advances = np.array([k + 1 < len(zref) for k in range(n)])
+        feedforward = np.zeros((n, 2))
+        for k in np.flatnonzero(advances):
+            feedforward[k] = preview.feedforward(zref[k + 1: k + 1 + n_prev])
+        soles = np.array([np.asarray(target[1], dtype=float) for target in self._targets]).reshape(n, 3)
+        yaws = np.array([float(target[2]) for target in self._targets])
+        q = self.stand_q.copy()
+        upper_joints = self._upper_joints
+        x = preview.state
+        gains = self.gains
+        return bool(dry_run_loop(feedforward, advances, gains.A, gains.b, gains.K, x, soles, yaws,
+                                 self.stand.sole_xyz[plan.support_side], float(self.stand.torso_xyz[2]),
+                                 self.com_iterations, _SIDE_CODE[plan.kick_side], q,
+                                 np.asarray(self.stand.com_in_torso, dtype=float), self.stand.torso_xyz.copy(),
+                                 upper_joints, self.kin.upper_body_moment(q), upper_mass, self._leg_idx, self._hips,
+                                 self.ik.l1, self.ik.l2, self.ik.min_reach_m, self.ik.max_reach_m, self._leg_lower,
+                                 self._leg_upper, self.kin.foot_height_m, self._leg_offsets, self._leg_k,
+                                 self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg,
+                                 self._max_step, self._lower, self._upper, _HYP_L, _HYP_R, psi, links))
+
+    def _dry_run_stepwise(self, zref: np.ndarray, n: int, upper_mass: float, links: np.ndarray,
+                          psi: np.ndarray) -> None:
+        """The dry run's tick loop in Python, one kernel call per step, into ``links`` and ``psi``."""
+        plan, dt = self._current_plan(), self.dt
+        preview = PreviewController(self.gains, self.stand_com_g[:2])
+        # checked once here rather than every slice (a non-finite reference raises in preview.step)
+        advance = preview.advance_checked if _finite_reference(zref) else preview.step
+        q, c_t = self.stand_q.copy(), self.stand.com_in_torso
+        torso = self.stand.torso_xyz.copy()
+        for k in range(n):
+            if k + 1 < len(zref):
+                advance(zref[k + 1: k + 1 + self.gains.n_preview])
+            _, sole, yaw = self._targets[k] if k < len(self._targets) else self.kick_sole_target(k * dt)
+            psi[k] = self._torso_yaw_for(plan, torso, sole, yaw, psi[k - 1] if k else torso_yaw(yaw))
+            q_new, torso, _ = self._whole_body(plan, preview.com_xy, sole, yaw, q, c_t, psi[k])
+            q = self._limit(q_new, q)
+            c_t = np.empty(3)  # FK of q: the link CoMs in G and the CoM in the torso frame, one kernel call
+            tick.dry_run_links(q, torso, float(psi[k]), self._leg_idx, self._leg_offsets, self._leg_k,
+                               self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg,
+                               self.kin.upper_body_moment(q), upper_mass, self._pos, self._rot, links[k], c_t)
+
     def _torso_yaw_for(self, plan: KickPlan, torso: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
                        guess: float) -> float:
         """Torso yaw ψ [rad] at which the free IK of both legs asks for the same HipYawPitch.
@@ -261,13 +346,16 @@ class KickEngine:
         if abs(kick_yaw) < 1e-9:
             return 0.0
         sup_sole = self.stand.sole_xyz[plan.support_side]
-        r_kick_g = rot_z(kick_yaw)
 
-        def f(psi: float) -> float:
-            r_t = rot_z(psi)
-            k = self.ik.solve_sole(plan.kick_side, r_t.T @ r_kick_g, r_t.T @ (kick_sole - torso))
-            s = self.ik.solve_sole(plan.support_side, r_t.T, r_t.T @ (sup_sole - torso))
-            return float(k.angles_rad[0] - s.angles_rad[0])
+        kick = _SIDE_CODE[plan.kick_side]
+        kick_sole = np.asarray(kick_sole, dtype=float)
+        torso = np.asarray(torso, dtype=float)
+
+        def f(psi: float) -> float:  # both legs' free IK at torso yaw psi (tick.hip_yaw_pitch_mismatch)
+            return float(tick.hip_yaw_pitch_mismatch(float(psi), float(kick_yaw), kick_sole, sup_sole, torso, kick,
+                                                     self._hips, self.ik.l1, self.ik.l2, self.ik.min_reach_m,
+                                                     self.ik.max_reach_m, self._leg_lower, self._leg_upper,
+                                                     self.kin.foot_height_m))
 
         x0, x1 = guess, guess + 0.02
         f0, f1 = f(x0), f(x1)
@@ -280,6 +368,10 @@ class KickEngine:
 
     def _zmp_reference(self, t: float) -> np.ndarray:
         """Planned ZMP (2,) at kick time ``t``: to the support foot during the shift, back after."""
+        return self._zmp_references(np.array([t]))[0]
+
+    def _zmp_references(self, times: np.ndarray) -> np.ndarray:
+        """:meth:`_zmp_reference` at each of ``times`` (n,), shape (n, 2)."""
         plan = self._current_plan()
         tl = self.timeline
         if tl is None:
@@ -288,11 +380,9 @@ class KickEngine:
         support = plan.zmp_support_m
         shift, back = tl.durations_s[0], tl.durations_s[6]
         t_back = tl.start_of(Phase.SHIFT_BACK)
-        if t < t_back:
-            s = _smooth((t - 0.1 * shift) / (0.5 * shift))
-        else:
-            s = 1.0 - _smooth((t - t_back - 0.1 * back) / (0.5 * back))
-        return home + s * (support - home)
+        s = np.array([_smooth((t - 0.1 * shift) / (0.5 * shift)) if t < t_back
+                      else 1.0 - _smooth((t - t_back - 0.1 * back) / (0.5 * back)) for t in times.tolist()])
+        return np.asarray(home + s[:, None] * (support - home))
 
     # -- targets ------------------------------------------------------------------
     def kick_sole_target(self, t: float) -> tuple[Phase, np.ndarray, float]:
@@ -336,9 +426,18 @@ class KickEngine:
         sensors = self._guard(sensors)
         k = min(self._tick, len(self._zref) - 1)
         t = self._tick * self.dt
-        phase, kick_sole, kick_yaw = self.kick_sole_target(t)
+        if self._tick < len(self._targets):  # computed by the dry run for this very t
+            phase, kick_sole, kick_yaw = self._targets[self._tick]
+        else:
+            phase, kick_sole, kick_yaw = self.kick_sole_target(t)
         zref = self._zref[k]
         zdesired = self._zdesired[k]
+
+        if self._fused and self._tick_fused(k, t, phase, kick_sole, kick_yaw, sensors):
+            assert self.last is not None
+            self._ankle_zmp_control(phase, self.last.zmp_measured, zdesired)
+            self._out = self._damped(self._cmd, sensors, plan.support_side, float(self._psi[min(k, len(self._psi) - 1)]))
+            return JointCommand(self._out.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
 
         # 2. observer
         com_meas, zmp_meas = self._measure(sensors, plan.support_side)
@@ -350,7 +449,11 @@ class KickEngine:
         if self._const[k]:
             self.preview.step_constant(zref)
         else:
-            self.preview.step(self._zref[k + 1: k + 1 + self.gains.n_preview])
+            ref = self._zref[k + 1: k + 1 + self.gains.n_preview]
+            if self._zref_finite and len(ref):
+                self.preview.advance_checked(ref)
+            else:
+                self.preview.step(ref)
         com_target = (self.preview.com_xy + self._feedback(planned_state[0], zdesired, zmp_meas)
                       + self._dcm_feedback(planned_state, sensors_usable=com_meas is not None))
 
@@ -358,10 +461,9 @@ class KickEngine:
         psi = float(self._psi[min(k, len(self._psi) - 1)])
         q, self._torso, reachable = self._whole_body(plan, com_target, kick_sole, kick_yaw, self._cmd,
                                                      self._com_cmd_in_torso, psi)
-        q = self._limit(q, self._cmd)
-        if np.all(np.isfinite(q)):
+        if tick.limit(q, self._cmd, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R):  # in place
             self._set_command(q)
-        com_cmd = self._torso + rot_z(psi) @ self._com_cmd_in_torso
+        com_cmd = tick.com_in_ground(self._torso, psi, self._com_cmd_in_torso)
         self._ankle_zmp_control(phase, zmp_meas, zdesired)
         self._out = self._damped(self._cmd, sensors, plan.support_side, psi)
         self._tick += 1
@@ -413,6 +515,70 @@ class KickEngine:
             rate = rate + gain * np.array([-error[0], error[1]])
         self._ankle = np.clip(self._ankle + self.dt * rate, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD)
 
+    def _make_control_constants(self, plan: KickPlan) -> tuple[object, ...]:
+        """The arguments of :func:`omnikick.kick.control.control_tick` that stay fixed during a kick."""
+        obs_a, obs_b, obs_q, _, _, h_com, r_com, h_zmp, r_zmp = self.observer.kernel_state()
+        pre_a, pre_b, pre_k, pre_c = self.preview.kernel_state()[:4]
+        b = self.params.balance
+        omega = math.sqrt(self.robot.gravity_mps2 / b.com_height_m)
+        return (_SIDE_CODE[plan.support_side], self._fsr_stack, obs_a, obs_b, obs_q, h_com, r_com, h_zmp, r_zmp, pre_a, pre_b, pre_k, pre_c,
+                b.zmp_feedback_gain, FEEDBACK_COM_GAIN * omega, b.zmp_feedback_gain * omega,
+                b.com_feedback_x_fraction, b.zmp_feedback_x_fraction, FEEDBACK_LEAK_S, self.dt, MAX_COMPENSATION_M,
+                self.stand.sole_xyz[plan.support_side], float(self.stand.torso_xyz[2]), self.com_iterations,
+                _SIDE_CODE[plan.kick_side], self._upper_joints, self._leg_idx, self._hips, self.ik.l1, self.ik.l2,
+                self.ik.min_reach_m, self.ik.max_reach_m, self._leg_lower, self._leg_upper, self.kin.foot_height_m,
+                self._leg_offsets, self._leg_k, self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg,
+                self._max_step, self._lower, self._upper, _HYP_L, _HYP_R, self._pos, self._rot)
+
+    def _tick_fused(self, k: int, t: float, phase: Phase, kick_sole: np.ndarray, kick_yaw: float,
+                    sensors: SensorReadings) -> bool:
+        """Steps 2–5 of :meth:`step` in one kernel (:func:`omnikick.kick.control.control_tick`).
+
+        The same arithmetic as the step-by-step code; False (nothing done) where that code
+        would do something else than the kernel: a jerk that is not finite (the observer
+        raises), an empty reference slice (the preview raises), or parameters replaced since
+        :meth:`start` (the fixed arguments were gathered from the old ones).
+        """
+        if self.params is not self._control_params or self.com_iterations != self._control_iterations:
+            return False
+        pre_x, pre_u = self.preview.kernel_state()[4:]
+        if not (math.isfinite(pre_u[0]) and math.isfinite(pre_u[1])):
+            return False
+        if self._const[k]:
+            feedforward = self.gains.f_sum * self._zref[k]
+        else:
+            ref = self._zref[k + 1: k + 1 + self.gains.n_preview]
+            if not len(ref):
+                return False
+            feedforward = self.preview.feedforward(ref)
+        obs_x, obs_p = self.observer.kernel_state()[3:5]
+        psi = float(self._psi[min(k, len(self._psi) - 1)])
+        zdesired = self._zdesired[k]
+        delta, com_target, q = np.empty(2), np.empty(2), np.empty_like(self._cmd)
+        torso, com_in_torso, com_cmd, zmp_model = np.empty(3), np.empty(3), np.empty(3), np.empty(2)
+        q_meas, tilt = self._measure_inputs(sensors)
+        measured = np.empty(4)
+        status = control_tick(
+            self._cmd if q_meas is None else q_meas, q_meas is not None, tilt, self._forces, measured,
+            obs_x, obs_p, pre_x, pre_u, feedforward,
+            self._delta, zdesired, psi, float(kick_yaw), np.asarray(kick_sole, dtype=float), self._cmd,
+            self._com_cmd_in_torso, self._upper_cmd, delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model,
+            *self._control_constants)
+        self._delta = delta
+        self._torso = torso
+        if status & COMMANDED:
+            self._cmd = q
+            self._com_cmd_in_torso = com_in_torso  # the arms held their posture: self._upper_cmd stays
+        else:
+            if status & POSTURE_CHANGED:
+                self._set_command(q)
+            com_cmd = tick.com_in_ground(self._torso, psi, self._com_cmd_in_torso)
+        self._tick += 1
+        zmp_meas = measured[2:].copy() if status & ZMP_MEASURED else None
+        self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, zmp_model, com_target,
+                              self.observer.com_xy, com_cmd, kick_sole, bool(status & REACHABLE))
+        return True
+
     def _feedback(self, com_planned: np.ndarray, zmp_desired: np.ndarray, zmp_meas: np.ndarray | None) -> np.ndarray:
         """Offset (2,) [m] of the CoM target from the balance feedback (``balance.zmp_feedback_gain``).
 
@@ -430,14 +596,23 @@ class KickEngine:
             return self._delta
         b = self.params.balance
         omega = math.sqrt(self.robot.gravity_mps2 / b.com_height_m)
-        com_term = FEEDBACK_COM_GAIN * omega * (com_planned - self.observer.com_xy)
-        com_term[0] *= b.com_feedback_x_fraction
-        rate = com_term - self._delta / FEEDBACK_LEAK_S  # forget old corrections: a biased sensor cannot wind δ up
+        # per axis in scalars (the same operations as on (2,) arrays, without NumPy's per-call
+        # cost), in the order of omnikick.kick.control.control_tick
+        com_gain = FEEDBACK_COM_GAIN * omega
+        ex, ey = self.observer.com_xy.tolist()
+        px, py = np.asarray(com_planned, dtype=float).tolist()
+        dx, dy = self._delta.tolist()
+        rx, ry = com_gain * (px - ex) * b.com_feedback_x_fraction, com_gain * (py - ey)
+        # forget old corrections: a biased sensor cannot wind δ up
+        rx, ry = rx - dx / FEEDBACK_LEAK_S, ry - dy / FEEDBACK_LEAK_S
         if zmp_meas is not None:
-            zmp_term = gain * omega * (zmp_meas - zmp_desired)
-            zmp_term[0] *= b.zmp_feedback_x_fraction
-            rate = rate + zmp_term
-        self._delta = np.clip(self._delta + self.dt * rate, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)
+            zmp_gain = gain * omega
+            mx, my = np.asarray(zmp_meas, dtype=float).tolist()
+            zx, zy = np.asarray(zmp_desired, dtype=float).tolist()
+            rx, ry = rx + zmp_gain * (mx - zx) * b.zmp_feedback_x_fraction, ry + zmp_gain * (my - zy)
+        dt = self.dt
+        self._delta = np.array([_clip(dx + dt * rx, -MAX_COMPENSATION_M, MAX_COMPENSATION_M),
+                                _clip(dy + dt * ry, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)])
         return self._delta
 
     def _dcm_feedback(self, planned_state: np.ndarray, sensors_usable: bool) -> np.ndarray:
@@ -462,30 +637,39 @@ class KickEngine:
         return np.clip(offset, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)
 
     def _measure(self, sensors: SensorReadings, support: Side) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """CoM (2,) and FSR ZMP (2,) in G from the sensors; None where the readings are unusable."""
-        q = np.asarray(sensors.joint_positions_rad, dtype=float)
-        if q.shape != self._cmd.shape or not np.all(np.isfinite(q)):
+        """CoM (2,) and FSR ZMP (2,) in G from the sensors; None where the readings are unusable.
+
+        Forward kinematics of the measured legs puts the support sole flat at its stand
+        place (the inertial unit's tilt, when finite, replaces the torso's roll and pitch);
+        the arms and head hold their posture, so their share comes from the command.
+        One kernel call (:func:`omnikick.kinematics.tick.measure`).
+        """
+        q, tilt = self._measure_inputs(sensors)
+        if q is None:
             return None, None
-        legs = self.kin.legs_link_poses(q)
-        pos, rot = legs[support]
-        r_t = rot[5].T  # torso orientation in G if the support sole lies flat
-        tilt = sensors.torso_roll_pitch_rad
-        if np.all(np.isfinite(tilt)):  # the inertial unit sees the tilt of a foot rolling on its edge
-            r_t = rpy(float(tilt[0]), float(tilt[1]), yaw_of(r_t))
-        sole_t = pos[5] - rot[5][:, 2] * self.kin.foot_height_m
-        p_t = self.stand.sole_xyz[support] - r_t @ sole_t
-        # the arms and head hold their posture: their share comes from the command (cached)
-        com = p_t + r_t @ self.kin.com_in_torso_with_legs(self._cmd, legs)
-        points, forces = [], []
-        for side, reading in (("left", sensors.fsr_left_n), ("right", sensors.fsr_right_n)):
+        out = self._measured
+        found = tick.measure(q, _SIDE_CODE[support], tilt, self._leg_idx, self._leg_offsets, self._leg_k,
+                             self._leg_k2, self._leg_mass, self._leg_com, self.kin.total_mass_kg, self._upper_cmd,
+                             self.kin.foot_height_m, self.stand.sole_xyz[support], self._fsr_stack, self._forces,
+                             self._pos, self._rot, out)
+        if found == 0:
+            return None, None
+        return out[:2].copy(), (out[2:].copy() if found == 2 else None)
+
+    def _measure_inputs(self, sensors: SensorReadings) -> tuple[np.ndarray | None, np.ndarray]:
+        """The measurement kernel's inputs: encoders (None if of the wrong shape) and tilt (NaN if unusable).
+
+        The FSR readings go into ``self._forces`` (2, 4), zeros for a foot whose array has the wrong shape.
+        """
+        forces = self._forces
+        for row, reading in enumerate((sensors.fsr_left_n, sensors.fsr_right_n)):
             f = np.asarray(reading, dtype=float)
-            if f.shape != (4,):
-                continue
-            lp, lr = legs[side]
-            points.append(p_t + (lp[5] + self.fsr[side] @ lr[5].T) @ r_t.T)
-            forces.append(f)
-        zmp = fsr_zmp(np.vstack(points), np.concatenate(forces)) if points else None
-        return com[:2], zmp
+            forces[row] = f if f.shape == (4,) else 0.0  # a missing foot's sensors add nothing
+        tilt = np.asarray(sensors.torso_roll_pitch_rad, dtype=float)
+        if tilt.shape != (2,):
+            tilt = tilt[:2] if tilt.size >= 2 and np.all(np.isfinite(tilt)) else self._no_tilt
+        q = np.asarray(sensors.joint_positions_rad, dtype=float)
+        return (q if q.shape == self._cmd.shape else None), tilt
 
     def _whole_body(self, plan: KickPlan, com_target: np.ndarray, kick_sole: np.ndarray, kick_yaw: float,
                     q_prev: np.ndarray, com_prev_in_torso: np.ndarray,
@@ -493,49 +677,52 @@ class KickEngine:
         """Joints (26,) and torso position (3,) in G putting the CoM at ``com_target`` (2,).
 
         ``q_prev`` and ``com_prev_in_torso`` (the CoM of ``q_prev`` in the torso frame)
-        warm-start the exact method; ``psi`` is the torso yaw in G [rad].
+        warm-start the exact method; ``psi`` is the torso yaw in G [rad]. Analytic IK of
+        the kick leg (which sets HipYawPitch), then of the support leg
+        (:func:`omnikick.kinematics.tick.whole_body`).
         """
         sup, kick = plan.support_side, plan.kick_side
         z = self.stand.torso_xyz[2]
         sup_sole = self.stand.sole_xyz[sup]
-        r_t = rot_z(psi)  # torso orientation in G, upright
-        r_kick = r_t.T @ rot_z(kick_yaw)  # kick sole in the torso frame
-        q = q_prev.copy()
-        reachable = True
         if self.params.balance.com_method == "two-link" and self._two_link is not None:
             ankle_g = sup_sole + np.array([0.0, 0.0, self.kin.foot_height_m])
             com_rel = np.array([com_target[0] - ankle_g[0], com_target[1] - ankle_g[1],
                                 self.stand_com_g[2] - ankle_g[2]])
             hip_xy = ankle_g[:2] + self._two_link.hip_for_com(com_rel)
             torso = np.array([*(hip_xy - self.kin.hip_in_torso(sup)[:2]), z])
-            iterations = 1
+            exact, iterations = False, 1
         else:
-            c_g = r_t @ com_prev_in_torso
-            torso = np.array([com_target[0] - c_g[0], com_target[1] - c_g[1], z])
-            iterations = self.com_iterations
-        for it in range(iterations):
-            res_k = self.ik.solve_sole(kick, r_kick, r_t.T @ (kick_sole - torso))
-            res_s = self.ik.solve_sole(sup, r_t.T, r_t.T @ (sup_sole - torso),
-                                       hip_yaw_pitch_rad=float(res_k.angles_rad[0]))
-            reachable = res_k.reachable and res_s.reachable
-            q[self.kin.leg_indices(kick)] = res_k.angles_rad
-            q[self.kin.leg_indices(sup)] = res_s.angles_rad
-            if it + 1 < iterations:
-                torso[:2] = com_target - (r_t @ self._com_of(q))[:2]
-        return q, torso, reachable
+            torso = np.array([0.0, 0.0, z])
+            exact, iterations = True, self.com_iterations
+        upper = self.kin.upper_body_moment(q_prev) if iterations > 1 else self._no_upper
+        q = np.empty_like(self._cmd)
+        reachable = tick.whole_body(float(psi), float(kick_yaw), np.asarray(com_target, dtype=float),
+                                    np.asarray(kick_sole, dtype=float), sup_sole, torso, exact, iterations,
+                                    _SIDE_CODE[kick], np.asarray(q_prev, dtype=float),
+                                    np.asarray(com_prev_in_torso, dtype=float), self._leg_idx, self._hips,
+                                    self.ik.l1, self.ik.l2, self.ik.min_reach_m, self.ik.max_reach_m,
+                                    self._leg_lower, self._leg_upper, self.kin.foot_height_m, self._leg_offsets,
+                                    self._leg_k, self._leg_k2, self._leg_mass, self._leg_com,
+                                    self.kin.total_mass_kg, upper, self._pos, self._rot, q)
+        return q, torso, bool(reachable)
 
-    def _com_of(self, q: np.ndarray) -> np.ndarray:
-        """CoM of joint vector ``q`` in the torso frame (3,) [m]."""
-        return self.kin.com_in_torso_with_legs(q, self.kin.legs_link_poses(q))
+    def _com_of(self, q: np.ndarray, upper_moment: np.ndarray | None = None) -> np.ndarray:
+        """CoM of joint vector ``q`` in the torso frame (3,) [m] (``upper_moment``: that of its arms and head)."""
+        out = np.empty(3)
+        tick.command_com(np.asarray(q, dtype=float), self._leg_idx, self._leg_offsets, self._leg_k, self._leg_k2,
+                         self._leg_mass, self._leg_com, self.kin.total_mass_kg,
+                         self.kin.upper_body_moment(q) if upper_moment is None else upper_moment,
+                         self._pos, self._rot, out)
+        return out
 
     def _limit(self, q: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
         """``q`` clamped to the speed limits from ``q_prev`` and to the joint limits; HipYawPitch shared."""
-        q = np.clip(q, q_prev - self._max_step, q_prev + self._max_step)
-        q = np.clip(q, self._lower, self._upper)
-        q[_HYP_R] = q[_HYP_L]
+        q = np.array(q, dtype=float)
+        tick.limit(q, np.asarray(q_prev, dtype=float), self._max_step, self._lower, self._upper, _HYP_L, _HYP_R)
         return q
 
     def _set_command(self, q: np.ndarray) -> None:
         """Keep ``q`` as the current command and the CoM it puts in the torso frame."""
         self._cmd = q
-        self._com_cmd_in_torso = self._com_of(q)
+        self._upper_cmd = self.kin.upper_body_moment(q)
+        self._com_cmd_in_torso = self._com_of(q, self._upper_cmd)

@@ -26,9 +26,12 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import numpy.typing as npt
 
+from omnikick._jit import jit
 from omnikick.errors import ParameterError, SimulationError
 from omnikick.interface import JointCommand, SensorReadings
+from omnikick.kinematics.kernels import np_clip
 from omnikick.robot.nao import COUPLED_JOINTS, JOINT_NAMES, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
 from omnikick.sim.mjcf import build_model, foot_geom_names
@@ -132,6 +135,180 @@ def _bilinear_weights(quad: tuple[float, ...], px: float, py: float) -> np.ndarr
     return np.array([u * v, u * (1 - v), (1 - u) * v, (1 - u) * (1 - v)])
 
 
+@jit
+def _slew(setpoint: np.ndarray, target: np.ndarray, max_step: np.ndarray, out: np.ndarray) -> None:
+    """The servo setpoints of one control period's substeps into ``out`` (substeps, nu); ``setpoint`` ends there.
+
+    Per substep ``setpoint += clip(target − setpoint, −max_step, max_step)`` (NaN propagates as in np.clip).
+    """
+    for s in range(out.shape[0]):
+        for i in range(setpoint.shape[0]):
+            setpoint[i] += np_clip(target[i] - setpoint[i], -max_step[i], max_step[i])
+            out[s, i] = setpoint[i]
+
+
+@jit
+def _clip_into(values: np.ndarray, index: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+               out: np.ndarray) -> None:
+    """``out[:] = np.clip(values[index], lower, upper)`` (NaN propagates)."""
+    for i in range(index.shape[0]):
+        out[i] = np_clip(values[index[i]], lower[i], upper[i])
+
+
+@jit
+def _equal(a: np.ndarray, b: np.ndarray) -> bool:
+    for i in range(a.shape[0]):
+        if not a[i] == b[i]:
+            return False
+    return True
+
+
+def _same_values(a: npt.ArrayLike, b: np.ndarray) -> bool:
+    """``np.array_equal(a, b)`` for a float vector ``b``, compiled for the usual float-vector ``a``."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == b.shape and a.ndim == 1:
+        return bool(_equal(a, b))
+    return bool(np.array_equal(a, b))
+
+
+@jit
+def _ball_touches_foot(xpos: np.ndarray, site_xpos: np.ndarray, ball_body: int, sole_sites: np.ndarray,
+                       near_m2: float, geom: np.ndarray, ball_geom: int, is_foot_geom: np.ndarray) -> bool:
+    """A foot geom touches the ball: contact pairs ``geom`` (ncon, 2); none if both soles are farther than √near_m2."""
+    nearest = math.inf
+    for k in range(sole_sites.shape[0]):
+        acc = 0.0
+        for a in range(3):
+            d = site_xpos[sole_sites[k], a] - xpos[ball_body, a]
+            acc += d * d
+        if not math.isnan(nearest) and (math.isnan(acc) or acc < nearest):  # NaN wins, as in np.min
+            nearest = acc
+    if nearest > near_m2:
+        return False
+    for c in range(geom.shape[0]):
+        g1, g2 = geom[c, 0], geom[c, 1]
+        if (g1 == ball_geom and is_foot_geom[g2]) or (g2 == ball_geom and is_foot_geom[g1]):
+            return True
+    return False
+
+
+@jit
+def _foot_loads(geom: np.ndarray, efc_address: np.ndarray, frame: np.ndarray, pos: np.ndarray,
+                efc_force: np.ndarray, floor: int, is_robot_geom: np.ndarray, side_code: np.ndarray,
+                foot_body: np.ndarray, xmat: np.ndarray, xpos: np.ndarray, out: np.ndarray) -> None:
+    """Per foot (columns left, right) the floor contacts' total sole-normal force and its moments into ``out`` (3, 2).
+
+    Rows: Σ f_n [N], Σ f_n · x and Σ f_n · y [N m] with x, y the contact point in the ankle frame; the
+    arithmetic of :meth:`Simulation._floor_contacts` and :meth:`Simulation.foot_contacts`, operation by operation.
+    """
+    out[:] = 0.0
+    fw = np.empty(3)
+    for k in range(geom.shape[0]):
+        g1, g2 = geom[k, 0], geom[k, 1]
+        floor1 = g1 == floor
+        other = g2 if floor1 else g1
+        adr = efc_address[k]
+        if not ((floor1 or g2 == floor) and is_robot_geom[other] and adr >= 0):
+            continue
+        side = side_code[other]
+        if side < 0:
+            continue
+        sign = 1.0 if floor1 else -1.0
+        for j in range(3):  # the floor's force on the robot in the world frame
+            acc = 0.0
+            for i in range(3):
+                acc += frame[k, 3 * i + j] * efc_force[adr + i]
+            fw[j] = acc * sign
+        body = foot_body[side]
+        f_n = 0.0
+        for j in range(3):
+            f_n += fw[j] * xmat[body, 3 * j + 2]
+        px = 0.0
+        py = 0.0
+        for j in range(3):
+            r = pos[k, j] - xpos[body, j]
+            px += r * xmat[body, 3 * j]
+            py += r * xmat[body, 3 * j + 1]
+        out[0, side] += f_n
+        out[1, side] += f_n * px
+        out[2, side] += f_n * py
+
+
+@jit
+def _bilinear_into(quad: np.ndarray, px: float, py: float, force: float, out: np.ndarray) -> None:
+    """``force`` × :func:`_bilinear_weights` (``quad`` the 8 floats as an array) into ``out`` (4,), same operations."""
+    flx, fly, frx, fry, rlx, rly, rrx, rry = quad[0], quad[1], quad[2], quad[3], quad[4], quad[5], quad[6], quad[7]
+    u = v = 0.5
+    for _ in range(_NEWTON_STEPS):
+        a, b, c, e = (1 - u) * (1 - v), (1 - u) * v, u * (1 - v), u * v  # RR, RL, FR, FL
+        rx = px - (a * rrx + b * rlx + c * frx + e * flx)
+        ry = py - (a * rry + b * rly + c * fry + e * fly)
+        if rx * rx + ry * ry < 1e-24:
+            break
+        dux, duy = (1 - v) * (frx - rrx) + v * (flx - rlx), (1 - v) * (fry - rry) + v * (fly - rly)
+        dvx, dvy = (1 - u) * (rlx - rrx) + u * (flx - frx), (1 - u) * (rly - rry) + u * (fly - fry)
+        det = dux * dvy - duy * dvx
+        u += (rx * dvy - ry * dvx) / det
+        v += (dux * ry - duy * rx) / det
+    # Python's min(max(u, 0.0), 1.0), NaN included
+    if 0.0 > u:
+        u = 0.0
+    if 1.0 < u:
+        u = 1.0
+    if 0.0 > v:
+        v = 0.0
+    if 1.0 < v:
+        v = 1.0
+    out[0] = force * (u * v)
+    out[1] = force * (u * (1 - v))
+    out[2] = force * ((1 - u) * v)
+    out[3] = force * ((1 - u) * (1 - v))
+
+
+@jit
+def _fsr_readings(loads: np.ndarray, quads: np.ndarray, fsr_max_n: float, clip: bool, out: np.ndarray) -> None:
+    """Both feet's FSR readings (2, 4) [N] from :func:`_foot_loads` (``clip``: to the sensors' 0..fsr_max_n).
+
+    :meth:`Simulation.foot_contacts` then :meth:`Simulation.fsr_forces`, operation by operation:
+    the CoP is the moment over the force above 1e-9 N (else the centre), the force is clipped at 0.
+    """
+    for side in range(2):
+        f = loads[0, side]
+        force = 0.0 if 0.0 > f else f  # Python's max(f, 0.0)
+        if force <= 0.0:
+            for i in range(4):
+                out[side, i] = 0.0
+        elif f > 1e-9:
+            _bilinear_into(quads[side], loads[1, side] / f, loads[2, side] / f, force, out[side])
+        else:
+            _bilinear_into(quads[side], 0.0, 0.0, force, out[side])
+        if clip:
+            for i in range(4):
+                out[side, i] = np_clip(out[side, i], 0.0, fsr_max_n)
+
+
+@jit
+def _joint_power(force: np.ndarray, qvel: np.ndarray, dof: np.ndarray) -> float:
+    """``np.abs(force * qvel[dof]).sum()`` for 8 ≤ n ≤ 128 servos, summed in NumPy's order.
+
+    NumPy's float sum of a contiguous array of 8 to 128 entries runs eight strided
+    accumulators, adds them pairwise and the leftover entries one by one.
+    """
+    n = force.shape[0]
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = abs(force[j] * qvel[dof[j]])
+    i = 8
+    while i < n - n % 8:
+        for j in range(8):
+            r[j] += abs(force[i + j] * qvel[dof[i + j]])
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += abs(force[i] * qvel[dof[i]])
+        i += 1
+    return 0.0 + res
+
+
 class Simulation:
     """The NAO in MuJoCo, stepped at the control period with servo-like position actuators.
 
@@ -163,6 +340,8 @@ class Simulation:
         self._target = np.zeros(self.model.nu)
         self._setpoint = np.zeros(self.model.nu)
         self._max_step = self._act_speed * physics_dt_s
+        self._substep_setpoints = np.zeros((self.substeps, self.model.nu))
+        self._loads = np.zeros((3, 2))
         self.reset()
 
     # -- construction -------------------------------------------------------------------------
@@ -178,6 +357,7 @@ class Simulation:
         if [m.actuator(i).name for i in range(m.nu)] != act_names:
             raise ParameterError("actuator order differs from the joint table")
         self._act_speed = np.array([self.robot.joints[i].max_speed_radps for i in self._act_joint])
+        self._act_dadr = self._dadr[self._act_joint]
         self._act_force_range = m.actuator_forcerange.copy()
         self._torso = m.body("Torso").id
         root = m.joint("root")
@@ -198,6 +378,7 @@ class Simulation:
         if m.opt.cone != mujoco.mjtCone.mjCONE_ELLIPTIC:
             raise SimulationError("the contact reading assumes elliptic friction cones (see mjcf.IMPRATIO)")
         self._fsr_quad: dict[str, tuple[float, ...]] = {s: tuple(float(c) for c in self.robot.fsr_in_ankle_m[s][:, :2].ravel()) for s in _SIDES}
+        self._fsr_quads = np.array([self._fsr_quad[s] for s in _SIDES])
         sens = {n: int(m.sensor_adr[m.sensor(n).id]) for n in ("accelerometer", "gyrometer")}
         self._acc_adr, self._gyro_adr = sens["accelerometer"], sens["gyrometer"]
         if self.ball_xy is not None:
@@ -267,11 +448,14 @@ class Simulation:
         ``stiffness`` (0..1 per joint) scales each servo's torque limit, as the NAO's
         stiffness scales the motor's maximum current.
         """
-        q = command.positions_rad
-        self._target[:] = np.clip(q[self._act_joint], self.model.actuator_ctrlrange[:, 0],
-                                  self.model.actuator_ctrlrange[:, 1])
+        q = np.asarray(command.positions_rad, dtype=float)
+        ctrl_range = self.model.actuator_ctrlrange
+        if q.ndim == 1 and q.shape[0] == len(JOINT_NAMES):
+            _clip_into(q, self._act_joint, ctrl_range[:, 0], ctrl_range[:, 1], self._target)
+        else:  # let NumPy raise (or broadcast) as it always did
+            self._target[:] = np.clip(q[self._act_joint], ctrl_range[:, 0], ctrl_range[:, 1])
         stiffness = command.stiffness
-        if self._stiffness is None or not np.array_equal(stiffness, self._stiffness):
+        if self._stiffness is None or not _same_values(stiffness, self._stiffness):
             self._stiffness = np.array(stiffness, dtype=float)
             scale = np.clip(self._stiffness[self._act_joint], 0.0, 1.0)
             self.model.actuator_forcerange[:] = self._act_force_range * scale[:, None]
@@ -285,13 +469,14 @@ class Simulation:
         it afterwards, which saves the per-substep contact scan.
         """
         m, d = self.model, self.data
-        setpoint, target, max_step = self._setpoint, self._target, self._max_step
+        setpoints = self._substep_setpoints
+        _slew(self._setpoint, self._target, self._max_step, setpoints)
         watch = self.watch_ball_contact and self._ball_geom is not None
         latch = False
-        for _ in range(self.substeps):
-            setpoint += np.clip(target - setpoint, -max_step, max_step)
-            d.ctrl[:] = setpoint
-            mujoco.mj_step(m, d)
+        ctrl, step = d.ctrl, mujoco.mj_step
+        for k in range(self.substeps):
+            ctrl[:] = setpoints[k]
+            step(m, d)
             if watch and not latch:
                 latch = self._ball_foot_now()
         self._ball_foot_latched = latch
@@ -299,15 +484,11 @@ class Simulation:
     def _ball_foot_now(self) -> bool:
         """A foot geom touches the ball in the current MuJoCo state."""
         d = self.data
-        if self._ball_geom is None or not d.ncon:
+        if self._ball_geom is None or self._ball_body is None or not d.ncon:
             return False
-        ball = d.xpos[self._ball_body]
-        soles = d.site_xpos[self._sole_site_ids]
-        if float(np.min(np.sum((soles - ball) ** 2, axis=1))) > _BALL_NEAR_FOOT_M ** 2:
-            return False  # too far from both feet to touch either (a cheap test before the contact list)
-        g1, g2 = d.contact.geom1, d.contact.geom2
-        return bool(np.any(((g1 == self._ball_geom) & self._is_foot_geom[g2])
-                           | ((g2 == self._ball_geom) & self._is_foot_geom[g1])))
+        # too far from both feet to touch either: a cheap test before the contact list
+        return bool(_ball_touches_foot(d.xpos, d.site_xpos, self._ball_body, self._sole_site_ids,
+                                       _BALL_NEAR_FOOT_M ** 2, d.contact.geom, self._ball_geom, self._is_foot_geom))
 
     # -- sensors ------------------------------------------------------------------------------
     def _floor_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -338,24 +519,30 @@ class Simulation:
 
     def foot_contacts(self) -> dict[str, FootContact]:
         """Each foot's floor contact reduced to normal force and CoP in its ankle frame."""
-        d = self.data
-        geoms, pos, f_world = self._floor_contacts()
-        side_of = self._geom_side_code[geoms]
-        feet = side_of >= 0
-        side_of, pos, f_world = side_of[feet], pos[feet], f_world[feet]
-        bodies = self._foot_body_ids[side_of]
-        rot = d.xmat[bodies].reshape(-1, 3, 3)                          # ankle orientation per contact
-        f_n = np.einsum("kj,kj->k", f_world, rot[:, :, 2])              # along the sole normal
-        p = np.einsum("kj,kji->ki", pos - d.xpos[bodies], rot[:, :, :2])  # ankle-frame x, y
-        total = np.bincount(side_of, weights=f_n, minlength=2)
-        moment_x = np.bincount(side_of, weights=f_n * p[:, 0], minlength=2)
-        moment_y = np.bincount(side_of, weights=f_n * p[:, 1], minlength=2)
+        loads = self._foot_loads()
         out: dict[str, FootContact] = {}
         for code, s in enumerate(_SIDES):
-            f = float(total[code])
-            cop = np.array([moment_x[code] / f, moment_y[code] / f]) if f > 1e-9 else np.zeros(2)
+            f = float(loads[0, code])
+            cop = np.array([loads[1, code] / f, loads[2, code] / f]) if f > 1e-9 else np.zeros(2)
             out[s] = FootContact(max(f, 0.0), cop)
         return out
+
+    def foot_normal_force_n(self, side: Side) -> float:
+        """``foot_contacts()[side].normal_force_n`` alone [N]."""
+        return max(float(self._foot_loads()[0, _SIDES.index(side)]), 0.0)
+
+    def _foot_loads(self) -> np.ndarray:
+        """Per foot (columns left, right): Σ f_n, Σ f_n x, Σ f_n y of its floor contacts (3, 2), ankle frame.
+
+        One compiled pass over the contact list (:func:`_foot_loads`) with the arithmetic of
+        :meth:`_floor_contacts` followed by the per-foot reduction; the array is reused.
+        """
+        d = self.data
+        con = d.contact
+        loads = self._loads
+        _foot_loads(con.geom, con.efc_address, con.frame, con.pos, d.efc_force, self._floor, self._is_robot_geom,
+                    self._geom_side_code, self._foot_body_ids, d.xmat, d.xpos, loads)
+        return loads
 
     def fsr_forces(self) -> dict[str, np.ndarray]:
         """Ideal FSR readings per foot, shape (4,) [N] in FL, FR, RL, RR order, before clipping."""
@@ -371,16 +558,16 @@ class Simulation:
     def read_sensors(self) -> SensorReadings:
         """What the NAO would report now: encoders, FSRs (0..fsr_max_n), gyro, accelerometer, torso tilt."""
         d = self.data
-        fsr = self.fsr_forces()
+        fsr = np.empty((2, 4))
+        _fsr_readings(self._foot_loads(), self._fsr_quads, self.robot.fsr_max_n, True, fsr)
         rot = d.xmat[self._torso].reshape(3, 3)
         roll = np.arctan2(rot[2, 1], rot[2, 2])
         pitch = np.arctan2(-rot[2, 0], np.hypot(rot[2, 1], rot[2, 2]))
-        fmax = self.robot.fsr_max_n
         return SensorReadings(
             time_s=float(d.time),
-            joint_positions_rad=d.qpos[self._qadr].copy(),
-            fsr_left_n=np.clip(fsr["left"], 0.0, fmax),
-            fsr_right_n=np.clip(fsr["right"], 0.0, fmax),
+            joint_positions_rad=d.qpos[self._qadr],  # fancy indexing copies
+            fsr_left_n=fsr[0],
+            fsr_right_n=fsr[1],
             gyro_radps=d.sensordata[self._gyro_adr:self._gyro_adr + 3].copy(),
             accel_mps2=d.sensordata[self._acc_adr:self._acc_adr + 3].copy(),
             torso_roll_pitch_rad=np.array([roll, pitch]),
@@ -417,10 +604,24 @@ class Simulation:
             ball_foot_contact=ball_foot,
         )
 
+    def sole_position(self, side: Side) -> np.ndarray:
+        """The ground truth's ``sole_pos_m[side]`` alone (3,) [m], without building a :class:`GroundTruth`."""
+        return self.data.site_xpos[self._sole_site[side]].copy()
+
+    def com_position(self) -> np.ndarray:
+        """The ground truth's ``com_m`` alone (3,) [m]."""
+        return self.data.subtree_com[self._torso].copy()
+
+    def ball_foot_contact(self) -> bool:
+        """The ground truth's ``ball_foot_contact`` alone."""
+        return self._ball_foot_latched or self._ball_foot_now()
+
     def joint_power_w(self) -> float:
         """Σ |τ · q̇| over the servos now [W] (for the energy metric; cheaper than :meth:`truth`)."""
         d = self.data
-        return float(np.abs(d.actuator_force * d.qvel[self._dadr[self._act_joint]]).sum())
+        if 8 <= self.model.nu <= 128:
+            return float(_joint_power(d.actuator_force, d.qvel, self._act_dadr))
+        return float(np.abs(d.actuator_force * d.qvel[self._act_dadr]).sum())
 
     def ball_speed_mps(self) -> float:
         """Horizontal speed of the ball [m/s] (0 without a ball)."""
@@ -430,7 +631,8 @@ class Simulation:
 
     def torso_tilt_rad(self) -> float:
         """Angle between the torso's z axis and the vertical [rad]."""
-        return float(np.arccos(np.clip(self.data.xmat[self._torso, 8], -1.0, 1.0)))
+        z = float(self.data.xmat[self._torso, 8])
+        return float(np.arccos(min(max(z, -1.0), 1.0)))  # np.clip's result, NaN included, without its overhead
 
     def fell(self, max_tilt_rad: float = np.pi / 4, min_height_m: float = 0.20) -> bool:
         """DESIGN §5: torso tilt > 45° or torso height < 0.20 m."""
