@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ import pytest
 from omnikick.errors import OutOfReachError, ParameterError
 from omnikick.interface import SensorReadings
 from omnikick.kick import KickEngine, KickRequest, Phase, default_parameters
-from omnikick.kick.parameters import with_overrides
+from omnikick.kick.parameters import load_parameters, with_overrides
 from omnikick.kick.planner import BALL_RADIUS_M
 from omnikick.kinematics.transforms import rot_z
 from omnikick.trajectory.via_spline import ViaPointTrajectory
@@ -205,6 +206,16 @@ def test_forward_kick_stands_and_goes_straight_and_far(forward_kick: dict) -> No
     assert m["direction_error_deg"] <= 5.0
     assert m["ball_distance_m"] >= 2.0
     assert m["foot_speed_at_contact_mps"] > 0.5
+
+
+def test_the_balance_tuned_forward_kick_keeps_the_zmp_closer(forward_kick: dict) -> None:
+    """examples/balanced_forward_kick.toml (a `--objective balance` study) halves the ZMP error and still goes 2 m."""
+    path = Path(__file__).resolve().parents[1] / "examples" / "balanced_forward_kick.toml"
+    m = sim.run_kick(KickRequest(0.0), params=load_parameters(path)).metrics
+    assert m["fell"] is False and m["ground_strike"] is False
+    assert m["ball_distance_m"] >= 2.0 and m["direction_error_deg"] <= 5.0
+    assert m["zmp_error_max_m"] < 0.02
+    assert m["zmp_error_max_m"] < 0.6 * forward_kick["zmp_error_max_m"]
 
 
 @pytest.mark.parametrize("direction", [90.0, -90.0, -120.0, 165.0, 180.0])

@@ -6,7 +6,8 @@
 * ``episode_cost_ratio``: wall time of one ``run_kick`` episode (engine and
   simulator construction, planning, control, sensors, metrics) divided by the
   wall time of ``mujoco.mj_step`` alone on the same model for the same simulated
-  time with constant controls (the physics floor).
+  time with constant controls (the physics floor); the medians of 5 alternating
+  timings of each (``episode_cost_ratio_min``/``_max``: the range of the 5 pairs).
   ``plan_wall_s`` is the part of it spent building the engine and planning.
 * ``evals_per_s``: kick episodes per second with a process pool of
   ``os.cpu_count()`` workers running ``episodes`` episodes (default 2 × cores),
@@ -91,8 +92,12 @@ def plan_cost(direction_deg: float = _FORWARD_KICK_DEG) -> float:
     return time.perf_counter() - start
 
 
-def episode_cost() -> dict[str, float]:
-    """Wall time of one forward-kick episode, of bare ``mj_step`` for its simulated time, and their ratio."""
+def episode_cost(repeats: int = 5) -> dict[str, float]:
+    """Wall time of a forward-kick episode, of bare ``mj_step`` for its simulated time, and their ratio.
+
+    Each is timed ``repeats`` times, alternating (an episode, then the bare loop), and the
+    ratio is that of the medians: one pair of timings on a busy machine can be off by 2×.
+    """
     import mujoco
 
     from omnikick.kick.planner import KickRequest
@@ -106,22 +111,32 @@ def episode_cost() -> dict[str, float]:
         sims.append(sim)
         return sim
 
-    start = time.perf_counter()
-    run_kick(KickRequest(_FORWARD_KICK_DEG), sim_factory=factory)
-    episode_s = time.perf_counter() - start
-    sim = sims[-1]
-    simulated_s = sim.time_s
-    bare = Simulation(control_dt_s=sim.control_dt_s, ball_xy=sim.ball_xy)
-    bare.reset()
-    model, data = bare.model, bare.data  # reset() left the controls at the stand pose; they stay constant
-    steps = int(round(simulated_s / model.opt.timestep))
+    episodes: list[float] = []
+    physics: list[float] = []
+    simulated_s = 0.0
     step = mujoco.mj_step
-    start = time.perf_counter()
-    for _ in range(steps):
-        step(model, data)
-    physics_s = time.perf_counter() - start
+    for _ in range(max(1, repeats)):
+        start = time.perf_counter()
+        run_kick(KickRequest(_FORWARD_KICK_DEG), sim_factory=factory)
+        episodes.append(time.perf_counter() - start)
+        sim = sims[-1]
+        simulated_s = sim.time_s
+        bare = Simulation(control_dt_s=sim.control_dt_s, ball_xy=sim.ball_xy)
+        bare.reset()
+        model, data = bare.model, bare.data  # reset() left the controls at the stand pose; they stay constant
+        steps = int(round(simulated_s / model.opt.timestep))
+        start = time.perf_counter()
+        for _ in range(steps):
+            step(model, data)
+        physics.append(time.perf_counter() - start)
+        sims.clear()
+    episode_s, physics_s = statistics.median(episodes), statistics.median(physics)
+    ratios = [e / p for e, p in zip(episodes, physics, strict=True) if p > 0]
     return {"episode_wall_s": episode_s, "physics_wall_s": physics_s, "simulated_s": simulated_s,
-            "episode_cost_ratio": episode_s / physics_s if physics_s > 0 else float("inf")}
+            "episode_cost_ratio": episode_s / physics_s if physics_s > 0 else float("inf"),
+            "episode_cost_ratio_min": min(ratios, default=float("inf")),
+            "episode_cost_ratio_max": max(ratios, default=float("inf")),
+            "episode_cost_repeats": float(len(episodes))}
 
 
 def _warm_worker(_index: int) -> int:

@@ -164,7 +164,7 @@ class KickEngine:
         self._com_cmd_in_torso: np.ndarray
         self._set_command(self.stand_q.copy())
         self._out = self._cmd.copy()  # the command last sent: _cmd plus the ankle offsets and gyro damping
-        self._ankle = np.zeros(2)  # support ankle pitch and roll offsets of the ZMP control [rad]
+        self._ankle = (0.0, 0.0)  # support ankle pitch and roll offsets of the ZMP control [rad]
         self._ankles = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
                         for side in ("left", "right")}
         self.last: Telemetry | None = None
@@ -207,7 +207,7 @@ class KickEngine:
         self._torso = self.stand.torso_xyz.copy()
         self._set_command(self.stand_q.copy())
         self._out = self._cmd.copy()
-        self._ankle = np.zeros(2)
+        self._ankle = (0.0, 0.0)
         return plan
 
     def _current_plan(self) -> KickPlan:
@@ -420,7 +420,9 @@ class KickEngine:
             return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.IDLE.value, done=False)
         if self._tick * self.dt >= self.timeline.total_s:  # the kick is over: hold the stand pose
             self._tick += 1
-            self._out = self._limit(self._cmd, self._out)
+            out = self._cmd.copy()
+            tick.limit(out, self._out, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R)
+            self._out = out
             return JointCommand(self._out.copy(), np.ones_like(self._cmd), Phase.DONE.value, done=True)
         plan = self.plan
         sensors = self._guard(sensors)
@@ -485,16 +487,18 @@ class KickEngine:
         b = self.params.balance
         out = q.copy()
         pitch, roll = self._ankles[support]
-        out[pitch] += self._ankle[0]
-        out[roll] += self._ankle[1]
-        gyro = np.asarray(sensors.gyro_radps, dtype=float)
-        if (b.gyro_damping_pitch_s > 0.0 or b.gyro_damping_roll_s > 0.0) and np.all(np.isfinite(gyro[:2])):
-            c, s_ = math.cos(psi), math.sin(psi)
-            rate_x = c * gyro[0] - s_ * gyro[1]  # torso rates about G's x and y
-            rate_y = s_ * gyro[0] + c * gyro[1]
-            out[pitch] += b.gyro_damping_pitch_s * rate_y
-            out[roll] += b.gyro_damping_roll_s * rate_x
-        return self._limit(out, self._out)
+        d_pitch, d_roll = self._ankle
+        gyro = sensors.gyro_radps  # the sensor guard made it a (3,) array, NaN if unusable
+        if b.gyro_damping_pitch_s > 0.0 or b.gyro_damping_roll_s > 0.0:
+            gx, gy = float(gyro[0]), float(gyro[1])
+            if math.isfinite(gx) and math.isfinite(gy):
+                c, s_ = math.cos(psi), math.sin(psi)
+                d_pitch += b.gyro_damping_pitch_s * (s_ * gx + c * gy)  # torso rates about G's y and x
+                d_roll += b.gyro_damping_roll_s * (c * gx - s_ * gy)
+        out[pitch] += d_pitch
+        out[roll] += d_roll
+        tick.limit(out, self._out, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R)
+        return out
 
     def _ankle_zmp_control(self, phase: Phase, zmp_meas: np.ndarray | None, zmp_desired: np.ndarray) -> None:
         """Update the support ankle's pitch and roll offsets [rad] that steer the measured ZMP to the desired one.
@@ -509,11 +513,15 @@ class KickEngine:
         offsets only leak away.
         """
         gain = self.params.balance.ankle_zmp_gain
-        rate = -self._ankle / ANKLE_LEAK_S
+        a_pitch, a_roll = self._ankle
+        if gain <= 0.0 and a_pitch == 0.0 and a_roll == 0.0:
+            return
+        r_pitch, r_roll = -a_pitch / ANKLE_LEAK_S, -a_roll / ANKLE_LEAK_S
         if gain > 0.0 and phase.single_support and zmp_meas is not None:
-            error = zmp_meas - zmp_desired
-            rate = rate + gain * np.array([-error[0], error[1]])
-        self._ankle = np.clip(self._ankle + self.dt * rate, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD)
+            r_pitch -= gain * (float(zmp_meas[0]) - float(zmp_desired[0]))
+            r_roll += gain * (float(zmp_meas[1]) - float(zmp_desired[1]))
+        self._ankle = (_clip(a_pitch + self.dt * r_pitch, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD),
+                       _clip(a_roll + self.dt * r_roll, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD))
 
     def _make_control_constants(self, plan: KickPlan) -> tuple[object, ...]:
         """The arguments of :func:`omnikick.kick.control.control_tick` that stay fixed during a kick."""
