@@ -10,11 +10,19 @@ outputs. Per tick (DESIGN §2, §3):
 3. the preview controller (paper §3.2) advances the planned CoM on a reference
    corrected, at planning time, for the whole-body ZMP of the planned motion; the
    balance feedback (:meth:`KickEngine._feedback`, ``balance.zmp_feedback_gain``)
-   offsets it from the observer's CoM and the measured ZMP;
+   offsets it from the observer's CoM and the measured ZMP, and the optional
+   capture-point feedback (:meth:`KickEngine._dcm_feedback`) from the observer's
+   CoM and velocity;
 4. the CoM placement (``exact`` or ``two-link``, paper §4) finds the torso
    position, upright at the stand height, that puts the CoM there;
 5. analytic leg IK for the kick leg (which sets the shared HipYawPitch) and the
-   support leg (HipYawPitch fixed), then clamping to joint and speed limits.
+   support leg (HipYawPitch fixed), then clamping to joint and speed limits;
+6. the command sent adds to the support ankle the gyro damping
+   (:meth:`KickEngine._damped`) and the optional ankle ZMP control
+   (:meth:`KickEngine._ankle_zmp_control`), again within the limits.
+
+Steps 2–5 run as one compiled call (:mod:`omnikick.kick.control`) in the usual
+case, with the same arithmetic as the step-by-step methods.
 
 The support sole stays where it stood; G is the stand pose's ground frame.
 """
