@@ -179,7 +179,7 @@ def torso_yaw(foot_yaw_rad: float) -> float:
 def plan_score(plan: KickPlan) -> float:
     """Score of a candidate plan; lower is better.
 
-    Aiming error left by the yaw limit beyond 5° (weighted 10/rad), foot yaw (0.05/rad), the foot's travel
+    Aiming error left by the yaw limit beyond 5° (weighted 30/rad), foot yaw (0.05/rad), the foot's travel
     to the contact point (1/m), minus the free path (5/m), plus the sideways
     component of the kick towards the support leg (× 1; a swing across, in front of or behind
     the support foot is cramped; the foot on the side of the kick does better). A heel is the
@@ -192,7 +192,7 @@ def plan_score(plan: KickPlan) -> float:
     if plan.surface == "heel":
         outward = -outward
     across = max(0.0, -outward * math.sin(plan.direction_rad))
-    return (10.0 * max(0.0, aim - math.radians(5.0)) + 0.05 * abs(plan.foot_yaw_rad) + travel
+    return (30.0 * max(0.0, aim - math.radians(5.0)) + 0.05 * abs(plan.foot_yaw_rad) + travel
             - 5.0 * plan.free_path_m + 1.0 * across)
 
 
