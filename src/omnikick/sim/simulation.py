@@ -109,7 +109,7 @@ def bilinear_fsr_weights(quad_xy: np.ndarray, point_xy: np.ndarray) -> np.ndarra
     ``quad_xy`` are the FSR positions, shape (4, 2) [m], order FL, FR, RL, RR;
     ``point_xy`` shape (2,) [m]. Bilinear coordinates: u from rear (0) to front (1),
     v from right (0) to left (1); ``p(u, v)`` is inverted by Newton steps from the
-    centre (scalar arithmetic: this runs every control tick).
+    centre (the compiled :func:`_bilinear_into`, which the sensor readings use too).
     """
     quad = tuple(float(c) for c in np.asarray(quad_xy, dtype=float).ravel())
     return _bilinear_weights(quad, float(point_xy[0]), float(point_xy[1]))
@@ -117,22 +117,9 @@ def bilinear_fsr_weights(quad_xy: np.ndarray, point_xy: np.ndarray) -> np.ndarra
 
 def _bilinear_weights(quad: tuple[float, ...], px: float, py: float) -> np.ndarray:
     """:func:`bilinear_fsr_weights` with the quad as 8 floats (FL x, y, FR x, y, RL x, y, RR x, y)."""
-    flx, fly, frx, fry, rlx, rly, rrx, rry = quad
-    u = v = 0.5
-    for _ in range(_NEWTON_STEPS):
-        a, b, c, e = (1 - u) * (1 - v), (1 - u) * v, u * (1 - v), u * v  # RR, RL, FR, FL
-        rx = px - (a * rrx + b * rlx + c * frx + e * flx)
-        ry = py - (a * rry + b * rly + c * fry + e * fly)
-        if rx * rx + ry * ry < 1e-24:
-            break
-        dux, duy = (1 - v) * (frx - rrx) + v * (flx - rlx), (1 - v) * (fry - rry) + v * (fly - rly)
-        dvx, dvy = (1 - u) * (rlx - rrx) + u * (flx - frx), (1 - u) * (rly - rry) + u * (fly - fry)
-        det = dux * dvy - duy * dvx
-        u += (rx * dvy - ry * dvx) / det
-        v += (dux * ry - duy * rx) / det
-    u = min(max(u, 0.0), 1.0)
-    v = min(max(v, 0.0), 1.0)
-    return np.array([u * v, u * (1 - v), (1 - u) * v, (1 - u) * (1 - v)])
+    out = np.empty(4)
+    _bilinear_into(np.asarray(quad, dtype=float), px, py, 1.0, out)
+    return out
 
 
 @jit
@@ -235,7 +222,11 @@ def _foot_loads(geom: np.ndarray, efc_address: np.ndarray, frame: np.ndarray, po
 
 @jit
 def _bilinear_into(quad: np.ndarray, px: float, py: float, force: float, out: np.ndarray) -> None:
-    """``force`` × :func:`_bilinear_weights` (``quad`` the 8 floats as an array) into ``out`` (4,), same operations."""
+    """``force`` × the bilinear FSR weights of the point (``quad``: the 8 floats of :func:`_bilinear_weights`) into ``out`` (4,).
+
+    Newton steps on ``p(u, v)`` from the centre (see :func:`bilinear_fsr_weights`), then
+    (u, v) clamped to [0, 1]² as Python's ``min(max(u, 0.0), 1.0)`` does, NaN included.
+    """
     flx, fly, frx, fry, rlx, rly, rrx, rry = quad[0], quad[1], quad[2], quad[3], quad[4], quad[5], quad[6], quad[7]
     u = v = 0.5
     for _ in range(_NEWTON_STEPS):
@@ -249,7 +240,6 @@ def _bilinear_into(quad: np.ndarray, px: float, py: float, force: float, out: np
         det = dux * dvy - duy * dvx
         u += (rx * dvy - ry * dvx) / det
         v += (dux * ry - duy * rx) / det
-    # Python's min(max(u, 0.0), 1.0), NaN included
     if 0.0 > u:
         u = 0.0
     if 1.0 < u:
