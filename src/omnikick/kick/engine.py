@@ -47,6 +47,7 @@ from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
 from omnikick.kinematics import tick
 from omnikick.kinematics.com_ik import TwoLinkModel
 from omnikick.kinematics.forward import Kinematics, leg_angles
+from omnikick.kinematics.kernels import np_clip
 from omnikick.kinematics.leg_ik import LegIK
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
@@ -84,14 +85,6 @@ def _finite_reference(zref: np.ndarray) -> bool:
     return bool(zref.ndim == 2 and zref.shape[0] > 0 and zref.shape[1] == 2 and zref.dtype == np.float64
                 and np.isfinite(zref).all())
 
-
-def _clip(x: float, lo: float, hi: float) -> float:
-    """``np.clip`` of a float in plain Python (NaN propagates, ties return the bound), as ``kernels.np_clip``."""
-    if not (math.isnan(x) or x > lo):
-        x = lo
-    if not (math.isnan(x) or x < hi):
-        x = hi
-    return x
 
 
 def _smooth(s: float) -> float:
@@ -443,11 +436,10 @@ class KickEngine:
         zref = self._zref[k]
         zdesired = self._zdesired[k]
 
+        psi = float(self._psi[min(k, len(self._psi) - 1)])
         if self._fused and self._tick_fused(k, t, phase, kick_sole, kick_yaw, sensors):
             assert self.last is not None
-            self._ankle_zmp_control(phase, self.last.zmp_measured, zdesired)
-            self._out = self._damped(self._cmd, sensors, plan.support_side, float(self._psi[min(k, len(self._psi) - 1)]))
-            return JointCommand(self._out.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
+            return self._send(phase, self.last.zmp_measured, zdesired, sensors, plan.support_side, psi)
 
         # 2. observer
         com_meas, zmp_meas = self._measure(sensors, plan.support_side)
@@ -468,17 +460,21 @@ class KickEngine:
                       + self._dcm_feedback(planned_state, sensors_usable=com_meas is not None))
 
         # 4.–5. CoM placement and leg IK
-        psi = float(self._psi[min(k, len(self._psi) - 1)])
         q, self._torso, reachable = self._whole_body(plan, com_target, kick_sole, kick_yaw, self._cmd,
                                                      self._com_cmd_in_torso, psi)
         if tick.limit(q, self._cmd, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R):  # in place
             self._set_command(q)
         com_cmd = tick.com_in_ground(self._torso, psi, self._com_cmd_in_torso)
-        self._ankle_zmp_control(phase, zmp_meas, zdesired)
-        self._out = self._damped(self._cmd, sensors, plan.support_side, psi)
         self._tick += 1
         self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
+        return self._send(phase, zmp_meas, zdesired, sensors, plan.support_side, psi)
+
+    def _send(self, phase: Phase, zmp_meas: np.ndarray | None, zmp_desired: np.ndarray, sensors: SensorReadings,
+              support: Side, psi: float) -> JointCommand:
+        """Step 6 of the tick: the ankle ZMP control, the gyro damping, and the command sent."""
+        self._ankle_zmp_control(phase, zmp_meas, zmp_desired)
+        self._out = self._damped(self._cmd, sensors, support, psi)
         return JointCommand(self._out.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
 
     def _damped(self, q: np.ndarray, sensors: SensorReadings, support: Side, psi: float) -> np.ndarray:
@@ -528,8 +524,8 @@ class KickEngine:
         if gain > 0.0 and phase.single_support and zmp_meas is not None:
             r_pitch -= gain * (float(zmp_meas[0]) - float(zmp_desired[0]))
             r_roll += gain * (float(zmp_meas[1]) - float(zmp_desired[1]))
-        self._ankle = (_clip(a_pitch + self.dt * r_pitch, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD),
-                       _clip(a_roll + self.dt * r_roll, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD))
+        self._ankle = (np_clip(a_pitch + self.dt * r_pitch, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD),
+                       np_clip(a_roll + self.dt * r_roll, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD))
 
     def _make_control_constants(self, plan: KickPlan) -> tuple[object, ...]:
         """The arguments of :func:`omnikick.kick.control.control_tick` that stay fixed during a kick."""
@@ -627,8 +623,8 @@ class KickEngine:
             zx, zy = np.asarray(zmp_desired, dtype=float).tolist()
             rx, ry = rx + zmp_gain * (mx - zx) * b.zmp_feedback_x_fraction, ry + zmp_gain * (my - zy)
         dt = self.dt
-        self._delta = np.array([_clip(dx + dt * rx, -MAX_COMPENSATION_M, MAX_COMPENSATION_M),
-                                _clip(dy + dt * ry, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)])
+        self._delta = np.array([np_clip(dx + dt * rx, -MAX_COMPENSATION_M, MAX_COMPENSATION_M),
+                                np_clip(dy + dt * ry, -MAX_COMPENSATION_M, MAX_COMPENSATION_M)])
         return self._delta
 
     def _dcm_feedback(self, planned_state: np.ndarray, sensors_usable: bool) -> np.ndarray:
