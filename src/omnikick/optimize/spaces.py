@@ -130,6 +130,9 @@ _DURATION = _field("kick.duration_s", 0.12, 1.5)
 _PERCENT = _field("kick.percent", 0.1, 0.9)
 _VIA = (_field("kick.via_x", 0.05, 0.95), _field("kick.via_y", 0.05, 0.95), _field("kick.via_z", 0.05, 0.95))
 _VIA_SCALAR = Dimension("kick.via", 0.05, 0.95, ("kick.via_x", "kick.via_y", "kick.via_z"))
+_RETRACTION = _field("foot.retraction_m", 0.04, 0.18)
+_RETRACT_TIME = _field("phases.retract_s", 0.15, 0.8)
+_FOLLOW_THROUGH = _field("foot.follow_through_m", 0.0, 0.2)
 
 #: The spaces by name.
 SPACES: dict[str, ParameterSpace] = {
@@ -142,10 +145,7 @@ SPACES: dict[str, ParameterSpace] = {
                        (_DURATION, _PERCENT, *_VIA)),
         ParameterSpace("full", "run3 plus the paper's additional parameters: retraction point and its time, "
                        "end point, lift and strike heights, kick-limit margin, ZMP target offsets",
-                       (_DURATION, _PERCENT, *_VIA,
-                        _field("foot.retraction_m", 0.04, 0.18),
-                        _field("phases.retract_s", 0.15, 0.8),
-                        _field("foot.follow_through_m", 0.0, 0.2),
+                       (_DURATION, _PERCENT, *_VIA, _RETRACTION, _RETRACT_TIME, _FOLLOW_THROUGH,
                         _field("foot.lift_height_m", 0.02, 0.08),
                         _field("foot.strike_height_m", 0.0, 0.05),
                         _field("limits.margin_m", 0.0, 0.03),
@@ -153,11 +153,9 @@ SPACES: dict[str, ParameterSpace] = {
                         _field("balance.zmp_offset_y_m", -0.01, 0.025))),
         ParameterSpace("balance", "the forward kick's shape and timing with the balance controller's gains: "
                        "what the ZMP error in single support depends on",
-                       (_DURATION, _PERCENT, *_VIA,
-                        _field("foot.retraction_m", 0.04, 0.18),
-                        _field("foot.follow_through_m", 0.0, 0.2),
+                       (_DURATION, _PERCENT, *_VIA, _RETRACTION, _FOLLOW_THROUGH,
                         _field("phases.lift_s", 0.2, 0.8),
-                        _field("phases.retract_s", 0.15, 0.8),
+                        _RETRACT_TIME,
                         _field("phases.return_s", 0.2, 1.0),
                         _field("balance.zmp_feedback_gain", 0.0, 0.9),
                         _field("balance.zmp_feedback_x_fraction", 0.0, 1.0),
