@@ -60,7 +60,7 @@ def test_every_default_lies_inside_its_range() -> None:
 
 
 def test_section_attributes_are_the_section_names() -> None:
-    assert [f.name for f in fields(KickParameters)] == ["balance", "phases", "foot", "kick", "limits"]
+    assert [f.name for f in fields(KickParameters)] == ["balance", "phases", "foot", "kick", "limits", "recovery"]
 
 
 def test_save_then_load_round_trip_is_exact(tmp_path: Path) -> None:

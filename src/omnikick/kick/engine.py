@@ -21,6 +21,9 @@ outputs. Per tick (DESIGN §2, §3):
    (:meth:`KickEngine._damped`) and the optional ankle ZMP control
    (:meth:`KickEngine._ankle_zmp_control`), again within the limits.
 
+A push the support foot cannot hold gives the kick up: the kick foot steps to
+catch the robot (:mod:`omnikick.kick.recovery`, phase ``recover``).
+
 Steps 2–5 run as one compiled call (:mod:`omnikick.kick.control`) in the usual
 case, with the same arithmetic as the step-by-step methods.
 
@@ -39,7 +42,8 @@ from omnikick.balance.observer import ComKalmanFilter
 from omnikick.balance.preview import PreviewController, preview_gains
 from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand, SensorReadings
-from omnikick.kick.control import COMMANDED, POSTURE_CHANGED, REACHABLE, ZMP_MEASURED, control_tick
+from omnikick.kick import recovery
+from omnikick.kick.control import COM_MEASURED, COMMANDED, POSTURE_CHANGED, REACHABLE, ZMP_MEASURED, control_tick
 from omnikick.kick.dry_run import dry_run_loop
 from omnikick.kick.parameters import KickParameters, default_parameters
 from omnikick.kick.phases import Phase, PhaseTimeline
@@ -168,6 +172,9 @@ class KickEngine:
         self._ankle = (0.0, 0.0)  # support ankle pitch and roll offsets of the ZMP control [rad]
         self._ankles = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
                         for side in ("left", "right")}
+        self.recovery: recovery.RecoveryStep | None = None  # the step that gave the kick up, if any
+        self._seek_m, self._seek_done = 0.0, False  # how far the stepping foot went below the model's floor
+        self._push_watch = recovery.PushWatch(self.dt, math.sqrt(g / b.com_height_m))
         self.last: Telemetry | None = None
 
     # -- planning --------------------------------------------------------------
@@ -195,12 +202,7 @@ class KickEngine:
             and p.balance.dcm_feedback_x <= 0.0 and p.balance.dcm_feedback_y <= 0.0  # the kernel has no DCM term
         self._control_constants = self._make_control_constants(plan)
         self._control_params, self._control_iterations = self.params, self.com_iterations
-        same = np.all(np.abs(np.diff(self._zref, axis=0)) < 1e-12, axis=1)
-        run = np.zeros(len(self._zref) + 1, dtype=int)  # length of the constant run starting at k
-        run[-2:] = n_prev  # past the end the reference stays where it ends
-        for k in range(len(same) - 1, -1, -1):
-            run[k] = run[k + 1] + 1 if same[k] else 0
-        self._const = run[: len(self._zref)] >= n_prev
+        self._const = self._constant_runs(self._zref)
         self._tick = 0
         self._delta = np.zeros(2)
         self.preview.reset(self.stand_com_g[:2])
@@ -209,7 +211,20 @@ class KickEngine:
         self._set_command(self.stand_q.copy())
         self._out = self._cmd.copy()
         self._ankle = (0.0, 0.0)
+        self.recovery = None
+        self._seek_m, self._seek_done = 0.0, False
+        self._push_watch.reset()
         return plan
+
+    def _constant_runs(self, zref: np.ndarray) -> np.ndarray:
+        """Per tick, whether the reference stays constant over the whole preview from there, (n,) bool."""
+        n_prev = self.gains.n_preview
+        same = np.all(np.abs(np.diff(zref, axis=0)) < 1e-12, axis=1)
+        run = np.zeros(len(zref) + 1, dtype=int)  # length of the constant run starting at k
+        run[-2:] = n_prev  # past the end the reference stays where it ends
+        for k in range(len(same) - 1, -1, -1):
+            run[k] = run[k + 1] + 1 if same[k] else 0
+        return run[: len(zref)] >= n_prev
 
     def _current_plan(self) -> KickPlan:
         """The plan of the kick being started or run; an error before :meth:`start`."""
@@ -391,6 +406,12 @@ class KickEngine:
         if self.plan is None or self.timeline is None or self._spline is None:
             return Phase.IDLE, np.zeros(3), 0.0
         plan = self.plan
+        if self.recovery is not None:
+            r = self.recovery
+            s = _smooth((round(t / self.dt) - r.tick0) / r.land_ticks)
+            sole = r.start + s * (r.land - r.start)
+            sole[2] -= self._seek_m
+            return Phase.RECOVER, sole, (1.0 - s) * r.start_yaw
         phase, tau = self.timeline.at(t)
         d = self.timeline.durations_s
         yaw = plan.foot_yaw_rad
@@ -419,7 +440,9 @@ class KickEngine:
         """
         if self.plan is None or self.timeline is None:
             return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.IDLE.value, done=False)
-        if self._tick * self.dt >= self.timeline.total_s:  # the kick is over: hold the stand pose
+        over = self._tick * self.dt >= self.timeline.total_s if self.recovery is None \
+            else self._tick >= self.recovery.end_tick
+        if over:  # the kick is over: hold the last pose
             self._tick += 1
             out = self._cmd.copy()
             tick.limit(out, self._out, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R)
@@ -429,9 +452,17 @@ class KickEngine:
         sensors = self._guard(sensors)
         k = min(self._tick, len(self._zref) - 1)
         t = self._tick * self.dt
-        if self._tick < len(self._targets):  # computed by the dry run for this very t
+        if self.recovery is None and self._tick < len(self._targets):  # the dry run's, for this very t
             phase, kick_sole, kick_yaw = self._targets[self._tick]
         else:
+            phase, kick_sole, kick_yaw = self.kick_sole_target(t)
+        if self.recovery is None and phase.single_support:
+            direction = self._push_direction(plan, sensors, kick_sole)
+            if direction is not None:
+                self._start_recovery(plan, k, direction, kick_sole, kick_yaw)
+                phase, kick_sole, kick_yaw = self.kick_sole_target(t)
+        elif self.recovery is not None:
+            self._seek_floor(sensors, plan)
             phase, kick_sole, kick_yaw = self.kick_sole_target(t)
         zref = self._zref[k]
         zdesired = self._zdesired[k]
@@ -448,6 +479,7 @@ class KickEngine:
 
         # 3. preview controller (feedforward), then the balance feedback on its CoM target
         planned_state = self.preview.state  # the plan at the instant the observer estimates
+        self._push_watch.observe(com_meas, planned_state[0])
         if self._const[k]:
             self.preview.step_constant(zref)
         else:
@@ -503,6 +535,76 @@ class KickEngine:
         out[roll] += d_roll
         tick.limit(out, self._out, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R)
         return out
+
+    # -- stepping out of a push (omnikick.kick.recovery) ---------------------------------
+    def _push_direction(self, plan: KickPlan, sensors: SensorReadings,
+                        kick_sole: np.ndarray) -> recovery.StepDirection | None:
+        """Where a push sends the robot beyond the support foot's reach (:func:`recovery.push_direction`), or None."""
+        if self.params.recovery.step != "on":
+            return None
+        error = self._push_watch.capture_point_error(self.observer.kernel_state()[3][0], self.preview.kernel_state()[4][0])
+        if error is None:
+            return None
+        towards_kick = 1.0 if plan.kick_side == "left" else -1.0
+        behind = float(kick_sole[0]) <= float(plan.kick_start_m[0]) - recovery.BEHIND_M
+        if not recovery.beyond_capture(error, towards_kick, behind, self.params.recovery):
+            return None  # the usual tick: no need for the sole's tilt
+        return recovery.push_direction(error, self._support_tilt(sensors, plan.support_side), towards_kick, behind,
+                                       self.params.recovery)
+
+    def _support_tilt(self, sensors: SensorReadings, support: Side) -> tuple[float, float] | None:
+        """:func:`recovery.sole_tilt` of the support sole from the encoders and the inertial unit; None if unusable."""
+        q, tilt = self._measure_inputs(sensors)
+        if q is None or not (np.all(np.isfinite(q)) and np.all(np.isfinite(tilt))):
+            return None
+        tick.legs_fk(q, self._leg_idx, self._leg_offsets, self._leg_k, self._leg_k2, self._pos, self._rot)
+        return recovery.sole_tilt(self._rot[_SIDE_CODE[support], 5], float(tilt[0]), float(tilt[1]))
+
+    def _start_recovery(self, plan: KickPlan, k: int, direction: recovery.StepDirection, sole: np.ndarray,
+                        yaw: float) -> None:
+        """Give the kick up: the kick foot steps from ``sole`` to :func:`recovery.landing_spot`, then both feet hold.
+
+        The ZMP reference holds while the foot steps, then moves to the middle of the two
+        soles in :data:`recovery.SHIFT_S` and stays there; the plan's whole-body correction ends.
+        """
+        dt = self.dt
+        towards_kick = 1.0 if plan.kick_side == "left" else -1.0
+        start = np.asarray(sole, dtype=float).copy()
+        land = recovery.landing_spot(plan.kick_start_m, direction, towards_kick, self.params.recovery)
+        land_ticks = recovery.landing_ticks(start, land, dt)
+        end_tick = self._tick + land_ticks + int(round((recovery.SHIFT_S + recovery.HOLD_S) / dt))
+        n_total = max(len(self._zref), end_tick + self.gains.n_preview + 2)
+        if n_total > len(self._zref):
+            pad = n_total - len(self._zref)
+            self._zref = np.vstack([self._zref, np.repeat(self._zref[-1:], pad, axis=0)])
+            self._zdesired = np.vstack([self._zdesired, np.repeat(self._zdesired[-1:], pad, axis=0)])
+        if n_total > len(self._psi):
+            self._psi = np.concatenate([self._psi, np.repeat(self._psi[-1:], n_total - len(self._psi))])
+        now = self._zref[k].copy()
+        middle = 0.5 * (self.stand.sole_xyz[plan.support_side][:2] + land[:2])
+        s = np.array([_smooth(((j - k) * dt - land_ticks * dt) / recovery.SHIFT_S) for j in range(k, n_total)])
+        self._zref[k:] = self._zdesired[k:] = now + s[:, None] * (middle - now)
+        self._psi[k:] = self._psi[min(k, len(self._psi) - 1)]
+        self._const = self._constant_runs(self._zref)
+        self._zref_finite = _finite_reference(self._zref)
+        self.recovery = recovery.RecoveryStep(direction, self._tick, start, float(yaw), land, land_ticks, end_tick)
+
+    def _seek_floor(self, sensors: SensorReadings, plan: KickPlan) -> None:
+        """Once the stepping foot should be down, lower it further until its FSRs feel the floor.
+
+        A pushed robot is tilted, so the model's floor may lie above the real one; the foot
+        goes on down at :data:`recovery.SEEK_MPS` (at most :data:`recovery.SEEK_DEPTH_M`) while
+        its FSRs read less than :data:`recovery.CONTACT_N` in all, and stays where it met the floor.
+        """
+        r = self.recovery
+        if r is None or self._tick < r.tick0 + r.land_ticks or self._seek_done:
+            return
+        forces = np.asarray(sensors.fsr_left_n if plan.kick_side == "left" else sensors.fsr_right_n, dtype=float)
+        load = float(np.nansum(forces)) if forces.shape == (4,) else 0.0
+        if load >= recovery.CONTACT_N:
+            self._seek_done = True
+            return
+        self._seek_m = min(self._seek_m + recovery.SEEK_MPS * self.dt, recovery.SEEK_DEPTH_M)
 
     def _ankle_zmp_control(self, phase: Phase, zmp_meas: np.ndarray | None, zmp_desired: np.ndarray) -> None:
         """Update the support ankle's pitch and roll offsets [rad] that steer the measured ZMP to the desired one.
@@ -570,6 +672,7 @@ class KickEngine:
         torso, com_in_torso, com_cmd, zmp_model = np.empty(3), np.empty(3), np.empty(3), np.empty(2)
         q_meas, tilt = self._measure_inputs(sensors)
         measured = np.empty(4)
+        planned_com = self.preview.com_xy
         status = control_tick(
             self._cmd if q_meas is None else q_meas, q_meas is not None, tilt, self._forces, measured,
             obs_x, obs_p, pre_x, pre_u, feedforward,
@@ -587,6 +690,7 @@ class KickEngine:
             com_cmd = tick.com_in_ground(self._torso, psi, self._com_cmd_in_torso)
         self._tick += 1
         zmp_meas = measured[2:].copy() if status & ZMP_MEASURED else None
+        self._push_watch.observe(measured[:2] if status & COM_MEASURED else None, planned_com)
         self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, zmp_model, com_target,
                               self.observer.com_xy, com_cmd, kick_sole, bool(status & REACHABLE))
         return True

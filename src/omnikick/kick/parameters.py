@@ -306,7 +306,36 @@ class LimitParams(_Section):
     reach_margin_m: Annotated[float, Range(0.0, 0.05)]
 
 
-_SECTIONS: tuple[type[_Section], ...] = (BalanceParams, PhaseParams, FootParams, SplineParams, LimitParams)
+@dataclass(frozen=True)
+class RecoveryParams(_Section):
+    """Stepping out of a push (:mod:`omnikick.kick.recovery`).
+
+    Attributes:
+        step: ``"on"``: in single support, a push the support foot cannot hold gives the
+            kick up, and the kick foot steps to catch the robot; ``"off"``: never.
+        capture_back_m: Capture-point error behind the plan [m] ...
+        tilt_back_rad: ... together with the support sole rolled this far onto its heel
+            [rad], that makes the kick foot step back.
+        capture_out_m: Capture-point error towards the kick foot's side [m] ...
+        tilt_out_rad: ... together with the support sole rolled this far onto its inner
+            edge [rad], that makes the kick foot step out.
+        step_back_m: How far behind its rest spot the kick foot lands in a step back [m].
+        step_out_m: How far outside its rest spot it lands in a step out [m].
+
+    """
+
+    section: ClassVar[str] = "recovery"
+    step: Annotated[str, Choice(("on", "off"))]
+    capture_back_m: Annotated[float, Range(0.0, 0.2)]
+    tilt_back_rad: Annotated[float, Range(0.0, 0.5)]
+    capture_out_m: Annotated[float, Range(0.0, 0.2)]
+    tilt_out_rad: Annotated[float, Range(0.0, 0.5)]
+    step_back_m: Annotated[float, Range(0.0, 0.15)]
+    step_out_m: Annotated[float, Range(0.0, 0.1)]
+
+
+_SECTIONS: tuple[type[_Section], ...] = (BalanceParams, PhaseParams, FootParams, SplineParams, LimitParams,
+                                         RecoveryParams)
 
 
 @dataclass(frozen=True)
@@ -318,6 +347,7 @@ class KickParameters:
     foot: FootParams
     kick: SplineParams
     limits: LimitParams
+    recovery: RecoveryParams
 
     @property
     def via_fractions(self) -> np.ndarray:
@@ -398,6 +428,7 @@ def _build(data: Mapping[str, Any], source: str | None) -> KickParameters:
         foot=_section(FootParams, data.get("foot"), source),
         kick=_section(SplineParams, data.get("kick"), source),
         limits=_section(LimitParams, data.get("limits"), source),
+        recovery=_section(RecoveryParams, data.get("recovery"), source),
     )
 
 

@@ -26,6 +26,7 @@ class Phase(enum.Enum):
     PUT_DOWN = "put_down"  # kick foot back on the floor (single support ends)
     SHIFT_BACK = "shift_back"  # weight back onto both feet
     STAND = "stand"  # settle before the kick counts as done
+    RECOVER = "recover"  # the kick was given up: the kick foot steps to catch a push, then both feet hold
     DONE = "done"
 
     @property

@@ -162,6 +162,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         "foot_speed_at_contact_mps": contact_speed if contact_speed is not None else 0.0,
         "energy_j": energy,
         "ground_strike": bool(ground_strike),
+        "recovery_step": engine.recovery.direction if engine.recovery is not None else "none",
         "kick_foot": plan.kick_side,
         "surface": plan.surface,
         "ball_x_m": float(plan.ball_xy_m[0]),

@@ -56,7 +56,7 @@ from omnikick.sim.simulation import Simulation
 #: Resolution of the NAO's 12-bit magnetic rotary encoders [rad].
 NAO_ENCODER_RESOLUTION_RAD = 2.0 * math.pi / 4096
 _STREAM_MODEL, _STREAM_SENSOR_BIAS, _STREAM_SENSOR_NOISE, _STREAM_BALL = 1, 2, 3, 4
-_PHASE_NAMES = frozenset(p.value for p in Phase) - {Phase.IDLE.value, Phase.DONE.value}
+_PHASE_NAMES = frozenset(p.value for p in Phase) - {Phase.IDLE.value, Phase.DONE.value, Phase.RECOVER.value}
 
 
 def _check_non_negative(owner: str, name: str, value: float) -> None:

@@ -1,0 +1,173 @@
+"""Stepping out of a push: the kick is given up and the kick foot catches the robot.
+
+A push that puts the capture point beyond the support sole cannot be caught on
+that foot: the ankle can move the ZMP only to the sole's edge, and the foot then
+rolls onto it. The engine watches for exactly that, in single support, with two
+signals that the kick's own motion leaves small:
+
+- the **capture-point error** against the plan, ``ξ̂ − ξ_plan`` with ``ξ = c + ċ / ω``:
+  the observer's CoM error, plus the error of the measured CoM's velocity (finite
+  differences over :data:`WATCH_TICKS` ticks of forward kinematics of the encoders and
+  the inertial unit's tilt; the Kalman filter's own velocity lags a push by about
+  0.1 s);
+- the **tilt of the support sole** in the world, from the inertial unit's tilt and
+  the support leg's encoders: it stays within about 1° while the sole is flat, and
+  grows once the foot rolls onto an edge.
+
+When both pass their thresholds towards the back (the foot rolling onto its heel),
+or towards the kick foot's side (onto its inner edge), the kick is given up and the
+kick foot steps behind, or out to the side, of its rest spot
+(:func:`landing_spot`); the engine then shifts the weight onto both feet. Forward
+pushes are left to the ankle and the gyro damping (the kick's swing carries the foot
+forward anyway), and a backward step is taken only while the kick foot is behind its
+rest spot (by :data:`BEHIND_M`): from beside or in front of the support foot it could not
+get behind in time, and a robot rocking back after a forward push, which the ankle
+holds, would only be thrown.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from omnikick.kick.parameters import RecoveryParams
+
+WATCH_TICKS = 3  # the measured CoM's velocity is differenced over this many ticks
+LAND_S = (0.15, 0.35)  # shortest and longest time the kick foot takes to step down [s]
+STEP_SPEED_MPS = 1.0  # ... at this speed over its way to the landing spot [m/s]
+SHIFT_S = 0.5  # then the ZMP reference moves to the middle of the feet in this time [s]
+HOLD_S = 0.8  # and the robot holds on both feet this long before the kick counts as done [s]
+CONTACT_N = 10.0  # the stepping foot is down when its FSRs read this much in all [N]
+SEEK_MPS = 0.2  # until then it goes on down at this speed ... [m/s]
+BEHIND_M = 0.02  # a step back only while the kick foot is at least this far behind its rest spot [m]
+SEEK_DEPTH_M = 0.04  # ... to at most this far below the model's floor (the robot is tilted) [m]
+
+StepDirection = Literal["back", "out"]
+CaptureError = tuple[float, float] | np.ndarray  # fore-aft and sideways, G [m]
+
+
+@dataclass(frozen=True)
+class RecoveryStep:
+    """A step that catches a push: the kick foot goes from ``start`` to ``land`` (G, (3,)) [m].
+
+    It starts at tick ``tick0``, takes ``land_ticks`` ticks to reach the floor, and the
+    kick is over at ``end_tick``. ``direction`` is where the push sent the robot.
+    """
+
+    direction: StepDirection
+    tick0: int
+    start: np.ndarray
+    start_yaw: float
+    land: np.ndarray
+    land_ticks: int
+    end_tick: int
+
+
+class PushWatch:
+    """The capture-point error against the plan, with the measured CoM's velocity.
+
+    Args:
+        dt: control period [s].
+        omega: ``√(g / z_c)`` of the cart-table model [1/s].
+
+    """
+
+    def __init__(self, dt: float, omega: float) -> None:
+        self.dt = dt
+        self.omega = omega
+        self._errors: deque[tuple[float, float]] = deque(maxlen=WATCH_TICKS + 1)  # measured − planned CoM
+
+    def reset(self) -> None:
+        self._errors.clear()
+
+    def observe(self, com_measured_xy: np.ndarray | None, planned_com_xy: np.ndarray) -> None:
+        """Add one tick's measured CoM (None: no usable measurement) and the plan's CoM, G (2,) [m]."""
+        if com_measured_xy is None:
+            self._errors.clear()  # a gap: the differences would span it
+            return
+        ex = float(com_measured_xy[0]) - float(planned_com_xy[0])
+        ey = float(com_measured_xy[1]) - float(planned_com_xy[1])
+        if not (math.isfinite(ex) and math.isfinite(ey)):
+            self._errors.clear()
+            return
+        self._errors.append((ex, ey))
+
+    def capture_point_error(self, observer_com_xy: np.ndarray, planned_com_xy: np.ndarray) -> CaptureError | None:
+        """``ξ̂ − ξ_plan`` (2,) [m]: the observer's CoM error plus the measured velocity error over ω.
+
+        None until :data:`WATCH_TICKS` + 1 measurements in a row were observed.
+        """
+        if len(self._errors) <= WATCH_TICKS:
+            return None
+        (x0, y0), (x1, y1) = self._errors[0], self._errors[-1]
+        scale = 1.0 / (WATCH_TICKS * self.dt * self.omega)
+        return (float(observer_com_xy[0]) - float(planned_com_xy[0]) + (x1 - x0) * scale,
+                float(observer_com_xy[1]) - float(planned_com_xy[1]) + (y1 - y0) * scale)
+
+
+def sole_tilt(sole_in_torso_rot: np.ndarray, roll: float, pitch: float) -> tuple[float, float]:
+    """How far the support sole's x and y axes point up in the world, ``(toe_up, left_up)`` [-] (≈ rad).
+
+    ``sole_in_torso_rot`` (3, 3) is the sole's rotation in the torso frame (forward
+    kinematics of the leg); ``roll``, ``pitch`` [rad] the torso's tilt from the inertial
+    unit. The torso's yaw does not change these vertical components. Positive
+    ``toe_up``: the foot rolls back onto its heel; positive ``left_up``: onto its right edge.
+    """
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    world_z = np.array([-sp, cp * sr, cp * cr])  # the world's z axis seen in the torso frame
+    up = world_z @ np.asarray(sole_in_torso_rot)
+    return float(up[0]), float(up[1])
+
+
+def beyond_capture(capture_error: CaptureError, towards_kick: float, kick_foot_behind: bool,
+                   params: RecoveryParams) -> bool:
+    """Whether the capture-point half of :func:`push_direction` allows a step (only then is the tilt needed)."""
+    return bool((kick_foot_behind and -capture_error[0] > params.capture_back_m)
+                or towards_kick * capture_error[1] > params.capture_out_m)
+
+
+def push_direction(capture_error: CaptureError | None, tilt: tuple[float, float] | None, towards_kick: float,
+                   kick_foot_behind: bool, params: RecoveryParams) -> StepDirection | None:
+    """Where a push sends the robot beyond the support foot's reach, or None.
+
+    Args:
+        capture_error: :meth:`PushWatch.capture_point_error` (None: not known).
+        tilt: :func:`sole_tilt` of the support sole (None: not known).
+        towards_kick: +1 if the kick foot is the left one, −1 if the right one.
+        kick_foot_behind: the kick foot is behind its rest spot (by :data:`BEHIND_M`).
+        params: the thresholds (``recovery`` section).
+
+    """
+    if params.step != "on" or capture_error is None or tilt is None:
+        return None
+    toe_up, left_up = tilt
+    if kick_foot_behind and -capture_error[0] > params.capture_back_m and toe_up > params.tilt_back_rad:
+        return "back"
+    # the support foot rolls onto its inner edge: the left edge goes down under a right
+    # support foot (kick foot left), the right edge under a left one
+    if towards_kick * capture_error[1] > params.capture_out_m and -towards_kick * left_up > params.tilt_out_rad:
+        return "out"
+    return None
+
+
+def landing_spot(rest_m: np.ndarray, direction: StepDirection, towards_kick: float,
+                 params: RecoveryParams) -> np.ndarray:
+    """Where the kick foot lands, G (3,) [m]: ``step_back_m`` behind, or ``step_out_m`` outside, its rest spot."""
+    land = np.array([float(rest_m[0]), float(rest_m[1]), 0.0])
+    if direction == "back":
+        land[0] -= params.step_back_m
+    else:
+        land[1] += towards_kick * params.step_out_m
+    return land
+
+
+def landing_ticks(start_m: np.ndarray, land_m: np.ndarray, dt: float) -> int:
+    """Ticks the kick foot takes from ``start_m`` to ``land_m``: at :data:`STEP_SPEED_MPS`, within :data:`LAND_S`."""
+    way = float(np.linalg.norm(np.asarray(land_m) - np.asarray(start_m)))
+    seconds = min(max(way / STEP_SPEED_MPS, LAND_S[0]), LAND_S[1])
+    return max(1, int(round(seconds / dt)))

@@ -1,0 +1,108 @@
+"""Stepping out of a push (omnikick.kick.recovery; issue 5, item 3)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from omnikick.kick import recovery
+from omnikick.kick.parameters import default_parameters, with_overrides
+from omnikick.kick.planner import KickRequest
+from omnikick.sim.episode import run_kick
+from omnikick.sim.perturbations import Perturbations, Push, sim_factory
+
+DT = 0.01
+OMEGA = math.sqrt(9.81 / 0.265)
+
+
+@pytest.mark.parametrize(("roll", "pitch", "sole_rpy"), [
+    (0.0, 0.0, (0.0, 0.0, 0.0)),
+    (0.1, -0.2, (0.05, 0.3, 0.4)),
+    (-0.3, 0.15, (0.2, -0.1, -0.7)),
+])
+def test_sole_tilt_is_the_vertical_part_of_the_sole_axes_in_the_world(roll: float, pitch: float,
+                                                                        sole_rpy: tuple[float, float, float]) -> None:
+    """Against scipy's rotations: world = Rz(yaw) Ry(pitch) Rx(roll) · (sole in torso), any torso yaw."""
+    sole_in_torso = Rotation.from_euler("ZYX", sole_rpy[::-1]).as_matrix()
+    for yaw in (0.0, 1.2):
+        torso = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
+        sole = torso @ sole_in_torso
+        assert recovery.sole_tilt(sole_in_torso, roll, pitch) == pytest.approx((sole[2, 0], sole[2, 1]), abs=1e-12)
+
+
+def test_a_sole_rolled_onto_its_heel_reads_toe_up() -> None:
+    """A torso pitched back by θ over a flat-standing leg: the sole's toe points up by sin θ."""
+    theta = 0.05
+    toe_up, left_up = recovery.sole_tilt(np.eye(3), 0.0, -theta)
+    assert toe_up == pytest.approx(math.sin(theta)) and left_up == pytest.approx(0.0)
+    toe_up, left_up = recovery.sole_tilt(np.eye(3), theta, 0.0)  # rolled to the right: the left edge up
+    assert left_up == pytest.approx(math.sin(theta)) and toe_up == pytest.approx(0.0)
+
+
+def test_push_watch_adds_the_measured_velocity_error_over_omega() -> None:
+    watch = recovery.PushWatch(DT, OMEGA)
+    plan = np.array([0.01, -0.02])
+    velocity = np.array([-0.3, 0.1])  # the measured CoM runs away from the plan at this speed
+    for k in range(recovery.WATCH_TICKS + 1):
+        assert watch.capture_point_error(plan, plan) is None  # not enough ticks yet
+        watch.observe(plan + 0.002 + velocity * k * DT, plan)
+    observer = plan + np.array([-0.004, 0.003])
+    np.testing.assert_allclose(watch.capture_point_error(observer, plan), [-0.004, 0.003] + velocity / OMEGA)
+    watch.observe(None, plan)  # a tick without a usable measurement starts the differences afresh
+    assert watch.capture_point_error(observer, plan) is None
+
+
+def test_push_direction_needs_both_signals() -> None:
+    p = default_parameters().recovery
+    back_error = np.array([-(p.capture_back_m + 0.01), 0.0])
+    heel = (p.tilt_back_rad + 0.01, 0.0)
+    assert recovery.push_direction(back_error, heel, 1.0, True, p) == "back"
+    assert recovery.push_direction(back_error, (p.tilt_back_rad - 0.01, 0.0), 1.0, True, p) is None  # foot flat
+    assert recovery.push_direction(np.array([-(p.capture_back_m - 0.01), 0.0]), heel, 1.0, True, p) is None
+    assert recovery.push_direction(back_error, heel, 1.0, False, p) is None  # the kick foot is ahead
+    assert recovery.push_direction(None, heel, 1.0, True, p) is None
+    assert recovery.push_direction(back_error, None, 1.0, True, p) is None
+    off = with_overrides(default_parameters(), {"recovery.step": "off"}).recovery
+    assert recovery.push_direction(back_error, heel, 1.0, True, off) is None
+    # towards the kick foot: left of a right support foot, which rolls onto its left (inner) edge
+    out_error = np.array([0.0, p.capture_out_m + 0.01])
+    inner_edge = (0.0, -(p.tilt_out_rad + 0.01))  # the right edge up ... is negative left_up
+    assert recovery.push_direction(out_error, inner_edge, 1.0, True, p) == "out"
+    assert recovery.push_direction(out_error, (0.0, p.tilt_out_rad + 0.01), 1.0, True, p) is None
+    assert recovery.push_direction(-out_error, (0.0, p.tilt_out_rad + 0.01), -1.0, True, p) == "out"  # mirrored
+    assert recovery.push_direction(-out_error, inner_edge, 1.0, True, p) is None  # away from the kick foot
+
+
+def test_landing_spot_and_time() -> None:
+    p = default_parameters().recovery
+    rest = np.array([0.0, 0.05, 0.0])
+    np.testing.assert_allclose(recovery.landing_spot(rest, "back", 1.0, p), [-p.step_back_m, 0.05, 0.0])
+    np.testing.assert_allclose(recovery.landing_spot(rest, "out", -1.0, p), [0.0, 0.05 - p.step_out_m, 0.0])
+    near = recovery.landing_ticks(rest, rest + [0.01, 0.0, 0.0], DT)
+    assert near == round(recovery.LAND_S[0] / DT)  # never faster than the shortest step
+    assert recovery.landing_ticks(rest, rest + [1.0, 0.0, 0.0], DT) == round(recovery.LAND_S[1] / DT)
+    assert recovery.landing_ticks(rest, rest + [0.25, 0.0, 0.0], DT) == 25  # at STEP_SPEED_MPS
+
+
+def _pushed_kick(impulse: float, heading: float, step: str) -> dict[str, float | bool | str]:
+    params = with_overrides(default_parameters(), {"recovery.step": step})
+    push = Perturbations.none().with_push(Push(impulse, heading, "kick", 0.0, 0.05))
+    return run_kick(KickRequest(0.0), params, sim_factory=sim_factory(push)).metrics
+
+
+@pytest.mark.parametrize(("impulse", "heading", "direction"), [(2.1, 180.0, "back"), (1.6, 90.0, "out")])
+def test_a_step_catches_a_push_the_support_foot_cannot_hold(impulse: float, heading: float, direction: str) -> None:
+    """Pushed at the start of the kick phase: the kick is given up and the robot stays up; without the step it falls."""
+    stepped = _pushed_kick(impulse, heading, "on")
+    assert stepped["recovery_step"] == direction
+    assert not stepped["fell"]
+    assert _pushed_kick(impulse, heading, "off")["fell"]
+
+
+def test_a_push_the_ankle_holds_does_not_give_the_kick_up() -> None:
+    metrics = _pushed_kick(1.0, 180.0, "on")
+    assert metrics["recovery_step"] == "none" and not metrics["fell"]
+    assert metrics["ball_distance_m"] > 1.0
