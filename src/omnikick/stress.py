@@ -197,6 +197,7 @@ def summarize(records: Sequence[Record]) -> dict[str, Any]:
         "fall_rate": falls / len(kicks) if kicks else math.nan,
         "within_10deg_fraction": within / len(kicks) if kicks else math.nan,
         "ground_strikes": sum(bool(r.get("ground_strike")) for r in kicks),
+        "recovery_steps": sum(r.get("recovery_step", "none") != "none" for r in kicks),
         **_percentiles(errors, "direction_error", "deg", "max"),
         **_percentiles(_finite(kicks, "ball_distance_m"), "ball_distance", "m", "min"),
         **_percentiles(_finite(kicks, "zmp_error_max_m"), "zmp_error_max", "m", "max"),
