@@ -110,6 +110,40 @@ def test_planned_foot_never_goes_below_the_floor(engine: KickEngine, direction: 
     assert engine._spline.min_height_m() >= 0.0
 
 
+@pytest.mark.parametrize("direction", [0.0, 90.0, 180.0])
+def test_the_return_continues_the_kick_with_its_acceleration(engine: KickEngine, direction: float) -> None:
+    """The foot's path is C² at the end point: the return starts with the acceleration the kick ends with."""
+    plan = engine.start(KickRequest(direction))
+    assert engine.timeline is not None and engine._spline is not None
+    t_end, h = engine.timeline.end_of(Phase.KICK), 1e-4
+    p = np.array([engine.kick_sole_target(t_end + i * h)[1] for i in range(-2, 3)])
+    before = (p[0] - 2.0 * p[1] + p[2]) / h**2  # acceleration at t_end − h (the kick)
+    after = (p[2] - 2.0 * p[3] + p[4]) / h**2  # ... at t_end + h (the return)
+    a_end = engine._spline.acceleration(plan.duration_s)
+    assert np.linalg.norm(a_end) > 1.0  # the cubic ends decelerating hard: there is something to continue
+    np.testing.assert_allclose(before, a_end, rtol=0.02, atol=0.05)
+    np.testing.assert_allclose(after, a_end, rtol=0.02, atol=0.05)
+    np.testing.assert_allclose((p[3] - p[1]) / (2 * h), 0.0, atol=1e-3)  # at rest at the end point
+
+
+def test_the_return_path_is_the_quintic_of_its_boundary_conditions(engine: KickEngine) -> None:
+    """Against numpy's solve of the 6 boundary conditions per axis: p, v = 0, a = a_end at 0; p, 0, 0 at D."""
+    plan = engine.start(KickRequest(0.0))
+    assert engine.timeline is not None and engine._spline is not None
+    duration, t0 = engine.timeline.durations_s[4], engine.timeline.start_of(Phase.RETURN)
+    a_end = engine._spline.acceleration(plan.duration_s)
+    rows = []
+    for t in (0.0, duration):
+        rows += [[t**k for k in range(6)], [k * t ** (k - 1) if k else 0.0 for k in range(6)],
+                 [k * (k - 1) * t ** (k - 2) if k > 1 else 0.0 for k in range(6)]]
+    for axis in range(3):
+        rhs = [plan.end_m[axis], 0.0, a_end[axis], plan.lifted_m[axis], 0.0, 0.0]
+        coeffs = np.linalg.solve(np.array(rows), rhs)
+        for tau in np.linspace(0.0, duration, 7):
+            expected = sum(c * tau**k for k, c in enumerate(coeffs))
+            assert engine.kick_sole_target(t0 + tau)[1][axis] == pytest.approx(expected, abs=1e-9)
+
+
 def test_spline_of_the_plan_joins_retraction_and_end_points(engine: KickEngine) -> None:
     plan = engine.start(KickRequest(0.0))
     p = engine.params

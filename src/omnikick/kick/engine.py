@@ -91,6 +91,18 @@ def _finite_reference(zref: np.ndarray) -> bool:
 
 
 
+def _return_path(p0: np.ndarray, a0: np.ndarray, p1: np.ndarray, duration_s: float, tau: float) -> np.ndarray:
+    """The return from the end point ``p0`` to the lifted pose ``p1`` (3,) at ``tau`` [s] into it.
+
+    A quintic per axis from rest at ``p0`` with the acceleration ``a0`` the kick ends with
+    (the foot's path is C² at the end point) to rest at ``p1`` with zero acceleration.
+    """
+    s = min(1.0, max(0.0, tau / duration_s))
+    d = p1 - p0
+    h = duration_s * duration_s * a0
+    return p0 + s * s * (0.5 * h + s * ((10.0 * d - 1.5 * h) + s * ((-15.0 * d + 1.5 * h) + s * (6.0 * d - 0.5 * h))))
+
+
 def _smooth(s: float) -> float:
     """Quintic smoothstep on [0, 1]: zero velocity and acceleration at both ends."""
     s = min(1.0, max(0.0, s))
@@ -154,6 +166,7 @@ class KickEngine:
         self.plan: KickPlan | None = None
         self.timeline: PhaseTimeline | None = None
         self._spline: ViaPointTrajectory | None = None
+        self._end_acc = np.zeros(3)  # the kick foot's acceleration at the end point [m/s²]
         self._zref = np.zeros((0, 2))
         self._zdesired = np.zeros((0, 2))
         self._psi = np.zeros(1)
@@ -186,6 +199,7 @@ class KickEngine:
         self.timeline = PhaseTimeline.from_parameters(p, plan.duration_s)
         self._spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s,
                                                          p.kick.percent, p.via_fractions)
+        self._end_acc = self._spline.acceleration(plan.duration_s)  # where the return starts from
         n = int(math.ceil(self.timeline.total_s / self.dt)) + 1
         n_prev = self.gains.n_preview
         times = np.arange(n + n_prev) * self.dt
@@ -425,7 +439,7 @@ class KickEngine:
             return phase, self._spline.position(tau), yaw
         if phase is Phase.RETURN:
             s = _smooth(tau / d[4])
-            return phase, plan.end_m + s * (plan.lifted_m - plan.end_m), (1.0 - s) * yaw
+            return phase, _return_path(plan.end_m, self._end_acc, plan.lifted_m, d[4], tau), (1.0 - s) * yaw
         if phase is Phase.PUT_DOWN:
             s = _smooth(tau / d[5])
             return phase, plan.lifted_m + s * (plan.kick_start_m - plan.lifted_m), 0.0
