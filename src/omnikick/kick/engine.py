@@ -470,7 +470,7 @@ class KickEngine:
             phase, kick_sole, kick_yaw = self._targets[self._tick]
         else:
             phase, kick_sole, kick_yaw = self.kick_sole_target(t)
-        if self.recovery is None and phase.single_support:
+        if self.recovery is None and phase in recovery.STEP_PHASES:
             direction = self._push_direction(plan, sensors, kick_sole)
             if direction is not None:
                 self._start_recovery(plan, k, direction, kick_sole, kick_yaw)

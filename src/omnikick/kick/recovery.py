@@ -17,7 +17,8 @@ signals that the kick's own motion leaves small:
 When both pass their thresholds towards the back (the foot rolling onto its heel),
 or towards the kick foot's side (onto its inner edge), the kick is given up and the
 kick foot steps behind, or out to the side, of its rest spot
-(:func:`landing_spot`); the engine then shifts the weight onto both feet. Forward
+(:func:`landing_spot`); the engine then shifts the weight onto both feet. Steps are
+taken in the phases of :data:`STEP_PHASES`. Forward
 pushes are left to the ankle and the gyro damping (the kick's swing carries the foot
 forward anyway), and a backward step is taken only while the kick foot is behind its
 rest spot (by :data:`BEHIND_M`): from beside or in front of the support foot it could not
@@ -34,9 +35,15 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from omnikick.kick.phases import Phase
+
 if TYPE_CHECKING:
     from omnikick.kick.parameters import RecoveryParams
 
+#: The phases in which a push may give the kick up. Not ``return``: the kick foot swings
+#: back from the end point, turned and fast, and a step from there threw the robot in
+#: stress runs at twice the perturbations (2 of 200 kicks, with no push).
+STEP_PHASES = frozenset({Phase.LIFT, Phase.RETRACT, Phase.KICK, Phase.PUT_DOWN})
 WATCH_TICKS = 3  # the measured CoM's velocity is differenced over this many ticks
 LAND_S = (0.15, 0.35)  # shortest and longest time the kick foot takes to step down [s]
 STEP_SPEED_MPS = 1.0  # ... at this speed over its way to the landing spot [m/s]
