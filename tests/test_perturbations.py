@@ -223,3 +223,26 @@ def test_no_perturbation_is_the_plain_simulator() -> None:
 def test_negative_seed_is_a_parameter_error() -> None:
     with pytest.raises(ParameterError, match="seed"):
         PerturbedSimulation(seed=-1)
+
+
+def test_a_ball_placement_error_into_the_robot_is_halved_until_the_ball_is_clear() -> None:
+    """A ball drawn into the standing robot would be shot out by the contact solver: it is moved back out."""
+    from omnikick.sim.perturbations import _STREAM_BALL, _rng
+
+    planned = (0.16, 0.05)  # just ahead of the left toe, clear of it
+    p = dataclasses.replace(Perturbations.none(), ball_placement_std_m=0.04)
+    raw = {seed: 0.04 * _rng(seed, _STREAM_BALL).standard_normal(2) for seed in range(40)}
+    into = [s for s, off in raw.items() if off[0] < -0.03 and abs(off[1]) < 0.03]  # well into the toe
+    clear = [s for s, off in raw.items() if off[0] > 0.01]  # further ahead: nothing to touch
+    assert into and clear
+    for seed in into[:2] + clear[:2]:
+        sim = PerturbedSimulation(ball_xy=planned, seed=seed, perturbations=p)
+        sim.reset(bent_knee_stand())
+        assert not sim._ball_in_robot()
+        ratio = sim.ball_offset_m / raw[seed]
+        assert ratio[0] == pytest.approx(ratio[1])  # the same direction, shortened by halving
+        halvings = -math.log2(ratio[0])
+        assert halvings == pytest.approx(round(halvings)) and (halvings >= 1 if seed in into else halvings == 0)
+        assert sim.ball_xy == pytest.approx((planned[0] + sim.ball_offset_m[0], planned[1] + sim.ball_offset_m[1]))
+        assert np.linalg.norm(sim.truth().ball_pos_m[:2] - np.array(sim.ball_xy)) < 1e-9
+

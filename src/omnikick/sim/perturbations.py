@@ -56,6 +56,7 @@ from omnikick.sim.simulation import Simulation
 #: Resolution of the NAO's 12-bit magnetic rotary encoders [rad].
 NAO_ENCODER_RESOLUTION_RAD = 2.0 * math.pi / 4096
 _STREAM_MODEL, _STREAM_SENSOR_BIAS, _STREAM_SENSOR_NOISE, _STREAM_BALL = 1, 2, 3, 4
+BALL_CLEAR_TRIES = 8  # times a ball placement error that puts the ball into the robot is halved
 _PHASE_NAMES = frozenset(p.value for p in Phase) - {Phase.IDLE.value, Phase.DONE.value, Phase.RECOVER.value}
 
 
@@ -204,6 +205,7 @@ class PerturbedSimulation(Simulation):
             raise ParameterError(f"simulator seed must be an integer >= 0, got {seed!r}", field="seed")
         self.perturbations = p = perturbations if perturbations is not None else Perturbations()
         self.ball_offset_m = np.zeros(2)
+        self._ball_planned = ball_xy
         if ball_xy is not None:
             self.ball_offset_m = p.ball_placement_std_m * _rng(seed, _STREAM_BALL).standard_normal(2)
             ball_xy = (float(ball_xy[0] + self.ball_offset_m[0]), float(ball_xy[1] + self.ball_offset_m[1]))
@@ -222,6 +224,17 @@ class PerturbedSimulation(Simulation):
         self._apply_model_error(_rng(seed, _STREAM_MODEL))
         self._ready = True
         self.reset()
+
+    def _ball_in_robot(self) -> bool:
+        """The ball penetrates a geom of the robot (after :meth:`Simulation.reset`'s ``mj_forward``)."""
+        m, d = self.model, self.data
+        ball = self._ball_geom
+        for i in range(d.ncon):
+            c = d.contact[i]
+            other = c.geom2 if c.geom1 == ball else c.geom1 if c.geom2 == ball else -1
+            if other >= 0 and m.geom_bodyid[other] != 0 and c.dist < 0.0:  # body 0: the world (the floor)
+                return True
+        return False
 
     # -- model error ----------------------------------------------------------------------------
     def _apply_model_error(self, rng: np.random.Generator) -> None:
@@ -243,8 +256,20 @@ class PerturbedSimulation(Simulation):
 
     # -- episode ----------------------------------------------------------------------------------
     def reset(self, q_stand: np.ndarray | None = None) -> None:
-        """:meth:`Simulation.reset`, then restart the noise stream, the latency buffer and the push."""
+        """:meth:`Simulation.reset`, then restart the noise stream, the latency buffer and the push.
+
+        A ball placement error that would put the ball into the standing robot (MuJoCo
+        would then shoot it out) is halved until the ball is clear of it; ``ball_offset_m``
+        is the offset used.
+        """
         super().reset(q_stand)
+        for _ in range(BALL_CLEAR_TRIES):
+            if self._ball_planned is None or not self._ball_in_robot():
+                break
+            self.ball_offset_m = 0.5 * self.ball_offset_m
+            self.ball_xy = (float(self._ball_planned[0] + self.ball_offset_m[0]),
+                            float(self._ball_planned[1] + self.ball_offset_m[1]))
+            super().reset(q_stand)
         if not self._ready:
             return
         self._noise = _rng(self.seed, _STREAM_SENSOR_NOISE)
