@@ -131,11 +131,18 @@ def sole_tilt(sole_in_torso_rot: np.ndarray, roll: float, pitch: float) -> tuple
     return float(up[0]), float(up[1])
 
 
+def _back_capture(capture_error: CaptureError, kick_foot_behind: bool, params: RecoveryParams) -> bool:
+    return bool(kick_foot_behind and -capture_error[0] > params.capture_back_m)
+
+
+def _out_capture(capture_error: CaptureError, towards_kick: float, params: RecoveryParams) -> bool:
+    return bool(towards_kick * capture_error[1] > params.capture_out_m)
+
+
 def beyond_capture(capture_error: CaptureError, towards_kick: float, kick_foot_behind: bool,
                    params: RecoveryParams) -> bool:
     """Whether the capture-point half of :func:`push_direction` allows a step (only then is the tilt needed)."""
-    return bool((kick_foot_behind and -capture_error[0] > params.capture_back_m)
-                or towards_kick * capture_error[1] > params.capture_out_m)
+    return _back_capture(capture_error, kick_foot_behind, params) or _out_capture(capture_error, towards_kick, params)
 
 
 def push_direction(capture_error: CaptureError | None, tilt: tuple[float, float] | None, towards_kick: float,
@@ -153,11 +160,11 @@ def push_direction(capture_error: CaptureError | None, tilt: tuple[float, float]
     if params.step != "on" or capture_error is None or tilt is None:
         return None
     toe_up, left_up = tilt
-    if kick_foot_behind and -capture_error[0] > params.capture_back_m and toe_up > params.tilt_back_rad:
+    if _back_capture(capture_error, kick_foot_behind, params) and toe_up > params.tilt_back_rad:
         return "back"
     # the support foot rolls onto its inner edge: the left edge goes down under a right
     # support foot (kick foot left), the right edge under a left one
-    if towards_kick * capture_error[1] > params.capture_out_m and -towards_kick * left_up > params.tilt_out_rad:
+    if _out_capture(capture_error, towards_kick, params) and -towards_kick * left_up > params.tilt_out_rad:
         return "out"
     return None
 

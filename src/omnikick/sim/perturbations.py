@@ -264,8 +264,8 @@ class PerturbedSimulation(Simulation):
         """
         super().reset(q_stand)
         for _ in range(BALL_CLEAR_TRIES):
-            if self._ball_planned is None or not self._ball_in_robot():
-                break
+            if self._ball_planned is None or not np.any(self.ball_offset_m) or not self._ball_in_robot():
+                break  # no ball, no offset to shorten, or clear of the robot
             self.ball_offset_m = 0.5 * self.ball_offset_m
             self.ball_xy = (float(self._ball_planned[0] + self.ball_offset_m[0]),
                             float(self._ball_planned[1] + self.ball_offset_m[1]))
