@@ -57,6 +57,19 @@ def test_ball_out_of_reach_is_a_typed_error_saying_how_far(engine: KickEngine) -
     assert 2.5 < err.value.distance_m < 3.0
 
 
+def test_the_typed_errors_cross_a_process_boundary_whole(engine: KickEngine) -> None:
+    """A worker's error reaches the parent of a process pool with its message and its number."""
+    import pickle
+
+    with pytest.raises(OutOfReachError) as caught:
+        engine.planner.plan(KickRequest(0.0, ball_xy_m=(1.0, 0.0)))
+    back = pickle.loads(pickle.dumps(caught.value))
+    assert isinstance(back, OutOfReachError)
+    assert str(back) == str(caught.value) and back.distance_m == caught.value.distance_m > 0.5
+    field = pickle.loads(pickle.dumps(ParameterError("kick.percent = 2 is not valid", field="kick.percent")))
+    assert isinstance(field, ParameterError) and field.field == "kick.percent"
+
+
 def test_ball_touching_the_feet_is_refused(engine: KickEngine) -> None:
     with pytest.raises(OutOfReachError, match="too close to the feet"):
         engine.planner.plan(KickRequest(0.0, ball_xy_m=(0.12, 0.05)))
@@ -127,8 +140,12 @@ def test_the_return_continues_the_kick_with_its_acceleration(engine: KickEngine,
 
 
 def test_the_return_path_is_the_quintic_of_its_boundary_conditions(engine: KickEngine) -> None:
-    """Against numpy's solve of the 6 boundary conditions per axis: p, v = 0, a = a_end at 0; p, 0, 0 at D."""
+    """Against numpy's solve of the 6 boundary conditions per axis: p, v = 0, a = a_end at 0; p, 0, 0 at D.
+
+    That is the return when foot.return_blend_s is at least its duration (the defaults).
+    """
     plan = engine.start(KickRequest(0.0))
+    assert engine.params.foot.return_blend_s >= engine.timeline.durations_s[4]  # type: ignore[union-attr]
     assert engine.timeline is not None and engine._spline is not None
     duration, t0 = engine.timeline.durations_s[4], engine.timeline.start_of(Phase.RETURN)
     a_end = engine._spline.acceleration(plan.duration_s)
@@ -142,6 +159,43 @@ def test_the_return_path_is_the_quintic_of_its_boundary_conditions(engine: KickE
         for tau in np.linspace(0.0, duration, 7):
             expected = sum(c * tau**k for k, c in enumerate(coeffs))
             assert engine.kick_sole_target(t0 + tau)[1][axis] == pytest.approx(expected, abs=1e-9)
+
+
+def _rest_to_rest_quintic(p0: float, p1: float, duration: float, tau: float) -> float:
+    """The rest-to-rest quintic of one axis, by numpy's solve of its 6 boundary conditions: p0, v = 0, a = 0 at 0; p1, 0, 0 at ``duration``."""
+    rows = []
+    for t in (0.0, duration):
+        rows += [[t**k for k in range(6)], [k * t ** (k - 1) if k else 0.0 for k in range(6)],
+                 [k * (k - 1) * t ** (k - 2) if k > 1 else 0.0 for k in range(6)]]
+    coeffs = np.linalg.solve(np.array(rows), [p0, 0.0, 0.0, p1, 0.0, 0.0])
+    return float(sum(c * tau**k for k, c in enumerate(coeffs)))
+
+
+@pytest.mark.parametrize(("return_s", "blend_s"), [(0.35, 0.1), (0.9, 0.1), (0.9, 0.35)])
+def test_the_return_fades_the_kicks_deceleration_out_and_then_is_the_rest_to_rest_quintic(return_s: float,
+                                                                                         blend_s: float) -> None:
+    """After foot.return_blend_s the path is the rest-to-rest quintic; before, within 0.0173 |a_end| τ_b² of it.
+
+    That bound is the largest value of ½ τ² (1 − τ/τ_b)³ on [0, τ_b]; a long return does not carry
+    the kick's end deceleration over its whole duration (which threw the foot 17 cm behind the
+    lifted pose at return_s = 0.9).
+    """
+    engine = KickEngine(params=with_overrides(default_parameters(), {"phases.return_s": return_s,
+                                                                     "foot.return_blend_s": blend_s}))
+    plan = engine.start(KickRequest(0.0))
+    assert engine.timeline is not None and engine._spline is not None
+    duration, t0 = engine.timeline.durations_s[4], engine.timeline.start_of(Phase.RETURN)
+    a_end = engine._spline.acceleration(plan.duration_s)
+    bound = 0.0173 * np.abs(a_end) * blend_s**2
+    for tau in np.linspace(0.0, duration, 41):
+        got = engine.kick_sole_target(t0 + tau)[1]
+        for axis in range(3):
+            expected = _rest_to_rest_quintic(plan.end_m[axis], plan.lifted_m[axis], duration, tau)
+            if tau >= blend_s:
+                assert got[axis] == pytest.approx(expected, abs=1e-9)
+            else:
+                assert abs(got[axis] - expected) <= bound[axis] + 1e-12
+    assert np.linalg.norm(a_end) * blend_s**2 * 0.0173 < 0.05  # the fade moves the foot by < 5 cm
 
 
 def test_spline_of_the_plan_joins_retraction_and_end_points(engine: KickEngine) -> None:

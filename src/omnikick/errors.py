@@ -14,6 +14,10 @@ class ParameterError(OmnikickError, ValueError):
         super().__init__(message)
         self.field = field
 
+    def __reduce__(self) -> tuple[type[ParameterError], tuple[str, str | None]]:
+        """Pickled with its field, so that it crosses a process pool whole."""
+        return type(self), (str(self), self.field)
+
 
 class OutOfReachError(OmnikickError):
     """A requested ball position lies outside the kick limits.
@@ -24,6 +28,10 @@ class OutOfReachError(OmnikickError):
     def __init__(self, message: str, distance_m: float) -> None:
         super().__init__(message)
         self.distance_m = distance_m
+
+    def __reduce__(self) -> tuple[type[OutOfReachError], tuple[str, float]]:
+        """Pickled with its distance (the default would call ``__init__`` without it, and fail)."""
+        return type(self), (str(self), self.distance_m)
 
 
 class SimulationError(OmnikickError):

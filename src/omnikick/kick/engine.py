@@ -91,16 +91,25 @@ def _finite_reference(zref: np.ndarray) -> bool:
 
 
 
-def _return_path(p0: np.ndarray, a0: np.ndarray, p1: np.ndarray, duration_s: float, tau: float) -> np.ndarray:
+def _return_path(p0: np.ndarray, a0: np.ndarray, p1: np.ndarray, duration_s: float, blend_s: float,
+                 tau: float) -> np.ndarray:
     """The return from the end point ``p0`` to the lifted pose ``p1`` (3,) at ``tau`` [s] into it.
 
-    A quintic per axis from rest at ``p0`` with the acceleration ``a0`` the kick ends with
-    (the foot's path is C² at the end point) to rest at ``p1`` with zero acceleration.
+    A rest-to-rest quintic smoothstep from ``p0`` to ``p1``, plus a blend that starts with the
+    acceleration ``a0`` the kick ends with and fades out within ``blend_s`` (``foot.return_blend_s``;
+    the whole return, if shorter): ``½ a0 τ² (1 − τ/τ_b)³``, whose value, velocity and acceleration
+    vanish at ``τ_b``. The foot's path is C² at the end point, and the kick's deceleration, which can
+    be tens of m/s², moves the foot by at most ``0.0173 |a0| τ_b²`` off the rest-to-rest quintic.
+    With ``τ_b`` the whole return this is the quintic of the six boundary conditions (rest at
+    ``p0`` with ``a0``, rest at ``p1``); carried over a long return, ``a0`` would throw the foot
+    far behind ``p1``.
     """
     s = min(1.0, max(0.0, tau / duration_s))
-    d = p1 - p0
-    h = duration_s * duration_s * a0
-    return p0 + s * s * (0.5 * h + s * ((10.0 * d - 1.5 * h) + s * ((-15.0 * d + 1.5 * h) + s * (6.0 * d - 0.5 * h))))
+    blend_s = min(blend_s, duration_s)
+    out = p0 + _smooth(s) * (p1 - p0)
+    if 0.0 <= tau < blend_s:
+        out = out + (0.5 * tau * tau * (1.0 - tau / blend_s) ** 3) * a0
+    return out
 
 
 def _smooth(s: float) -> float:
@@ -439,7 +448,8 @@ class KickEngine:
             return phase, self._spline.position(tau), yaw
         if phase is Phase.RETURN:
             s = _smooth(tau / d[4])
-            return phase, _return_path(plan.end_m, self._end_acc, plan.lifted_m, d[4], tau), (1.0 - s) * yaw
+            return phase, _return_path(plan.end_m, self._end_acc, plan.lifted_m, d[4],
+                                       self.params.foot.return_blend_s, tau), (1.0 - s) * yaw
         if phase is Phase.PUT_DOWN:
             s = _smooth(tau / d[5])
             return phase, plan.lifted_m + s * (plan.kick_start_m - plan.lifted_m), 0.0

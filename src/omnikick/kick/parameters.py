@@ -236,6 +236,9 @@ class FootParams(_Section):
         heel_max_yaw_deg: Largest foot yaw of a heel kick [deg]; a strong heel swing with
             the foot turned further tips the robot when the ball is a little off its spot
             (measured), so the outer side takes those directions.
+        return_blend_s: Time within which the return fades out the deceleration the kick
+            ends with [s]; the path is C² at the end point either way. At least the return's
+            duration: the kick's end acceleration is carried over the whole return.
 
     """
 
@@ -252,6 +255,7 @@ class FootParams(_Section):
     heel_contact_fraction: Annotated[float, Range(0.3, 0.9)]
     heel_swing_deg: Annotated[float, Range(0.0, 40.0)]
     heel_max_yaw_deg: Annotated[float, Range(0.0, 45.0)]
+    return_blend_s: Annotated[float, Range(0.02, 5.0)]
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ _DEFAULT_TABLE1_TRIALS = 100
 #: The names of :data:`~omnikick.optimize.spaces.SPACES` and of the command-line objectives of
 #: :data:`~omnikick.optimize.objectives.OBJECTIVES`, repeated here so that building the parser imports
 #: neither module (they pull in the kick engine); a test checks that they agree.
-SPACE_NAMES: tuple[str, ...] = ("run1", "run2", "run3", "full", "balance")
+SPACE_NAMES: tuple[str, ...] = ("run1", "run2", "run3", "full", "balance", "balance-wide")
 OBJECTIVE_NAMES: tuple[str, ...] = ("distance", "accuracy", "fast", "efficient", "balance", "pareto")
 
 
@@ -44,7 +44,9 @@ def add_optimize_parsers(subparsers: Any) -> None:
         "Spaces: run1 = T, percent; run2 = T, percent, one via fraction for x, y, z; run3 = T, percent, "
         "vx, vy, vz (the paper's Table 1); full = run3 plus retraction point and time, follow-through, "
         "lift and strike heights, kick-limit margin and ZMP offsets; balance = run3 plus retraction, "
-        "follow-through, lift, retract and return times and the balance controller's gains.")
+        "follow-through, lift, retract and return times and the balance controller's gains; balance-wide = "
+        "balance plus the ZMP target offsets, shift and put-down times, lift and strike heights and the "
+        "reach margin.")
     optimize.add_argument("--space", type=_space, required=True, metavar="NAME",
                           help=f"parameter space: {', '.join(SPACE_NAMES)}")
     optimize.add_argument("--trials", type=int_at_least(1), required=True, metavar="N",

@@ -134,6 +134,19 @@ _RETRACTION = _field("foot.retraction_m", 0.04, 0.18)
 _RETRACT_TIME = _field("phases.retract_s", 0.15, 0.8)
 _FOLLOW_THROUGH = _field("foot.follow_through_m", 0.0, 0.2)
 
+#: The forward kick's shape and timing and the balance controller's gains (the ``balance`` space).
+_BALANCE = (_DURATION, _PERCENT, *_VIA, _RETRACTION, _FOLLOW_THROUGH,
+            _field("phases.lift_s", 0.2, 0.8),
+            _RETRACT_TIME,
+            _field("phases.return_s", 0.2, 1.0),
+            _field("balance.zmp_feedback_gain", 0.0, 0.9),
+            _field("balance.zmp_feedback_x_fraction", 0.0, 1.0),
+            _field("balance.multibody_compensation", 0.0, 1.0),
+            _field("balance.servo_bandwidth_radps", 0.0, 80.0),
+            _field("balance.ankle_zmp_gain", 0.0, 20.0),
+            _field("balance.gyro_damping_pitch_s", 0.0, 0.08),
+            _field("balance.gyro_damping_roll_s", 0.0, 0.08))
+
 #: The spaces by name.
 SPACES: dict[str, ParameterSpace] = {
     space.name: space
@@ -153,17 +166,17 @@ SPACES: dict[str, ParameterSpace] = {
                         _field("balance.zmp_offset_y_m", -0.01, 0.025))),
         ParameterSpace("balance", "the forward kick's shape and timing with the balance controller's gains: "
                        "what the ZMP error in single support depends on",
-                       (_DURATION, _PERCENT, *_VIA, _RETRACTION, _FOLLOW_THROUGH,
-                        _field("phases.lift_s", 0.2, 0.8),
-                        _RETRACT_TIME,
-                        _field("phases.return_s", 0.2, 1.0),
-                        _field("balance.zmp_feedback_gain", 0.0, 0.9),
-                        _field("balance.zmp_feedback_x_fraction", 0.0, 1.0),
-                        _field("balance.multibody_compensation", 0.0, 1.0),
-                        _field("balance.servo_bandwidth_radps", 0.0, 80.0),
-                        _field("balance.ankle_zmp_gain", 0.0, 20.0),
-                        _field("balance.gyro_damping_pitch_s", 0.0, 0.08),
-                        _field("balance.gyro_damping_roll_s", 0.0, 0.08))),
+                       _BALANCE),
+        ParameterSpace("balance-wide", "balance plus the ZMP target offsets, the shift and put-down times, "
+                       "the lift and strike heights and the reach margin of the kick limits",
+                       (*_BALANCE,
+                        _field("balance.zmp_offset_x_m", -0.01, 0.03),
+                        _field("balance.zmp_offset_y_m", -0.01, 0.025),
+                        _field("phases.shift_s", 0.4, 1.5),
+                        _field("phases.put_down_s", 0.2, 0.8),
+                        _field("foot.lift_height_m", 0.02, 0.08),
+                        _field("foot.strike_height_m", 0.0, 0.05),
+                        _field("limits.reach_margin_m", 0.0, 0.03))),
     )
 }
 
