@@ -296,6 +296,14 @@ def test_forward_kick_stands_and_goes_straight_and_far(forward_kick: dict) -> No
     assert m["foot_speed_at_contact_mps"] > 0.5
 
 
+def test_the_true_centre_of_pressure_error_is_measured_beside_the_fsr_one(forward_kick: dict) -> None:
+    """Same window and reference as the FSR ZMP error; the FSRs' 25 N range only makes them differ."""
+    m = forward_kick
+    assert math.isfinite(m["cop_error_max_m"]) and 0.0 < m["cop_error_rms_m"] <= m["cop_error_max_m"]
+    assert 0.5 * m["zmp_error_max_m"] <= m["cop_error_max_m"] <= 2.0 * m["zmp_error_max_m"]
+    assert 0.5 * m["zmp_error_rms_m"] <= m["cop_error_rms_m"] <= 2.0 * m["zmp_error_rms_m"]
+
+
 def test_the_balance_tuned_forward_kick_keeps_the_zmp_closer(forward_kick: dict) -> None:
     """examples/balanced_forward_kick.toml (a `--objective balance` study) halves the ZMP error and still goes 2 m."""
     path = Path(__file__).resolve().parents[1] / "examples" / "balanced_forward_kick.toml"

@@ -123,6 +123,8 @@ def test_penalties_and_robust_offsets() -> None:
     balance = get_objective("balance").score
     steady = {**clean, "zmp_error_max_m": 0.02}
     assert balance(steady) == (0.02,)
+    assert balance({**steady, "cop_error_max_m": 0.03}) == (0.03,)  # the true CoP went further than clipped FSRs show
+    assert balance({**steady, "cop_error_max_m": 0.01}) == (0.02,)
     assert balance({**steady, "ball_distance_m": 1.5})[0] == pytest.approx(0.02 + 0.05 * 0.5)  # short of 2 m
     assert balance({**steady, "fell": True})[0] > balance({**steady, "zmp_error_max_m": 0.2})[0]
     offsets = np.array([robust_ball_offset(7, k) for k in range(1, 200)])

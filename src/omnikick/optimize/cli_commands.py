@@ -60,7 +60,7 @@ def add_optimize_parsers(subparsers: Any) -> None:
                           help="distance (default): maximize the ball distance, falls and ground strikes "
                           "penalized; accuracy: minimize the direction error; fast: minimize the kick "
                           "duration; efficient: minimize the energy (fast and efficient kicks must move the "
-                          "ball >= 1 m); balance: minimize the largest ZMP error in single support (the ball must move "
+                          "ball >= 1 m); balance: minimize the largest ZMP error in single support, FSR or true centre of pressure (the ball must move "
                           ">= 2 m); pareto: Pareto front of distance against duration and energy (NSGA-II)")
     optimize.add_argument("--robust", type=int_at_least(1), default=1, metavar="K",
                           help="score each candidate by the mean of K episodes (ball moved by up to 1 cm, "

@@ -10,9 +10,13 @@ moved, minus :data:`FALL_PENALTY` or :data:`GROUND_STRIKE_PENALTY`.
 * ``fast``: minimize ``kick_duration_s`` [s]; ``efficient``: minimize ``energy_j`` [J].
   Both would be won by not kicking at all, so a ball that moves less than
   :data:`MIN_USEFUL_DISTANCE_M` is penalized as well.
-* ``balance``: minimize ``zmp_error_max_m`` [m] of a kick that still moves the ball
+* ``balance``: minimize the larger of ``zmp_error_max_m`` (FSR) and ``cop_error_max_m``
+  (the true centre of pressure) [m] of a kick that still moves the ball
   :data:`BALANCE_MIN_DISTANCE_M`; each metre short adds :data:`BALANCE_SHORT_PENALTY`
-  [m/m], a fall or ground strike adds :data:`BALANCE_FAIL_PENALTY_M`.
+  [m/m], a fall or ground strike adds :data:`BALANCE_FAIL_PENALTY_M`. The FSRs clip at
+  25 N, less than the robot's weight on two of them: with the ZMP held near an edge of
+  the support foot the FSR ZMP stops following it, and a study on the FSR figure alone
+  found kicks at 1.00 cm whose true error was 1.64 cm (measured).
 * ``pareto``: three values (maximize distance, minimize duration, minimize energy)
   for a multi-objective sampler; falls and ground strikes are reported as a
   constraint (feasible when ``<= 0``) besides the penalties.
@@ -135,7 +139,10 @@ def _efficient(metrics: Metrics) -> tuple[float, ...]:
 
 
 def _balance(metrics: Metrics) -> tuple[float, ...]:
-    zmp = _number(metrics, "zmp_error_max_m", BALANCE_FAIL_PENALTY_M)
+    # the larger of the FSR ZMP's and the true centre of pressure's error: an FSR clipped at its
+    # range (25 N) cannot show the ZMP going further towards it, which a study would exploit
+    zmp = max(_number(metrics, "zmp_error_max_m", BALANCE_FAIL_PENALTY_M),
+              _number(metrics, "cop_error_max_m", 0.0))
     short = max(0.0, BALANCE_MIN_DISTANCE_M - _number(metrics, "ball_distance_m", 0.0))
     fail = BALANCE_FAIL_PENALTY_M if failure_penalty(metrics) else 0.0
     return (zmp + BALANCE_SHORT_PENALTY * short + fail,)
@@ -163,7 +170,8 @@ OBJECTIVES: dict[str, Objective] = {
         Objective("efficient", ("minimize",), ("energy_j",), _efficient,
                   f"minimize the energy (ball must move >= {MIN_USEFUL_DISTANCE_M:g} m)"),
         Objective("balance", ("minimize",), ("zmp_error_max_m",), _balance,
-                  f"minimize the largest ZMP error in single support (ball must move >= {BALANCE_MIN_DISTANCE_M:g} m)"),
+                  f"minimize the largest ZMP error in single support, of the FSR ZMP or the true centre of pressure "
+                  f"(ball must move >= {BALANCE_MIN_DISTANCE_M:g} m)"),
         Objective("pareto", ("maximize", "minimize", "minimize"), ("ball_distance_m", "kick_duration_s", "energy_j"),
                   _pareto, "Pareto front of distance against kick duration and energy (NSGA-II)"),
     )

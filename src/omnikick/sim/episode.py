@@ -93,6 +93,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     contact_speed: float | None = None
     kick_end_s: float | None = None
     zmp_err: list[float] = []
+    cop_err: list[float] = []  # the same, with the true centre of pressure of the floor contacts
     com_err: list[float] = []
     # the loop reads only a few ground-truth fields per tick: a simulator whose truth() is the stock one
     # gives them without building a whole GroundTruth (the same values)
@@ -102,6 +103,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     command_done = False
     while not command_done:
         sensors = sim.read_sensors()
+        cop_now = sim.centre_of_pressure()  # the true CoP at the instant the FSRs were read
         command = engine.step(sensors)
         sim.apply(command)
         sim.step()
@@ -123,6 +125,8 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
             kick_load = float(np.asarray(sensors.fsr_left_n if kick == "left" else sensors.fsr_right_n).sum())
             if tel.phase.single_support and tel.zmp_measured is not None and kick_load < SINGLE_SUPPORT_N:
                 zmp_err.append(_norm(tel.zmp_measured - tel.zmp_ref))
+                if cop_now is not None:
+                    cop_err.append(_norm(cop_now[:2] - tel.zmp_ref))
             com = sim.com_position() if truth is None else truth.com_m
             com_err.append(_norm(com[:2] - tel.com_target))
             if kick_end_s is None and tel.phase in (Phase.SHIFT_BACK, Phase.STAND, Phase.DONE):
@@ -157,6 +161,8 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         "fell": bool(fell),
         "zmp_error_max_m": max(zmp_err) if zmp_err else float("nan"),
         "zmp_error_rms_m": float(np.sqrt(np.mean(np.square(zmp_err)))) if zmp_err else float("nan"),
+        "cop_error_max_m": max(cop_err) if cop_err else float("nan"),
+        "cop_error_rms_m": float(np.sqrt(np.mean(np.square(cop_err)))) if cop_err else float("nan"),
         "com_error_max_m": max(com_err) if com_err else float("nan"),
         "kick_duration_s": kick_end_s if kick_end_s is not None else float("nan"),
         "foot_speed_at_contact_mps": contact_speed if contact_speed is not None else 0.0,

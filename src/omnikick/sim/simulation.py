@@ -507,6 +507,22 @@ class Simulation:
         self._contacts_at = float(d.time)
         return self._contacts
 
+    def _centre_of_pressure_and_load(self) -> tuple[np.ndarray | None, float]:
+        """The floor contacts' centre of pressure (3,) in G (None without load) and their total normal force [N]."""
+        _, pos, f_world = self._floor_contacts()
+        fz_sum = float(f_world[:, 2].sum())
+        cop = np.array([*(f_world[:, 2] @ pos[:, :2]) / fz_sum, 0.0]) if fz_sum > 1e-9 else None
+        return cop, fz_sum
+
+    def centre_of_pressure(self) -> np.ndarray | None:
+        """Ground truth: the centre of pressure (3,) [m] of all robot–floor contacts, None without load.
+
+        ``truth().cop_m`` without the rest of the ground truth. Unlike the FSR ZMP it is
+        not limited by the sensors' range: 25 N per FSR is less than the NAO's weight on
+        two of them, which it is when the ZMP sits near an edge of the support foot.
+        """
+        return self._centre_of_pressure_and_load()[0]
+
     def foot_contacts(self) -> dict[str, FootContact]:
         """Each foot's floor contact reduced to normal force and CoP in its ankle frame."""
         loads = self._foot_loads()
@@ -567,9 +583,7 @@ class Simulation:
     def truth(self) -> GroundTruth:
         """Ground truth for metrics and tests (never given to the controller)."""
         d = self.data
-        _, pos, f_world = self._floor_contacts()
-        fz_sum = float(f_world[:, 2].sum())
-        cop = np.array([*(f_world[:, 2] @ pos[:, :2]) / fz_sum, 0.0]) if fz_sum > 1e-9 else None
+        cop, fz_sum = self._centre_of_pressure_and_load()
         ball_foot = self._ball_foot_latched or self._ball_foot_now()
         torque = np.zeros(len(JOINT_NAMES))
         torque[self._act_joint] = d.actuator_force
