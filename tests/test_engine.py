@@ -305,13 +305,17 @@ def test_the_true_centre_of_pressure_error_is_measured_beside_the_fsr_one(forwar
 
 
 def test_the_balance_tuned_forward_kick_keeps_the_zmp_closer(forward_kick: dict) -> None:
-    """examples/balanced_forward_kick.toml (a `--objective balance` study) halves the ZMP error and still goes 2 m."""
+    """examples/balanced_forward_kick.toml (a `--objective balance` study) goes 2 m with a ZMP error near 1 cm.
+
+    Both the FSR figure and the true centre of pressure's: the study scored the larger of the two.
+    """
     path = Path(__file__).resolve().parents[1] / "examples" / "balanced_forward_kick.toml"
     m = sim.run_kick(KickRequest(0.0), params=load_parameters(path)).metrics
     assert m["fell"] is False and m["ground_strike"] is False
     assert m["ball_distance_m"] >= 2.0 and m["direction_error_deg"] <= 5.0
-    assert m["zmp_error_max_m"] < 0.02
-    assert m["zmp_error_max_m"] < 0.6 * forward_kick["zmp_error_max_m"]
+    assert m["zmp_error_max_m"] < 0.015 and m["cop_error_max_m"] < 0.015
+    assert m["zmp_error_max_m"] < 0.5 * forward_kick["zmp_error_max_m"]
+    assert m["cop_error_max_m"] < 0.5 * forward_kick["cop_error_max_m"]
 
 
 @pytest.mark.parametrize("direction", [90.0, -90.0, -120.0, 165.0, 180.0])

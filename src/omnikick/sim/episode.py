@@ -103,7 +103,9 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     command_done = False
     while not command_done:
         sensors = sim.read_sensors()
-        cop_now = sim.centre_of_pressure()  # the true CoP at the instant the FSRs were read
+        # the true CoP at the instant the sensors were read, where the kick foot truly bears nothing
+        # (a perturbed simulator's FSRs may be late: the foot may already be down)
+        cop_now = sim.centre_of_pressure() if sim.foot_normal_force_n(kick) < SINGLE_SUPPORT_N else None
         command = engine.step(sensors)
         sim.apply(command)
         sim.step()
