@@ -49,6 +49,28 @@ def test_fsr_centre_of_pressure_lies_between_the_feet_and_matches_the_contacts(s
     assert np.linalg.norm(truth.cop_m[:2] - truth.com_m[:2]) < 0.003
 
 
+def test_centre_of_pressure_against_mujocos_contact_forces(standing):
+    """The compiled sum of :meth:`Simulation.centre_of_pressure` against mujoco.mj_contactForce, contact by contact."""
+    import mujoco
+
+    m, d = standing.model, standing.data
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    fz, moment = 0.0, np.zeros(2)
+    f6 = np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if floor not in (c.geom1, c.geom2):
+            continue
+        mujoco.mj_contactForce(m, d, i, f6)
+        world = c.frame.reshape(3, 3).T @ f6[:3] * (1.0 if c.geom1 == floor else -1.0)  # the floor's push
+        fz += world[2]
+        moment += world[2] * c.pos[:2]
+    cop = standing.centre_of_pressure()
+    assert cop is not None and fz > 40.0
+    np.testing.assert_allclose(cop[:2], moment / fz, atol=1e-9)
+    np.testing.assert_allclose(standing.truth().cop_m, cop)
+
+
 def test_fsr_shift_follows_the_centre_of_pressure(standing):
     """Leaning forward (ankle pitch < 0 tilts the shins forward) loads the front sensors more."""
     from omnikick.interface import JointCommand

@@ -237,8 +237,9 @@ class FootParams(_Section):
             the foot turned further tips the robot when the ball is a little off its spot
             (measured), so the outer side takes those directions.
         return_blend_s: Time within which the return fades out the deceleration the kick
-            ends with [s]; the path is C² at the end point either way. At least the return's
-            duration: the kick's end acceleration is carried over the whole return.
+            ends with [s]; the path is C² at the end point either way. A value of at least
+            the return's duration carries it over the whole return (the default); over a
+            long return that throws the foot far behind the lifted pose.
 
     """
 

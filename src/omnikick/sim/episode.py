@@ -103,16 +103,19 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     command_done = False
     while not command_done:
         sensors = sim.read_sensors()
-        # the true CoP at the instant the sensors were read, where the kick foot truly bears nothing
-        # (a perturbed simulator's FSRs may be late: the foot may already be down)
-        cop_now = sim.centre_of_pressure() if sim.foot_normal_force_n(kick) < SINGLE_SUPPORT_N else None
         command = engine.step(sensors)
+        tel = engine.last
+        kick_load = float(np.asarray(sensors.fsr_left_n if kick == "left" else sensors.fsr_right_n).sum())
+        single = (tel is not None and not command.done and tel.phase.single_support and tel.zmp_measured is not None
+                  and kick_load < SINGLE_SUPPORT_N)  # a tick of the ZMP errors' window
+        # in it, the true CoP at the instant the sensors were read (the simulator has not moved since),
+        # where the kick foot truly bears nothing (a perturbed simulator's FSRs may be late)
+        cop_now = sim.centre_of_pressure() if single and sim.foot_normal_force_n(kick) < SINGLE_SUPPORT_N else None
         sim.apply(command)
         sim.step()
         truth = None if light else sim.truth()
         if on_tick is not None:
             on_tick(sim)
-        tel = engine.last
         fell = fell or sim.fell()
         energy += sim.joint_power_w() * dt
         sole = sim.sole_position(kick) if truth is None else truth.sole_pos_m[kick]
@@ -124,8 +127,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         if tel is not None and not command_done:
             if tel.phase in (Phase.RETRACT, Phase.KICK, Phase.RETURN) and _foot_on_floor(sim, kick):
                 ground_strike = True
-            kick_load = float(np.asarray(sensors.fsr_left_n if kick == "left" else sensors.fsr_right_n).sum())
-            if tel.phase.single_support and tel.zmp_measured is not None and kick_load < SINGLE_SUPPORT_N:
+            if single:
                 zmp_err.append(_norm(tel.zmp_measured - tel.zmp_ref))
                 if cop_now is not None:
                     cop_err.append(_norm(cop_now[:2] - tel.zmp_ref))

@@ -221,6 +221,32 @@ def _foot_loads(geom: np.ndarray, efc_address: np.ndarray, frame: np.ndarray, po
 
 
 @jit
+def _floor_pressure(geom: np.ndarray, efc_address: np.ndarray, frame: np.ndarray, pos: np.ndarray,
+                    efc_force: np.ndarray, floor: int, is_robot_geom: np.ndarray, out: np.ndarray) -> None:
+    """All robot–floor contacts' Σ f_z [N], Σ f_z · x and Σ f_z · y [N m] in the world frame into ``out`` (3,).
+
+    The arithmetic of :meth:`Simulation._floor_contacts` (the floor's force on the robot, in the world
+    frame) in one compiled pass, without the per-contact arrays.
+    """
+    out[:] = 0.0
+    for k in range(geom.shape[0]):
+        g1, g2 = geom[k, 0], geom[k, 1]
+        floor1 = g1 == floor
+        other = g2 if floor1 else g1
+        adr = efc_address[k]
+        if not ((floor1 or g2 == floor) and is_robot_geom[other] and adr >= 0):
+            continue
+        sign = 1.0 if floor1 else -1.0
+        fz = 0.0
+        for i in range(3):
+            fz += frame[k, 3 * i + 2] * efc_force[adr + i]
+        fz *= sign
+        out[0] += fz
+        out[1] += fz * pos[k, 0]
+        out[2] += fz * pos[k, 1]
+
+
+@jit
 def _bilinear_into(quad: np.ndarray, px: float, py: float, force: float, out: np.ndarray) -> None:
     """``force`` × the bilinear FSR weights of the point (``quad``: the 8 floats of :func:`_bilinear_weights`) into ``out`` (4,).
 
@@ -332,6 +358,7 @@ class Simulation:
         self._max_step = self._act_speed * physics_dt_s
         self._substep_setpoints = np.zeros((self.substeps, self.model.nu))
         self._loads = np.zeros((3, 2))
+        self._pressure = np.zeros(3)  # work array of _floor_pressure
         self.reset()
 
     # -- construction -------------------------------------------------------------------------
@@ -509,9 +536,13 @@ class Simulation:
 
     def _centre_of_pressure_and_load(self) -> tuple[np.ndarray | None, float]:
         """The floor contacts' centre of pressure (3,) in G (None without load) and their total normal force [N]."""
-        _, pos, f_world = self._floor_contacts()
-        fz_sum = float(f_world[:, 2].sum())
-        cop = np.array([*(f_world[:, 2] @ pos[:, :2]) / fz_sum, 0.0]) if fz_sum > 1e-9 else None
+        d = self.data
+        con = d.contact
+        sums = self._pressure
+        _floor_pressure(con.geom, con.efc_address, con.frame, con.pos, d.efc_force, self._floor, self._is_robot_geom,
+                        sums)
+        fz_sum = float(sums[0])
+        cop = np.array([sums[1] / fz_sum, sums[2] / fz_sum, 0.0]) if fz_sum > 1e-9 else None
         return cop, fz_sum
 
     def centre_of_pressure(self) -> np.ndarray | None:
