@@ -63,8 +63,6 @@ _HYP_R = JOINT_INDEX["RHipYawPitch"]
 _SIDE_CODE = {"left": tick.LEFT, "right": tick.RIGHT}
 MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction and of the feedback offset [m]
 FEEDBACK_COM_GAIN = 1.2  # k_c / ω of the balance feedback (stability needs k_c > ω)
-FEEDBACK_LEAK_S = 0.3  # time constant with which the feedback offset decays [s]
-ANKLE_LEAK_S = 0.5  # time constant with which the ankle ZMP control's offsets decay [s]
 MAX_ANKLE_OFFSET_RAD = 0.08  # bound of those offsets [rad]
 
 
@@ -638,7 +636,7 @@ class KickEngine:
         ZMP by about k Δq / (m g) (k the servo stiffness), some 2.6 cm per degree on the NAO.
         A ZMP ahead of the desired one (too much pressure on the toes) turns the ankle
         pitch command back, one outside of it turns the roll command in:
-        ``Δq̇ = ∓ balance.ankle_zmp_gain · (p − p_des) − Δq / ANKLE_LEAK_S``, bounded by
+        ``Δq̇ = ∓ balance.ankle_zmp_gain · (p − p_des) − Δq / balance.ankle_leak_s``, bounded by
         ``MAX_ANKLE_OFFSET_RAD``. Outside single support, or without an FSR ZMP, the
         offsets only leak away.
         """
@@ -646,7 +644,8 @@ class KickEngine:
         a_pitch, a_roll = self._ankle
         if gain <= 0.0 and a_pitch == 0.0 and a_roll == 0.0:
             return
-        r_pitch, r_roll = -a_pitch / ANKLE_LEAK_S, -a_roll / ANKLE_LEAK_S
+        leak = self.params.balance.ankle_leak_s
+        r_pitch, r_roll = -a_pitch / leak, -a_roll / leak
         if gain > 0.0 and phase.single_support and zmp_meas is not None:
             r_pitch -= gain * (float(zmp_meas[0]) - float(zmp_desired[0]))
             r_roll += gain * (float(zmp_meas[1]) - float(zmp_desired[1]))
@@ -661,7 +660,7 @@ class KickEngine:
         omega = math.sqrt(self.robot.gravity_mps2 / b.com_height_m)
         return (_SIDE_CODE[plan.support_side], self._fsr_stack, obs_a, obs_b, obs_q, h_com, r_com, h_zmp, r_zmp, pre_a, pre_b, pre_k, pre_c,
                 b.zmp_feedback_gain, FEEDBACK_COM_GAIN * omega, b.zmp_feedback_gain * omega,
-                b.com_feedback_x_fraction, b.zmp_feedback_x_fraction, FEEDBACK_LEAK_S, self.dt, MAX_COMPENSATION_M,
+                b.com_feedback_x_fraction, b.zmp_feedback_x_fraction, b.feedback_leak_s, self.dt, MAX_COMPENSATION_M,
                 self.stand.sole_xyz[plan.support_side], float(self.stand.torso_xyz[2]), self.com_iterations,
                 _SIDE_CODE[plan.kick_side], self._upper_joints, self._leg_idx, self._hips, self.ik.l1, self.ik.l2,
                 self.ik.min_reach_m, self.ik.max_reach_m, self._leg_lower, self._leg_upper, self.kin.foot_height_m,
@@ -744,7 +743,7 @@ class KickEngine:
         dx, dy = self._delta.tolist()
         rx, ry = com_gain * (px - ex) * b.com_feedback_x_fraction, com_gain * (py - ey)
         # forget old corrections: a biased sensor cannot wind δ up
-        rx, ry = rx - dx / FEEDBACK_LEAK_S, ry - dy / FEEDBACK_LEAK_S
+        rx, ry = rx - dx / b.feedback_leak_s, ry - dy / b.feedback_leak_s
         if zmp_meas is not None:
             zmp_gain = gain * omega
             mx, my = np.asarray(zmp_meas, dtype=float).tolist()

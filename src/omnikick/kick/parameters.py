@@ -149,6 +149,9 @@ class BalanceParams(_Section):
             pitch and roll rates [rad/s] to offsets [rad] of the support ankle's pitch and
             roll commands: the position servos then push against the body's rocking on
             its compliant joints, which damps it; 0 = off.
+        feedback_leak_s: Time constant [s] with which the balance feedback's CoM offset
+            decays; the longer, the more of a steady error the feedback removes.
+        ankle_leak_s: Time constant [s] with which the ankle ZMP control's offsets decay.
 
     """
 
@@ -174,6 +177,8 @@ class BalanceParams(_Section):
     servo_bandwidth_radps: Annotated[float, Range(0.0, 500.0)]
     gyro_damping_pitch_s: Annotated[float, Range(0.0, 0.3)]
     gyro_damping_roll_s: Annotated[float, Range(0.0, 0.3)]
+    feedback_leak_s: Annotated[float, Range(0.05, 5.0)]
+    ankle_leak_s: Annotated[float, Range(0.05, 10.0)]
 
 
 @dataclass(frozen=True)

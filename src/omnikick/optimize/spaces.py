@@ -168,7 +168,8 @@ SPACES: dict[str, ParameterSpace] = {
                        "what the ZMP error in single support depends on",
                        _BALANCE),
         ParameterSpace("balance-wide", "balance plus the ZMP target offsets, the shift and put-down times, "
-                       "the lift and strike heights and the reach margin of the kick limits",
+                       "the lift and strike heights, the reach margin of the kick limits, the return's blend "
+                       "time and the feedback's leak time constants",
                        (*_BALANCE,
                         _field("balance.zmp_offset_x_m", -0.01, 0.03),
                         _field("balance.zmp_offset_y_m", -0.01, 0.025),
@@ -176,7 +177,10 @@ SPACES: dict[str, ParameterSpace] = {
                         _field("phases.put_down_s", 0.2, 0.8),
                         _field("foot.lift_height_m", 0.02, 0.08),
                         _field("foot.strike_height_m", 0.0, 0.05),
-                        _field("limits.reach_margin_m", 0.0, 0.03))),
+                        _field("limits.reach_margin_m", 0.0, 0.03),
+                        _field("foot.return_blend_s", 0.05, 0.8),
+                        _field("balance.feedback_leak_s", 0.1, 2.0),
+                        _field("balance.ankle_leak_s", 0.1, 5.0))),
     )
 }
 
