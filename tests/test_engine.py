@@ -318,6 +318,19 @@ def test_the_balance_tuned_forward_kick_keeps_the_zmp_closer(forward_kick: dict)
     assert m["cop_error_max_m"] < 0.5 * forward_kick["cop_error_max_m"]
 
 
+def test_the_all_directions_example_halves_the_zmp_error_and_still_kicks_everywhere(forward_kick: dict) -> None:
+    """examples/balanced_all_directions.toml: the forward kick's error at about half the defaults', other kicks fine."""
+    params = load_parameters(Path(__file__).resolve().parents[1] / "examples" / "balanced_all_directions.toml")
+    m = sim.run_kick(KickRequest(0.0), params=params).metrics
+    assert m["fell"] is False and m["ground_strike"] is False
+    assert m["ball_distance_m"] >= 3.0 and m["direction_error_deg"] <= 5.0
+    assert m["zmp_error_max_m"] < 0.6 * forward_kick["zmp_error_max_m"]
+    assert m["cop_error_max_m"] < 0.6 * forward_kick["cop_error_max_m"]
+    for direction in (90.0, 180.0):
+        other = sim.run_kick(KickRequest(direction), params=params).metrics
+        assert other["fell"] is False and other["direction_error_deg"] <= 10.0 and other["ball_distance_m"] >= 0.5
+
+
 @pytest.mark.parametrize("direction", [90.0, -90.0, -120.0, 165.0, 180.0])
 def test_other_directions_stand_and_go_where_asked(direction: float) -> None:
     m = sim.run_kick(KickRequest(direction)).metrics
