@@ -179,27 +179,40 @@ def _ball_touches_foot(xpos: np.ndarray, site_xpos: np.ndarray, ball_body: int, 
 
 
 @jit
+def _robot_floor_sign(g1: int, g2: int, efc_address: int, floor: int, is_robot_geom: np.ndarray) -> tuple[int, float]:
+    """The robot geom of a contact and the sign that makes its force the floor's push on the robot.
+
+    ``(other, ±1.0)`` for a robot–floor contact with a force in ``efc_force``, ``(-1, 0.0)`` for any
+    other. With the model's elliptic cones, ``efc_force[efc_address:+3]`` holds the contact's force in
+    its frame (normal, tangent 1, tangent 2), which is what ``mj_contactForce`` returns; the normal
+    points from geom1 to geom2.
+    """
+    floor1 = g1 == floor
+    other = g2 if floor1 else g1
+    if not ((floor1 or g2 == floor) and is_robot_geom[other] and efc_address >= 0):
+        return -1, 0.0
+    return other, 1.0 if floor1 else -1.0
+
+
+@jit
 def _foot_loads(geom: np.ndarray, efc_address: np.ndarray, frame: np.ndarray, pos: np.ndarray,
                 efc_force: np.ndarray, floor: int, is_robot_geom: np.ndarray, side_code: np.ndarray,
                 foot_body: np.ndarray, xmat: np.ndarray, xpos: np.ndarray, out: np.ndarray) -> None:
     """Per foot (columns left, right) the floor contacts' total sole-normal force and its moments into ``out`` (3, 2).
 
-    Rows: Σ f_n [N], Σ f_n · x and Σ f_n · y [N m] with x, y the contact point in the ankle frame; the
-    arithmetic of :meth:`Simulation._floor_contacts` and :meth:`Simulation.foot_contacts`, operation by operation.
+    Rows: Σ f_n [N], Σ f_n · x and Σ f_n · y [N m] with x, y the contact point in the ankle frame (the
+    robot–floor contacts of :func:`_robot_floor_sign`).
     """
     out[:] = 0.0
     fw = np.empty(3)
     for k in range(geom.shape[0]):
-        g1, g2 = geom[k, 0], geom[k, 1]
-        floor1 = g1 == floor
-        other = g2 if floor1 else g1
         adr = efc_address[k]
-        if not ((floor1 or g2 == floor) and is_robot_geom[other] and adr >= 0):
+        other, sign = _robot_floor_sign(geom[k, 0], geom[k, 1], adr, floor, is_robot_geom)
+        if other < 0:
             continue
         side = side_code[other]
         if side < 0:
             continue
-        sign = 1.0 if floor1 else -1.0
         for j in range(3):  # the floor's force on the robot in the world frame
             acc = 0.0
             for i in range(3):
@@ -225,18 +238,14 @@ def _floor_pressure(geom: np.ndarray, efc_address: np.ndarray, frame: np.ndarray
                     efc_force: np.ndarray, floor: int, is_robot_geom: np.ndarray, out: np.ndarray) -> None:
     """All robot–floor contacts' Σ f_z [N], Σ f_z · x and Σ f_z · y [N m] in the world frame into ``out`` (3,).
 
-    The arithmetic of :meth:`Simulation._floor_contacts` (the floor's force on the robot, in the world
-    frame) in one compiled pass, without the per-contact arrays.
+    The contacts are those of :func:`_robot_floor_sign`, the force the floor's push on the robot.
     """
     out[:] = 0.0
     for k in range(geom.shape[0]):
-        g1, g2 = geom[k, 0], geom[k, 1]
-        floor1 = g1 == floor
-        other = g2 if floor1 else g1
         adr = efc_address[k]
-        if not ((floor1 or g2 == floor) and is_robot_geom[other] and adr >= 0):
+        other, sign = _robot_floor_sign(geom[k, 0], geom[k, 1], adr, floor, is_robot_geom)
+        if other < 0:
             continue
-        sign = 1.0 if floor1 else -1.0
         fz = 0.0
         for i in range(3):
             fz += frame[k, 3 * i + 2] * efc_force[adr + i]
@@ -391,7 +400,6 @@ class Simulation:
             self._geom_side_code[list(self._foot_geoms[s])] = code
         self._is_foot_geom = self._geom_side_code >= 0
         self._is_robot_geom = m.body_rootid[m.geom_bodyid] == self._torso
-        self._xyz = np.arange(3)
         if m.opt.cone != mujoco.mjtCone.mjCONE_ELLIPTIC:
             raise SimulationError("the contact reading assumes elliptic friction cones (see mjcf.IMPRATIO)")
         self._fsr_quad: dict[str, tuple[float, ...]] = {s: tuple(float(c) for c in self.robot.fsr_in_ankle_m[s][:, :2].ravel()) for s in _SIDES}
@@ -451,8 +459,6 @@ class Simulation:
         self._stiffness: np.ndarray | None = None
         self._ball_foot_latched = False
         self.watch_ball_contact = True
-        self._contacts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._contacts_at = math.nan
         mujoco.mj_forward(m, d)
 
     @property
@@ -508,32 +514,6 @@ class Simulation:
                                        _BALL_NEAR_FOOT_M ** 2, d.contact.geom, self._ball_geom, self._is_foot_geom))
 
     # -- sensors ------------------------------------------------------------------------------
-    def _floor_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Robot–floor contacts: robot geom ids (k,), positions (k, 3) [m], floor-on-robot forces (k, 3) [N].
-
-        With the model's elliptic cones, ``efc_force`` of a contact holds its force in
-        the contact frame (normal, tangent 1, tangent 2), which is what
-        ``mj_contactForce`` returns; reading it for all contacts at once avoids a
-        Python loop per contact. The result is kept until the simulation moves on
-        (sensors, ground truth and foot contacts of one tick share it).
-        """
-        d = self.data
-        if self._contacts_at == d.time and self._contacts is not None:
-            return self._contacts
-        con = d.contact
-        g1, g2 = con.geom1, con.geom2
-        floor1 = g1 == self._floor
-        other = np.where(floor1, g2, g1)
-        sel = (floor1 | (g2 == self._floor)) & self._is_robot_geom[other] & (con.efc_address >= 0)
-        adr = con.efc_address[sel]
-        force = d.efc_force[adr[:, None] + self._xyz]  # (k, 3) in the contact frame
-        frame = con.frame[sel].reshape(-1, 3, 3)        # rows: normal, tangent 1, tangent 2
-        sign = np.where(floor1[sel], 1.0, -1.0)         # the normal points from geom1 to geom2
-        f_world = np.einsum("kij,ki->kj", frame, force) * sign[:, None]
-        self._contacts = (other[sel], con.pos[sel], f_world)
-        self._contacts_at = float(d.time)
-        return self._contacts
-
     def _centre_of_pressure_and_load(self) -> tuple[np.ndarray | None, float]:
         """The floor contacts' centre of pressure (3,) in G (None without load) and their total normal force [N]."""
         d = self.data
@@ -571,8 +551,7 @@ class Simulation:
     def _foot_loads(self) -> np.ndarray:
         """Per foot (columns left, right): Σ f_n, Σ f_n x, Σ f_n y of its floor contacts (3, 2), ankle frame.
 
-        One compiled pass over the contact list (:func:`_foot_loads`) with the arithmetic of
-        :meth:`_floor_contacts` followed by the per-foot reduction; the array is reused.
+        One compiled pass over the contact list (:func:`_foot_loads`); the array is reused.
         """
         d = self.data
         con = d.contact
