@@ -134,6 +134,9 @@ _RETRACTION = _field("foot.retraction_m", 0.04, 0.18)
 _RETRACT_TIME = _field("phases.retract_s", 0.15, 0.8)
 _FOLLOW_THROUGH = _field("foot.follow_through_m", 0.0, 0.2)
 
+_FOOT_HEIGHTS = (_field("foot.lift_height_m", 0.02, 0.08), _field("foot.strike_height_m", 0.0, 0.05))
+_ZMP_OFFSETS = (_field("balance.zmp_offset_x_m", -0.01, 0.03), _field("balance.zmp_offset_y_m", -0.01, 0.025))
+
 #: The forward kick's shape and timing and the balance controller's gains (the ``balance`` space).
 _BALANCE = (_DURATION, _PERCENT, *_VIA, _RETRACTION, _FOLLOW_THROUGH,
             _field("phases.lift_s", 0.2, 0.8),
@@ -158,25 +161,18 @@ SPACES: dict[str, ParameterSpace] = {
                        (_DURATION, _PERCENT, *_VIA)),
         ParameterSpace("full", "run3 plus the paper's additional parameters: retraction point and its time, "
                        "end point, lift and strike heights, kick-limit margin, ZMP target offsets",
-                       (_DURATION, _PERCENT, *_VIA, _RETRACTION, _RETRACT_TIME, _FOLLOW_THROUGH,
-                        _field("foot.lift_height_m", 0.02, 0.08),
-                        _field("foot.strike_height_m", 0.0, 0.05),
-                        _field("limits.margin_m", 0.0, 0.03),
-                        _field("balance.zmp_offset_x_m", -0.01, 0.03),
-                        _field("balance.zmp_offset_y_m", -0.01, 0.025))),
+                       (_DURATION, _PERCENT, *_VIA, _RETRACTION, _RETRACT_TIME, _FOLLOW_THROUGH, *_FOOT_HEIGHTS,
+                        _field("limits.margin_m", 0.0, 0.03), *_ZMP_OFFSETS)),
         ParameterSpace("balance", "the forward kick's shape and timing with the balance controller's gains: "
                        "what the ZMP error in single support depends on",
                        _BALANCE),
         ParameterSpace("balance-wide", "balance plus the ZMP target offsets, the shift and put-down times, "
                        "the lift and strike heights, the reach margin of the kick limits, the return's blend "
                        "time and the feedback's leak time constants",
-                       (*_BALANCE,
-                        _field("balance.zmp_offset_x_m", -0.01, 0.03),
-                        _field("balance.zmp_offset_y_m", -0.01, 0.025),
+                       (*_BALANCE, *_ZMP_OFFSETS,
                         _field("phases.shift_s", 0.4, 1.5),
                         _field("phases.put_down_s", 0.2, 0.8),
-                        _field("foot.lift_height_m", 0.02, 0.08),
-                        _field("foot.strike_height_m", 0.0, 0.05),
+                        *_FOOT_HEIGHTS,
                         _field("limits.reach_margin_m", 0.0, 0.03),
                         _field("foot.return_blend_s", 0.05, 0.8),
                         _field("balance.feedback_leak_s", 0.1, 2.0),
