@@ -139,36 +139,30 @@ def test_the_return_continues_the_kick_with_its_acceleration(engine: KickEngine,
     np.testing.assert_allclose((p[3] - p[1]) / (2 * h), 0.0, atol=1e-3)  # at rest at the end point
 
 
+def _quintic(p0: float, a0: float, p1: float, duration: float, tau: float) -> float:
+    """One axis at ``tau``, by numpy's solve of its 6 boundary conditions: p0, v = 0, a = a0 at 0; p1, 0, 0 at ``duration``."""
+    rows = []
+    for t in (0.0, duration):
+        rows += [[t**k for k in range(6)], [k * t ** (k - 1) if k else 0.0 for k in range(6)],
+                 [k * (k - 1) * t ** (k - 2) if k > 1 else 0.0 for k in range(6)]]
+    coeffs = np.linalg.solve(np.array(rows), [p0, 0.0, a0, p1, 0.0, 0.0])
+    return float(sum(c * tau**k for k, c in enumerate(coeffs)))
+
+
 def test_the_return_path_is_the_quintic_of_its_boundary_conditions(engine: KickEngine) -> None:
     """Against numpy's solve of the 6 boundary conditions per axis: p, v = 0, a = a_end at 0; p, 0, 0 at D.
 
     That is the return when foot.return_blend_s is at least its duration (the defaults).
     """
     plan = engine.start(KickRequest(0.0))
-    assert engine.params.foot.return_blend_s >= engine.timeline.durations_s[4]  # type: ignore[union-attr]
     assert engine.timeline is not None and engine._spline is not None
+    assert engine.params.foot.return_blend_s >= engine.timeline.durations_s[4]
     duration, t0 = engine.timeline.durations_s[4], engine.timeline.start_of(Phase.RETURN)
     a_end = engine._spline.acceleration(plan.duration_s)
-    rows = []
-    for t in (0.0, duration):
-        rows += [[t**k for k in range(6)], [k * t ** (k - 1) if k else 0.0 for k in range(6)],
-                 [k * (k - 1) * t ** (k - 2) if k > 1 else 0.0 for k in range(6)]]
     for axis in range(3):
-        rhs = [plan.end_m[axis], 0.0, a_end[axis], plan.lifted_m[axis], 0.0, 0.0]
-        coeffs = np.linalg.solve(np.array(rows), rhs)
         for tau in np.linspace(0.0, duration, 7):
-            expected = sum(c * tau**k for k, c in enumerate(coeffs))
+            expected = _quintic(plan.end_m[axis], a_end[axis], plan.lifted_m[axis], duration, tau)
             assert engine.kick_sole_target(t0 + tau)[1][axis] == pytest.approx(expected, abs=1e-9)
-
-
-def _rest_to_rest_quintic(p0: float, p1: float, duration: float, tau: float) -> float:
-    """The rest-to-rest quintic of one axis, by numpy's solve of its 6 boundary conditions: p0, v = 0, a = 0 at 0; p1, 0, 0 at ``duration``."""
-    rows = []
-    for t in (0.0, duration):
-        rows += [[t**k for k in range(6)], [k * t ** (k - 1) if k else 0.0 for k in range(6)],
-                 [k * (k - 1) * t ** (k - 2) if k > 1 else 0.0 for k in range(6)]]
-    coeffs = np.linalg.solve(np.array(rows), [p0, 0.0, 0.0, p1, 0.0, 0.0])
-    return float(sum(c * tau**k for k, c in enumerate(coeffs)))
 
 
 @pytest.mark.parametrize(("return_s", "blend_s"), [(0.35, 0.1), (0.9, 0.1), (0.9, 0.35)])
@@ -190,7 +184,7 @@ def test_the_return_fades_the_kicks_deceleration_out_and_then_is_the_rest_to_res
     for tau in np.linspace(0.0, duration, 41):
         got = engine.kick_sole_target(t0 + tau)[1]
         for axis in range(3):
-            expected = _rest_to_rest_quintic(plan.end_m[axis], plan.lifted_m[axis], duration, tau)
+            expected = _quintic(plan.end_m[axis], 0.0, plan.lifted_m[axis], duration, tau)
             if tau >= blend_s:
                 assert got[axis] == pytest.approx(expected, abs=1e-9)
             else:
