@@ -116,6 +116,11 @@ def _smooth(s: float) -> float:
     return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
+def _shift_progress(t: float, duration_s: float) -> float:
+    """How far a weight shift of ``duration_s`` has moved the ZMP reference at ``t`` [0..1]."""
+    return _smooth((t - 0.1 * duration_s) / (0.5 * duration_s))
+
+
 class KickEngine:
     """One kick at a time; between kicks it holds the stand pose.
 
@@ -194,6 +199,7 @@ class KickEngine:
                         for side in ("left", "right")}
         self.recovery: recovery.RecoveryStep | None = None  # the step that gave the kick up, if any
         self._seek_m, self._seek_done = 0.0, False  # how far the stepping foot went below the model's floor
+        self._unload_m = 0.0  # how far the kick sole's target rose to free the kick foot (_unloaded) [m]
         self._push_watch = recovery.PushWatch(self.dt, math.sqrt(g / b.com_height_m))
         self.last: Telemetry | None = None
 
@@ -234,6 +240,7 @@ class KickEngine:
         self._ankle = (0.0, 0.0)
         self.recovery = None
         self._seek_m, self._seek_done = 0.0, False
+        self._unload_m = 0.0
         self._push_watch.reset()
         return plan
 
@@ -417,8 +424,8 @@ class KickEngine:
         support = plan.zmp_support_m
         shift, back = tl.durations_s[0], tl.durations_s[6]
         t_back = tl.start_of(Phase.SHIFT_BACK)
-        s = np.array([_smooth((t - 0.1 * shift) / (0.5 * shift)) if t < t_back
-                      else 1.0 - _smooth((t - t_back - 0.1 * back) / (0.5 * back)) for t in times.tolist()])
+        s = np.array([_shift_progress(t, shift) if t < t_back else 1.0 - _shift_progress(t - t_back, back)
+                      for t in times.tolist()])
         return np.asarray(home + s[:, None] * (support - home))
 
     # -- targets ------------------------------------------------------------------
@@ -486,6 +493,8 @@ class KickEngine:
         elif self.recovery is not None:
             self._seek_floor(sensors, plan)
             phase, kick_sole, kick_yaw = self.kick_sole_target(t)
+        if self.recovery is None:
+            kick_sole = self._unloaded(phase, t, kick_sole, sensors)
         zref = self._zref[k]
         zdesired = self._zdesired[k]
 
@@ -523,6 +532,36 @@ class KickEngine:
         self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
         return self._send(phase, zmp_meas, zdesired, sensors, plan.support_side, psi)
+
+    def _unloaded(self, phase: Phase, t: float, kick_sole: np.ndarray, sensors: SensorReadings) -> np.ndarray:
+        """The kick-sole target raised until the kick foot bears nothing before it lifts (``foot.unload_gain``).
+
+        With both feet on the floor the legs form a closed chain: how the weight splits
+        between the feet depends on the servos' sag as much as on the CoM, and at the end
+        of the shift the kick foot still bears a third of it with a CoM above the support
+        foot (measured). Lifting it then throws that load onto the support foot at once.
+        While the ZMP reference moves onto the support foot, the sole's height target
+        rises at ``unload_gain`` times the kick foot's FSR load and that progress, up to
+        ``unload_max_m``; the lift starts from there. Without usable FSRs it holds.
+        """
+        f = self.params.foot
+        plan, tl = self._current_plan(), self.timeline
+        if tl is None or (self._unload_m <= 0.0 and f.unload_gain <= 0.0):
+            return kick_sole
+        phase_now, tau = tl.at(t)
+        if phase is Phase.SHIFT and f.unload_gain > 0.0:
+            load = float(np.sum(sensors.fsr_left_n if plan.kick_side == "left" else sensors.fsr_right_n))
+            if math.isfinite(load):
+                rise = self.dt * f.unload_gain * _shift_progress(t, tl.durations_s[0]) * load
+                self._unload_m = min(f.unload_max_m, self._unload_m + rise)
+            lift = self._unload_m
+        elif phase is Phase.LIFT and phase_now is Phase.LIFT:
+            lift = self._unload_m * (1.0 - _smooth(tau / tl.durations_s[1]))
+        else:
+            return kick_sole
+        out = kick_sole.copy()
+        out[2] += lift
+        return out
 
     def _send(self, phase: Phase, zmp_meas: np.ndarray | None, zmp_desired: np.ndarray, sensors: SensorReadings,
               support: Side, psi: float) -> JointCommand:

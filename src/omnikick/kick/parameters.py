@@ -245,6 +245,12 @@ class FootParams(_Section):
             ends with [s]; the path is C² at the end point either way. A value of at least
             the return's duration carries it over the whole return (the default); over a
             long return that throws the foot far behind the lifted pose.
+        unload_gain: Rate at which the kick sole's height target rises per newton the kick
+            foot still bears while the weight shifts onto the support foot [m/(N s)]
+            (0 = off). Both feet on the floor form a closed chain whose share of the weight
+            the servos' sag decides, not the CoM alone; the kick foot must be free before it
+            lifts, or its load jumps onto the support foot at lift-off.
+        unload_max_m: Bound of that rise [m]; the lift starts from it.
 
     """
 
@@ -262,6 +268,8 @@ class FootParams(_Section):
     heel_swing_deg: Annotated[float, Range(0.0, 40.0)]
     heel_max_yaw_deg: Annotated[float, Range(0.0, 45.0)]
     return_blend_s: Annotated[float, Range(0.02, 5.0)]
+    unload_gain: Annotated[float, Range(0.0, 0.05)]
+    unload_max_m: Annotated[float, Range(0.0, 0.03)]
 
 
 @dataclass(frozen=True)

@@ -168,7 +168,7 @@ SPACES: dict[str, ParameterSpace] = {
                        _BALANCE),
         ParameterSpace("balance-wide", "balance plus the ZMP target offsets, the shift and put-down times, "
                        "the lift and strike heights, the reach margin of the kick limits, the return's blend "
-                       "time and the feedback's leak time constants",
+                       "time, the feedback's leak time constants and the kick foot's unloading before the lift",
                        (*_BALANCE, *_ZMP_OFFSETS,
                         _field("phases.shift_s", 0.4, 1.5),
                         _field("phases.put_down_s", 0.2, 0.8),
@@ -176,7 +176,9 @@ SPACES: dict[str, ParameterSpace] = {
                         _field("limits.reach_margin_m", 0.0, 0.03),
                         _field("foot.return_blend_s", 0.05, 0.8),
                         _field("balance.feedback_leak_s", 0.1, 2.0),
-                        _field("balance.ankle_leak_s", 0.1, 5.0))),
+                        _field("balance.ankle_leak_s", 0.1, 5.0),
+                        _field("foot.unload_gain", 0.0, 0.02),
+                        _field("foot.unload_max_m", 0.0, 0.015))),
     )
 }
 
