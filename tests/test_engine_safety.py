@@ -257,6 +257,28 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
         np.testing.assert_allclose(a.positions_rad[others], b.positions_rad[others], atol=1e-12)
 
 
+@pytest.mark.parametrize("gain", [0.04, -0.03])
+def test_hip_gyro_damping_offsets_the_support_hip_pitch_by_gain_times_the_pitch_rate(gain: float) -> None:
+    """Only the support hip's pitch command moves, by gain × the torso's pitch rate; the roll rate does nothing."""
+    params = with_overrides(default_parameters(), {"balance.gyro_damping_hip_pitch_s": gain,
+                                                   "balance.gyro_damping_pitch_s": 0.0,
+                                                   "balance.gyro_damping_roll_s": 0.0,
+                                                   "balance.zmp_feedback_gain": 0.0})
+    rate = np.array([0.5, 0.2, 0.0])  # rad/s about the torso's x and y
+
+    def spin(tick: int, reading: SensorReadings) -> SensorReadings:
+        reading.gyro_radps = rate.copy()
+        return reading
+
+    damped = run_kick_open(KickEngine(None, params), 0.0, [], feed=spin)
+    plain = run_kick_open(KickEngine(None, params), 0.0, [])
+    hip = JOINT_INDEX["RHipPitch"]  # a forward kick stands on the right foot
+    others = [i for i in range(len(JOINT_NAMES)) if i != hip]
+    for a, b in zip(damped[5:-2], plain[5:-2], strict=True):
+        assert a.positions_rad[hip] - b.positions_rad[hip] == pytest.approx(gain * rate[1], abs=1e-9)
+        np.testing.assert_allclose(a.positions_rad[others], b.positions_rad[others], atol=1e-12)
+
+
 def test_ankle_zmp_control_turns_the_support_ankle_against_a_zmp_on_the_toes() -> None:
     """Support FSRs loaded on the front pair only (ZMP ahead of the desired one): the ankle pitch command backs off."""
     params = with_overrides(default_parameters(), {"balance.ankle_zmp_gain": 10.0, "balance.zmp_feedback_gain": 0.0,

@@ -197,6 +197,7 @@ class KickEngine:
         self._ankle = (0.0, 0.0)  # support ankle pitch and roll offsets of the ZMP control [rad]
         self._ankles = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
                         for side in ("left", "right")}
+        self._hip_pitch = {side: JOINT_INDEX[f"{side[0].upper()}HipPitch"] for side in ("left", "right")}
         self.recovery: recovery.RecoveryStep | None = None  # the step that gave the kick up, if any
         self._seek_m, self._seek_done = 0.0, False  # how far the stepping foot went below the model's floor
         self._unload_m = 0.0  # how far the kick sole's target rose to free the kick foot (_unloaded) [m]
@@ -580,18 +581,23 @@ class KickEngine:
         position servo of stiffness k so gains a damping k · gain [N m s/rad]. The
         result stays within the joint limits and the speed limits from the last command
         sent. Without a usable gyrometer (NaN from the sensor guard) there is no offset.
+
+        The support hip's pitch command gets ``balance.gyro_damping_hip_pitch_s`` times the
+        torso's pitch rate about its own y axis (the hip pitch axis when the leg's
+        HipYawPitch is small), against the torso's ringing on that servo.
         """
         b = self.params.balance
         out = q.copy()
         pitch, roll = self._ankles[support]
         d_pitch, d_roll = self._ankle
         gyro = sensors.gyro_radps  # the sensor guard made it a (3,) array, NaN if unusable
-        if b.gyro_damping_pitch_s > 0.0 or b.gyro_damping_roll_s > 0.0:
+        if b.gyro_damping_pitch_s > 0.0 or b.gyro_damping_roll_s > 0.0 or b.gyro_damping_hip_pitch_s != 0.0:
             gx, gy = float(gyro[0]), float(gyro[1])
             if math.isfinite(gx) and math.isfinite(gy):
                 c, s_ = math.cos(psi), math.sin(psi)
                 d_pitch += b.gyro_damping_pitch_s * (s_ * gx + c * gy)  # torso rates about G's y and x
                 d_roll += b.gyro_damping_roll_s * (c * gx - s_ * gy)
+                out[self._hip_pitch[support]] += b.gyro_damping_hip_pitch_s * gy
         out[pitch] += d_pitch
         out[roll] += d_roll
         tick.limit(out, self._out, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R)

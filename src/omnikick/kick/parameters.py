@@ -149,6 +149,11 @@ class BalanceParams(_Section):
             pitch and roll rates [rad/s] to offsets [rad] of the support ankle's pitch and
             roll commands: the position servos then push against the body's rocking on
             its compliant joints, which damps it; 0 = off.
+        gyro_damping_hip_pitch_s: Gain [s] from the torso's pitch rate about its own y axis
+            [rad/s] to an offset [rad] of the support hip's pitch command; 0 = off. The
+            strike and the ball's impact set the torso ringing on the support hip at
+            about 6 Hz, which the FSRs see as the ZMP swinging fore and aft (measured).
+            Positive: a torso pitching forwards gets a larger hip pitch command.
         feedback_leak_s: Time constant [s] with which the balance feedback's CoM offset
             decays; the longer, the more of a steady error the feedback removes.
         ankle_leak_s: Time constant [s] with which the ankle ZMP control's offsets decay.
@@ -177,6 +182,7 @@ class BalanceParams(_Section):
     servo_bandwidth_radps: Annotated[float, Range(0.0, 500.0)]
     gyro_damping_pitch_s: Annotated[float, Range(0.0, 0.3)]
     gyro_damping_roll_s: Annotated[float, Range(0.0, 0.3)]
+    gyro_damping_hip_pitch_s: Annotated[float, Range(-0.1, 0.1)]
     feedback_leak_s: Annotated[float, Range(0.05, 5.0)]
     ankle_leak_s: Annotated[float, Range(0.05, 10.0)]
 

@@ -46,8 +46,8 @@ def add_optimize_parsers(subparsers: Any) -> None:
         "lift and strike heights, kick-limit margin and ZMP offsets; balance = run3 plus retraction, "
         "follow-through, lift, retract and return times and the balance controller's gains; balance-wide = "
         "balance plus the ZMP target offsets, shift and put-down times, lift and strike heights, the "
-        "reach margin, the return's blend time, the feedback's leak time constants and the kick foot's "
-        "unloading before the lift.")
+        "reach margin, the return's blend time, the feedback's leak time constants, the support hip's gyro "
+        "damping and the kick foot's unloading before the lift.")
     optimize.add_argument("--space", type=_space, required=True, metavar="NAME",
                           help=f"parameter space: {', '.join(SPACE_NAMES)}")
     optimize.add_argument("--trials", type=int_at_least(1), required=True, metavar="N",

@@ -168,7 +168,8 @@ SPACES: dict[str, ParameterSpace] = {
                        _BALANCE),
         ParameterSpace("balance-wide", "balance plus the ZMP target offsets, the shift and put-down times, "
                        "the lift and strike heights, the reach margin of the kick limits, the return's blend "
-                       "time, the feedback's leak time constants and the kick foot's unloading before the lift",
+                       "time, the feedback's leak time constants, the support hip's gyro damping and the kick foot's "
+                       "unloading before the lift",
                        (*_BALANCE, *_ZMP_OFFSETS,
                         _field("phases.shift_s", 0.4, 1.5),
                         _field("phases.put_down_s", 0.2, 0.8),
@@ -177,6 +178,7 @@ SPACES: dict[str, ParameterSpace] = {
                         _field("foot.return_blend_s", 0.05, 0.8),
                         _field("balance.feedback_leak_s", 0.1, 2.0),
                         _field("balance.ankle_leak_s", 0.1, 5.0),
+                        _field("balance.gyro_damping_hip_pitch_s", -0.05, 0.08),
                         _field("foot.unload_gain", 0.0, 0.02),
                         _field("foot.unload_max_m", 0.0, 0.015))),
     )
