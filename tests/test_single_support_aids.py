@@ -1,6 +1,13 @@
-"""Freeing the kick foot before it lifts (``foot.unload_gain``): the law in the engine, the effect in simulation."""
+"""Aids of single support: the kick foot freed before it lifts, the support hip's gyro damping.
+
+``foot.unload_gain`` and ``balance.gyro_damping_hip_pitch_s``: the law in the engine, the effect in simulation.
+
+The hip damping's law (offset = gain × pitch rate) is tested with the ankle's in test_engine_safety.py.
+"""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
@@ -99,3 +106,25 @@ def test_in_simulation_the_kick_foot_is_free_before_it_lifts_and_the_lift_keeps_
     assert load_off > 10.0
     assert load_on < 3.0
     assert error_on < 0.6 * error_off
+
+
+def _torso_pitch_spread_deg(gain: float) -> float:
+    """Standard deviation of the torso's true pitch from the strike to the end of single support [deg]."""
+    params = with_overrides(default_parameters(), {"balance.gyro_damping_hip_pitch_s": gain})
+    pitches: list[float] = []
+
+    def on_tick(sim: Simulation) -> None:
+        rot = sim.truth().torso_rot
+        pitches.append(math.atan2(-rot[2, 0], rot[0, 0]))
+
+    trace = run_kick(KickRequest(0.0), params, record=True, on_tick=on_tick).trace
+    assert trace is not None
+    phases = [tel.phase for tel in trace.telemetry]
+    after_strike = [p for p, phase in zip(pitches[:len(phases)], phases, strict=True)
+                    if phase in (Phase.KICK, Phase.RETURN, Phase.PUT_DOWN)]
+    return math.degrees(float(np.std(after_strike)))
+
+
+def test_in_simulation_the_support_hip_damping_calms_the_torso_after_the_strike() -> None:
+    """Measured: 0.98° without, 0.67° with a gain of 0.04 s."""
+    assert _torso_pitch_spread_deg(0.04) < 0.8 * _torso_pitch_spread_deg(0.0)
