@@ -543,21 +543,21 @@ class KickEngine:
         foot (measured). Lifting it then throws that load onto the support foot at once.
         While the ZMP reference moves onto the support foot, the sole's height target
         rises at ``unload_gain`` times the kick foot's FSR load and that progress, up to
-        ``unload_max_m``; the lift starts from there. Without usable FSRs it holds.
+        ``unload_max_m``; the lift starts from there. Without usable FSRs it holds. The
+        planning dry run does not know the rise (a few millimetres).
         """
         f = self.params.foot
         plan, tl = self._current_plan(), self.timeline
         if tl is None or (self._unload_m <= 0.0 and f.unload_gain <= 0.0):
             return kick_sole
-        phase_now, tau = tl.at(t)
         if phase is Phase.SHIFT and f.unload_gain > 0.0:
             load = float(np.sum(sensors.fsr_left_n if plan.kick_side == "left" else sensors.fsr_right_n))
             if math.isfinite(load):
                 rise = self.dt * f.unload_gain * _shift_progress(t, tl.durations_s[0]) * load
                 self._unload_m = min(f.unload_max_m, self._unload_m + rise)
             lift = self._unload_m
-        elif phase is Phase.LIFT and phase_now is Phase.LIFT:
-            lift = self._unload_m * (1.0 - _smooth(tau / tl.durations_s[1]))
+        elif phase is Phase.LIFT:
+            lift = self._unload_m * (1.0 - _smooth((t - tl.start_of(Phase.LIFT)) / tl.durations_s[1]))
         else:
             return kick_sole
         out = kick_sole.copy()

@@ -151,8 +151,8 @@ class BalanceParams(_Section):
             its compliant joints, which damps it; 0 = off.
         gyro_damping_hip_pitch_s: Gain [s] from the torso's pitch rate about its own y axis
             [rad/s] to an offset [rad] of the support hip's pitch command; 0 = off. The
-            strike and the ball's impact set the torso ringing on the support hip at
-            about 6 Hz, which the FSRs see as the ZMP swinging fore and aft (measured).
+            strike sets the torso ringing on the support hip at about 6 Hz (with or
+            without a ball), which the FSRs see as the ZMP swinging fore and aft (measured).
             Positive: a torso pitching forwards gets a larger hip pitch command.
         feedback_leak_s: Time constant [s] with which the balance feedback's CoM offset
             decays; the longer, the more of a steady error the feedback removes.
