@@ -1,6 +1,7 @@
-"""Aids of single support: the kick foot freed before it lifts, the support hip's gyro damping.
+"""Aids of single support: the kick foot freed before it lifts, the support hip's gyro damping, FSR contact.
 
-``foot.unload_gain`` and ``balance.gyro_damping_hip_pitch_s``: the law in the engine, the effect in simulation.
+``foot.unload_gain``, ``balance.gyro_damping_hip_pitch_s`` and ``balance.fsr_contact_n``: the law in the
+engine, the effect in simulation.
 
 The hip damping's law (offset = gain × pitch rate) is tested with the ankle's in test_engine_safety.py.
 """
@@ -8,15 +9,17 @@ The hip damping's law (offset = gain × pitch rate) is tested with the ankle's i
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from omnikick.interface import SensorReadings
 from omnikick.kick import KickEngine, KickRequest, Phase, default_parameters
-from omnikick.kick.parameters import with_overrides
+from omnikick.kick.parameters import load_parameters, with_overrides
 from omnikick.sim.episode import run_kick
 from omnikick.sim.simulation import Simulation
+from omnikick.stress import draw_case, kick_seed, replay_kick
 
 
 def _smoothstep(s: np.ndarray) -> np.ndarray:
@@ -128,3 +131,40 @@ def _torso_pitch_spread_deg(gain: float) -> float:
 def test_in_simulation_the_support_hip_damping_calms_the_torso_after_the_strike() -> None:
     """Measured: 0.98° without, 0.67° with a gain of 0.04 s."""
     assert _torso_pitch_spread_deg(0.04) < 0.8 * _torso_pitch_spread_deg(0.0)
+
+
+def _measured_zmp(contact_n: float, kick_reading_n: float) -> np.ndarray:
+    """The engine's FSR ZMP at the stand pose, support foot 12 N per sensor, kick foot ``kick_reading_n`` each."""
+    engine = KickEngine(params=with_overrides(default_parameters(), {"balance.fsr_contact_n": contact_n}))
+    plan = engine.start(KickRequest(0.0))
+    support, kick = np.full(4, 12.0), np.full(4, kick_reading_n)
+    left, right = (kick, support) if plan.kick_side == "left" else (support, kick)
+    _, zmp = engine._measure(SensorReadings(0.0, engine.stand_q.copy(), left, right), plan.support_side)
+    assert zmp is not None
+    return zmp
+
+
+def test_a_foot_below_the_contact_load_adds_nothing_to_the_measured_zmp() -> None:
+    """A kick foot reading 0.5 N per sensor (its offsets, in the air): ignored at 3 N, pulls the ZMP at 0."""
+    free = _measured_zmp(0.0, 0.0)
+    np.testing.assert_array_equal(_measured_zmp(3.0, 0.5), free)
+    pulled = _measured_zmp(0.0, 0.5)
+    assert pulled[1] - free[1] > 0.002  # towards the left (kick) foot: 2 N of 50 N, 0.1 m away
+    np.testing.assert_array_equal(_measured_zmp(3.0, 1.0), _measured_zmp(0.0, 1.0))  # 4 N in all: it counts
+
+
+def test_at_twice_the_default_perturbations_the_contact_load_saves_a_kick_that_fell() -> None:
+    """Stress kick 113 of ``stress --seed 1 --level 2`` with examples/balanced_all_directions.toml (measured).
+
+    Its FSR offsets and noise on the kick foot in the air steered the balance until it fell; with
+    ``balance.fsr_contact_n = 6`` it stands (so did the other four of that run's five falls).
+    """
+    params = load_parameters(Path(__file__).resolve().parents[1] / "examples" / "balanced_all_directions.toml")
+    case = draw_case(113, kick_seed(1, 113), params)
+
+    def fell(contact_n: float) -> bool:
+        p = with_overrides(params, {"balance.fsr_contact_n": contact_n})
+        return bool(replay_kick(case.direction_deg, case.ball_xy_m, case.seed, 2.0, p).metrics["fell"])
+
+    assert fell(0.0)
+    assert not fell(6.0)

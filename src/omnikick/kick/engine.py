@@ -843,12 +843,17 @@ class KickEngine:
     def _measure_inputs(self, sensors: SensorReadings) -> tuple[np.ndarray | None, np.ndarray]:
         """The measurement kernel's inputs: encoders (None if of the wrong shape) and tilt (NaN if unusable).
 
-        The FSR readings go into ``self._forces`` (2, 4), zeros for a foot whose array has the wrong shape.
+        The FSR readings go into ``self._forces`` (2, 4), zeros for a foot whose array has the wrong shape
+        or whose finite positive readings sum to less than ``balance.fsr_contact_n``.
         """
         forces = self._forces
+        contact_n = self.params.balance.fsr_contact_n
         for row, reading in enumerate((sensors.fsr_left_n, sensors.fsr_right_n)):
             f = np.asarray(reading, dtype=float)
             forces[row] = f if f.shape == (4,) else 0.0  # a missing foot's sensors add nothing
+            if contact_n > 0.0 and float(np.sum(np.where(np.isfinite(forces[row]) & (forces[row] > 0.0),
+                                                         forces[row], 0.0))) < contact_n:
+                forces[row] = 0.0  # a foot in the air: its offsets and noise are no pressure
         tilt = np.asarray(sensors.torso_roll_pitch_rad, dtype=float)
         if tilt.shape != (2,):
             tilt = tilt[:2] if tilt.size >= 2 and np.all(np.isfinite(tilt)) else self._no_tilt

@@ -127,6 +127,9 @@ class BalanceParams(_Section):
         kalman_com_noise_m: Measurement noise of the observer's CoM [m].
         kalman_zmp_noise_m: Measurement noise of the observer's ZMP [m].
         kalman_jerk_noise_mps3: Process noise, CoM jerk [m/s³].
+        fsr_contact_n: A foot's FSRs enter the measured ZMP only while they read at least
+            this much in all [N]; 0 = every reading counts. A foot in the air reads its
+            sensors' offsets and noise, and the FSR ZMP would follow the swinging foot.
         zmp_feedback_gain: ZMP gain k_p of the CoM–ZMP balance feedback as a fraction of ω = √(g/z_c) [-]; 0 = open loop.
         zmp_feedback_x_fraction: Share of the feedback's ZMP term applied fore-aft (x);
             the lateral axis (y) always gets all of it [-].
@@ -171,6 +174,7 @@ class BalanceParams(_Section):
     kalman_com_noise_m: Annotated[float, Range(1e-5, 0.1)]
     kalman_zmp_noise_m: Annotated[float, Range(1e-5, 0.1)]
     kalman_jerk_noise_mps3: Annotated[float, Range(1e-3, 1e5)]
+    fsr_contact_n: Annotated[float, Range(0.0, 20.0)]
     zmp_feedback_gain: Annotated[float, Range(0.0, 1.0)]
     zmp_feedback_x_fraction: Annotated[float, Range(0.0, 1.0)]
     com_feedback_x_fraction: Annotated[float, Range(0.0, 1.0)]
