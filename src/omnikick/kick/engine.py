@@ -495,7 +495,7 @@ class KickEngine:
             self._seek_floor(sensors, plan)
             phase, kick_sole, kick_yaw = self.kick_sole_target(t)
         if self.recovery is None:
-            kick_sole = self._unloaded(phase, t, kick_sole, sensors)
+            kick_sole = self._unloaded(plan, phase, t, kick_sole, sensors)
         zref = self._zref[k]
         zdesired = self._zdesired[k]
 
@@ -534,7 +534,8 @@ class KickEngine:
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
         return self._send(phase, zmp_meas, zdesired, sensors, plan.support_side, psi)
 
-    def _unloaded(self, phase: Phase, t: float, kick_sole: np.ndarray, sensors: SensorReadings) -> np.ndarray:
+    def _unloaded(self, plan: KickPlan, phase: Phase, t: float, kick_sole: np.ndarray,
+                  sensors: SensorReadings) -> np.ndarray:
         """The kick-sole target raised until the kick foot bears nothing before it lifts (``foot.unload_gain``).
 
         With both feet on the floor the legs form a closed chain: how the weight splits
@@ -547,8 +548,8 @@ class KickEngine:
         planning dry run does not know the rise (a few millimetres).
         """
         f = self.params.foot
-        plan, tl = self._current_plan(), self.timeline
-        if tl is None or (self._unload_m <= 0.0 and f.unload_gain <= 0.0):
+        tl = self.timeline
+        if (self._unload_m <= 0.0 and f.unload_gain <= 0.0) or tl is None:
             return kick_sole
         if phase is Phase.SHIFT and f.unload_gain > 0.0:
             load = float(np.sum(sensors.fsr_left_n if plan.kick_side == "left" else sensors.fsr_right_n))
