@@ -48,9 +48,9 @@ def _sole_heights(overrides: dict[str, float], kick_load_n: float) -> tuple[Kick
     return engine, np.array(heights), phases
 
 
-@pytest.mark.parametrize(("gain", "bound_m"), [(0.002, 0.03), (0.01, 0.004)])
+@pytest.mark.parametrize(("gain", "bound_m", "bounded"), [(0.002, 0.03, False), (0.01, 0.004, True)])
 def test_the_sole_rises_with_the_load_it_bears_as_the_reference_moves_over_and_the_lift_starts_from_there(
-        gain: float, bound_m: float) -> None:
+        gain: float, bound_m: float, bounded: bool) -> None:
     load = 12.0
     engine, z, phases = _sole_heights({"foot.unload_gain": gain, "foot.unload_max_m": bound_m}, load)
     _, z0, _ = _sole_heights({"foot.unload_gain": 0.0}, load)
@@ -63,7 +63,8 @@ def test_the_sole_rises_with_the_load_it_bears_as_the_reference_moves_over_and_t
     rise = np.minimum(bound_m, np.cumsum(np.where(in_shift, engine.dt * gain * progress * load, 0.0)))
     np.testing.assert_allclose((z - z0)[in_shift], rise[in_shift], atol=1e-12)
     top = rise[in_shift][-1]
-    assert top == pytest.approx(min(bound_m, top)) and top > 0.001
+    assert top > 0.001
+    assert bool(top == bound_m) == bounded  # the second case reaches the bound, the first stays below it
     # the lift fades the rise out with the lift's own smoothstep, and the retraction is untouched
     in_lift = np.array([p is Phase.LIFT for p in phases])
     tau = t[in_lift] - engine.timeline.start_of(Phase.LIFT)
@@ -81,25 +82,24 @@ def test_a_foot_that_bears_nothing_is_not_raised() -> None:
 def _kick_foot_load_at_lift_off(gain: float) -> tuple[float, float]:
     """The kick foot's true floor load as the lift starts [N], and the lift's largest true CoP error [m]."""
     params = with_overrides(default_parameters(), {"foot.unload_gain": gain})
-    loads: list[float] = []
+    loads: list[dict[str, float]] = []
     cops: list[np.ndarray | None] = []
 
     def on_tick(sim: Simulation) -> None:
-        loads.append(sim.foot_normal_force_n(kick_side[0]))
+        loads.append({side: sim.foot_normal_force_n(side) for side in ("left", "right")})
         cops.append(sim.centre_of_pressure())
 
-    kick_side = ["left"]
     result = run_kick(KickRequest(0.0), params, record=True, on_tick=on_tick)
-    assert result.plan.kick_side == kick_side[0]
+    kick_loads = [load[result.plan.kick_side] for load in loads]
     trace = result.trace
     assert trace is not None
     phases = [tel.phase for tel in trace.telemetry]
     first_lift = phases.index(Phase.LIFT)
     n = len(phases)  # one on_tick call per control tick
     errors = [float(np.hypot(*(cop[:2] - tel.zmp_ref)))
-              for tel, cop, load in zip(trace.telemetry, cops[:n], loads[:n], strict=True)
+              for tel, cop, load in zip(trace.telemetry, cops[:n], kick_loads[:n], strict=True)
               if tel.phase is Phase.LIFT and cop is not None and load < 2.0]
-    return loads[first_lift], max(errors)
+    return kick_loads[first_lift], max(errors)
 
 
 def test_in_simulation_the_kick_foot_is_free_before_it_lifts_and_the_lift_keeps_the_zmp_closer() -> None:
