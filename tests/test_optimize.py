@@ -104,7 +104,7 @@ def test_spaces_map_vectors_onto_named_fields() -> None:
 def test_unknown_space_and_objective_are_errors_listing_the_valid_ones() -> None:
     with pytest.raises(ParameterError, match="valid spaces: run1, run2, run3, full, balance, balance-wide"):
         get_space("run4")
-    with pytest.raises(ParameterError, match="valid objectives: distance, accuracy, fast, efficient, balance, pareto"):
+    with pytest.raises(ParameterError, match="valid objectives: distance, accuracy, fast, efficient, balance, steady-balance, pareto"):
         get_objective("longest")
     # the CLI repeats the names so that building its parser stays cheap; they must agree
     assert cli_commands.SPACE_NAMES == tuple(SPACES)

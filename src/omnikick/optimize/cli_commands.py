@@ -21,7 +21,8 @@ _DEFAULT_TABLE1_TRIALS = 100
 #: :data:`~omnikick.optimize.objectives.OBJECTIVES`, repeated here so that building the parser imports
 #: neither module (they pull in the kick engine); a test checks that they agree.
 SPACE_NAMES: tuple[str, ...] = ("run1", "run2", "run3", "full", "balance", "balance-wide")
-OBJECTIVE_NAMES: tuple[str, ...] = ("distance", "accuracy", "fast", "efficient", "balance", "pareto")
+OBJECTIVE_NAMES: tuple[str, ...] = ("distance", "accuracy", "fast", "efficient", "balance", "steady-balance",
+                                   "pareto")
 
 
 def _space(text: str) -> str:
@@ -61,8 +62,9 @@ def add_optimize_parsers(subparsers: Any) -> None:
                           help="distance (default): maximize the ball distance, falls and ground strikes "
                           "penalized; accuracy: minimize the direction error; fast: minimize the kick "
                           "duration; efficient: minimize the energy (fast and efficient kicks must move the "
-                          "ball >= 1 m); balance: minimize the largest ZMP error in single support, FSR or true centre of pressure (the ball must move "
-                          ">= 2 m); pareto: Pareto front of distance against duration and energy (NSGA-II)")
+                          "ball >= 1 m); balance: minimize the largest ZMP error in single support, FSR or true centre of "
+                          "pressure (the ball must move >= 2 m); steady-balance: balance without the two sensor "
+                          "reads after the foot meets the ball, whose impact a read catches or not by chance; pareto: Pareto front of distance against duration and energy (NSGA-II)")
     optimize.add_argument("--robust", type=int_at_least(1), default=1, metavar="K",
                           help="score each candidate by the mean of K episodes (ball moved by up to 1 cm, "
                           "sensor noise and model error in episodes 2..K; default 1)")

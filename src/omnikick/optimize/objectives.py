@@ -17,6 +17,12 @@ moved, minus :data:`FALL_PENALTY` or :data:`GROUND_STRIKE_PENALTY`.
   25 N, less than the robot's weight on two of them: with the ZMP held near an edge of
   the support foot the FSR ZMP stops following it, and a study on the FSR figure alone
   found kicks at 1.00 cm whose true error was 1.64 cm (measured).
+* ``steady-balance``: ``balance`` without the two sensor reads after the kick foot meets
+  the ball (``zmp_error_max_outside_impact_m``, ``cop_error_max_outside_impact_m``). The
+  impact moves the true centre of pressure 4.5–6.5 cm within a physics step or two; whether a read catches
+  that depends on where the touch falls within the control period, which a ball 2 mm
+  further changes: the forward example's error went from 1.1 to 4.5 cm (measured), so
+  a study on ``balance`` partly picks kicks whose impact falls between two reads.
 * ``pareto``: three values (maximize distance, minimize duration, minimize energy)
   for a multi-objective sampler; falls and ground strikes are reported as a
   constraint (feasible when ``<= 0``) besides the penalties.
@@ -148,6 +154,14 @@ def _balance(metrics: Metrics) -> tuple[float, ...]:
     return (zmp + BALANCE_SHORT_PENALTY * short + fail,)
 
 
+def _steady_balance(metrics: Metrics) -> tuple[float, ...]:
+    zmp = max(_number(metrics, "zmp_error_max_outside_impact_m", BALANCE_FAIL_PENALTY_M),
+              _number(metrics, "cop_error_max_outside_impact_m", 0.0))
+    short = max(0.0, BALANCE_MIN_DISTANCE_M - _number(metrics, "ball_distance_m", 0.0))
+    fail = BALANCE_FAIL_PENALTY_M if failure_penalty(metrics) else 0.0
+    return (zmp + BALANCE_SHORT_PENALTY * short + fail,)
+
+
 def _pareto(metrics: Metrics) -> tuple[float, ...]:
     return (_distance(metrics)[0], _number(metrics, "kick_duration_s", DURATION_PENALTY_S),
             _number(metrics, "energy_j", ENERGY_PENALTY_J))
@@ -172,6 +186,9 @@ OBJECTIVES: dict[str, Objective] = {
         Objective("balance", ("minimize",), ("zmp_error_max_m",), _balance,
                   f"minimize the largest ZMP error in single support, of the FSR ZMP or the true centre of pressure "
                   f"(ball must move >= {BALANCE_MIN_DISTANCE_M:g} m)"),
+        Objective("steady-balance", ("minimize",), ("zmp_error_max_outside_impact_m",), _steady_balance,
+                  "balance without the two sensor reads after the foot meets the ball (the impact's few "
+                  "milliseconds, which a read catches or not by chance)"),
         Objective("pareto", ("maximize", "minimize", "minimize"), ("ball_distance_m", "kick_duration_s", "energy_j"),
                   _pareto, "Pareto front of distance against kick duration and energy (NSGA-II)"),
     )

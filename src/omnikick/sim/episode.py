@@ -27,6 +27,11 @@ SETTLE_S = 0.2  # stand still before the kick starts
 BALL_STOPPED_MPS = 0.01
 MAX_ROLL_S = 12.0  # cap on the time the ball may roll after the kick
 SINGLE_SUPPORT_N = 2.0  # the kick foot's FSRs read less than this in single support
+#: Sensor reads after the kick foot first touches the ball that the ``..._outside_impact_m`` errors leave out:
+#: the read that ends the control period of the touch, and the next. The impact moves the support foot's
+#: true centre of pressure by 4.5–6.5 cm within one or two 2 ms physics steps (measured), which a read
+#: catches or not depending on where the touch falls within the period.
+IMPACT_READS = 2
 
 
 @dataclass
@@ -94,6 +99,10 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     kick_end_s: float | None = None
     zmp_err: list[float] = []
     cop_err: list[float] = []  # the same, with the true centre of pressure of the floor contacts
+    zmp_steady: list[float] = []  # both without the reads of the ball's impact (IMPACT_READS)
+    cop_steady: list[float] = []
+    reads = 0  # sensor reads so far
+    impact_read: int | None = None  # index of the first read after the foot met the ball
     com_err: list[float] = []
     # the loop reads only a few ground-truth fields per tick: a simulator whose truth() is the stock one
     # gives them without building a whole GroundTruth (the same values)
@@ -103,6 +112,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     command_done = False
     while not command_done:
         sensors = sim.read_sensors()
+        reads += 1
         command = engine.step(sensors)
         tel = engine.last
         kick_load = float(np.asarray(sensors.fsr_left_n if kick == "left" else sensors.fsr_right_n).sum())
@@ -122,6 +132,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         if contact_speed is None and (sim.ball_foot_contact() if truth is None else truth.ball_foot_contact):
             contact_speed = _norm(sole - prev_sole) / dt
             sim.watch_ball_contact = False  # only the first touch is measured
+            impact_read = reads + 1
         prev_sole = sole
         command_done = command.done
         if tel is not None and not command_done:
@@ -131,6 +142,10 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
                 zmp_err.append(_norm(tel.zmp_measured - tel.zmp_ref))
                 if cop_now is not None:
                     cop_err.append(_norm(cop_now[:2] - tel.zmp_ref))
+                if impact_read is None or not impact_read <= reads < impact_read + IMPACT_READS:
+                    zmp_steady.append(zmp_err[-1])
+                    if cop_now is not None:
+                        cop_steady.append(cop_err[-1])
             com = sim.com_position() if truth is None else truth.com_m
             com_err.append(_norm(com[:2] - tel.com_target))
             if kick_end_s is None and tel.phase in (Phase.SHIFT_BACK, Phase.STAND, Phase.DONE):
@@ -167,6 +182,8 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         "zmp_error_rms_m": float(np.sqrt(np.mean(np.square(zmp_err)))) if zmp_err else float("nan"),
         "cop_error_max_m": max(cop_err) if cop_err else float("nan"),
         "cop_error_rms_m": float(np.sqrt(np.mean(np.square(cop_err)))) if cop_err else float("nan"),
+        "zmp_error_max_outside_impact_m": max(zmp_steady) if zmp_steady else float("nan"),
+        "cop_error_max_outside_impact_m": max(cop_steady) if cop_steady else float("nan"),
         "com_error_max_m": max(com_err) if com_err else float("nan"),
         "kick_duration_s": kick_end_s if kick_end_s is not None else float("nan"),
         "foot_speed_at_contact_mps": contact_speed if contact_speed is not None else 0.0,
