@@ -276,3 +276,16 @@ def test_cli_optimize_json_keys(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert list(summary)[:4] == ["seed_distance_m", "best_distance_m", "trials_completed", "best_params_file"]
     assert summary["trials_completed"] == 5 and Path(summary["best_params_file"]).exists()
     assert math.isfinite(summary["best_distance_m"])
+
+
+def test_cli_optimize_text_shows_the_score_of_a_study_that_is_not_on_distance(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(cli_commands, "OBJECTIVE_NAMES", (*cli_commands.OBJECTIVE_NAMES, "_quadratic"))
+    args = ["optimize", "--space", "run1", "--trials", "4", "--workers", "1", "--objective", "_quadratic",
+            "--study", str(tmp_path / "text")]
+    assert cli.main(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert cli.main([*args, "--json"]) == 0  # the finished study again: its summary as JSON
+    best = json.loads(capsys.readouterr().out)["best_value"]
+    shown = [line for line in lines if line.startswith("best score (_quadratic)")]
+    assert len(shown) == 1 and float(shown[0].split()[-1]) == pytest.approx(best, rel=1e-3)

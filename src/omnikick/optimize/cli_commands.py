@@ -116,6 +116,9 @@ def cmd_optimize(args: argparse.Namespace, out: IO[str]) -> int:
     shown = {key: summary[key] for key in (*SUMMARY_KEYS, "evals_to_95pct", "trials_failed", "wall_time_s",
                                            "evals_per_s", "storage_overhead_fraction", "convergence_plot")
              if key in summary}
+    best_value = summary.get("best_value")
+    if isinstance(best_value, float) and summary.get("objective") != "distance":  # the study's own score
+        shown[f"best score ({summary['objective']})"] = best_value
     shown.update({f"best {name}": value for name, value in (summary["best_params"] or {}).items()})
     print(format_table(shown, SUMMARY_KEYS), file=out)
     for row in summary.get("pareto_front", []):
