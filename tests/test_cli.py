@@ -93,6 +93,9 @@ def test_plot_writes_png_with_the_six_panels_of_fig6(kick_run: dict[str, Any]) -
     assert figure.axes[4].name == "3d"
     zmp_x = {line.get_label(): line.get_ydata() for line in figure.axes[0].get_lines()}
     assert len(zmp_x["reference"]) > 100  # one sample per control tick of the episode
+    for ax in figure.axes[:2]:  # the ball's first touch, at the end of the control period it happened in
+        (touch,) = [line.get_xdata()[0] for line in ax.get_lines() if line.get_label() == "ball touch"]
+        assert 0.5 < touch < strict_json(kick_run["out"])["kick_duration_s"]
 
 
 @pytest.mark.parametrize(

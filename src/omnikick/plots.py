@@ -102,7 +102,7 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     """Draw the paper's Fig. 6 for one recorded episode and save it to ``path`` (format by extension).
 
     Subplots: (a) ZMP x measured (FSR) vs reference over time, single support
-    shaded; (b) the same for y; (c) CoM x, y: the controller's target vs ground
+    shaded, the foot's first touch of the ball marked; (b) the same for y; (c) CoM x, y: the controller's target vs ground
     truth; (d) CoM velocity by finite differences of both; (e) the kick-foot
     trajectory in 3-D: the two cubic segments, the via-point, the true sole path
     and the ball; (f) the floor seen from above: kick limits, both soles, the ball
@@ -134,6 +134,7 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     ball = np.asarray(trace.ball)
     single = np.array([x.phase.single_support for x in tel])
     spans = _single_support_spans(t, single)
+    touch = next((float(t[i]) for i, touched in enumerate(trace.ball_touch) if touched), None)
 
     fig = _new_figure(16.0, 9.5)
     m = result.metrics
@@ -146,6 +147,8 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
         _shade(ax, spans)
         ax.plot(t, zmp_ref[:, index], "k--", label="reference")
         ax.plot(t, zmp_meas[:, index], color="tab:blue", lw=1.0, label="measured (FSR)")
+        if touch is not None:  # the impact: a read there may catch its few milliseconds' jump, or not
+            ax.axvline(touch, color="tab:orange", lw=0.8, ls=":", label="ball touch")
         ax.set(title=f"{label} ZMP {axis}", xlabel="time [s]", ylabel=f"ZMP {axis} [m]")
         ax.legend(loc="best", fontsize="small")
 

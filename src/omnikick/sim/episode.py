@@ -44,6 +44,7 @@ class Trace:
     cop_true: list[np.ndarray | None] = field(default_factory=list)
     kick_sole_true: list[np.ndarray] = field(default_factory=list)
     ball: list[np.ndarray] = field(default_factory=list)
+    ball_touch: list[bool] = field(default_factory=list)  # a foot touched the ball in the period before
 
 
 @dataclass
@@ -221,3 +222,4 @@ def _record(trace: Trace, t: float, tel: Telemetry, truth: GroundTruth, kick: st
     trace.cop_true.append(None if truth.cop_m is None else truth.cop_m.copy())
     trace.kick_sole_true.append(truth.sole_pos_m[kick].copy())
     trace.ball.append(np.zeros(3) if truth.ball_pos_m is None else truth.ball_pos_m.copy())
+    trace.ball_touch.append(bool(truth.ball_foot_contact))
