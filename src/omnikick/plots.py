@@ -102,11 +102,11 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     """Draw the paper's Fig. 6 for one recorded episode and save it to ``path`` (format by extension).
 
     Subplots: (a) ZMP x measured (FSR) vs reference over time, single support
-    shaded, the foot's first touch of the ball marked; (b) the same for y; (c) CoM x, y: the controller's target vs ground
-    truth; (d) CoM velocity by finite differences of both; (e) the kick-foot
-    trajectory in 3-D: the two cubic segments, the via-point, the true sole path
-    and the ball; (f) the floor seen from above: kick limits, both soles, the ball
-    and the planned path.
+    shaded, the foot's first touch of the ball marked; (b) the same for y; (c) CoM
+    x, y: the controller's target vs ground truth; (d) CoM velocity by finite
+    differences of both; (e) the kick-foot trajectory in 3-D: the two cubic
+    segments, the via-point, the true sole path and the ball; (f) the floor seen
+    from above: kick limits, both soles, the ball and the planned path.
 
     Args:
         result: an episode run with ``record=True``.

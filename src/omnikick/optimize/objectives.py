@@ -19,10 +19,11 @@ moved, minus :data:`FALL_PENALTY` or :data:`GROUND_STRIKE_PENALTY`.
   found kicks at 1.00 cm whose true error was 1.64 cm (measured).
 * ``steady-balance``: ``balance`` without the two sensor reads after the kick foot meets
   the ball (``zmp_error_max_outside_impact_m``, ``cop_error_max_outside_impact_m``). The
-  impact moves the true centre of pressure 4.5–6.5 cm within a physics step or two; whether a read catches
-  that depends on where the touch falls within the control period, which a ball 2 mm
-  further changes: the forward example's error went from 1.1 to 4.5 cm (measured), so
-  a study on ``balance`` partly picks kicks whose impact falls between two reads.
+  impact moves the true centre of pressure 4.5–6.5 cm within a physics step or two;
+  whether a read catches that depends on where the touch falls within the control
+  period, which a ball a few millimetres off changes: 2, 4 and 6 mm nearer than planned,
+  the forward example's error is 2.78, 3.82 and 4.49 cm instead of 1.16 cm (measured),
+  so a study on ``balance`` partly picks kicks whose impact falls between two reads.
 * ``pareto``: three values (maximize distance, minimize duration, minimize energy)
   for a multi-objective sampler; falls and ground strikes are reported as a
   constraint (feasible when ``<= 0``) besides the penalties.
