@@ -325,6 +325,19 @@ def test_the_all_directions_example_halves_the_zmp_error_and_still_kicks_everywh
         assert other["fell"] is False and other["direction_error_deg"] <= 10.0 and other["ball_distance_m"] >= 0.5
 
 
+def test_the_steady_example_balances_better_outside_the_impact_and_still_kicks_everywhere(forward_kick: dict) -> None:
+    """examples/steady_all_directions.toml: outside the ball's impact a third of the defaults' error, other kicks fine."""
+    params = load_parameters(Path(__file__).resolve().parents[1] / "examples" / "steady_all_directions.toml")
+    m = sim.run_kick(KickRequest(0.0), params=params).metrics
+    assert m["fell"] is False and m["ground_strike"] is False
+    assert m["ball_distance_m"] >= 3.0 and m["direction_error_deg"] <= 5.0
+    for key in ("zmp_error_max_outside_impact_m", "cop_error_max_outside_impact_m"):
+        assert m[key] < 0.015 and m[key] < 0.4 * forward_kick[key]
+    for direction in (-90.0, 135.0):
+        other = sim.run_kick(KickRequest(direction), params=params).metrics
+        assert other["fell"] is False and other["direction_error_deg"] <= 10.0 and other["ball_distance_m"] >= 0.5
+
+
 @pytest.mark.parametrize("direction", [90.0, -90.0, -120.0, 165.0, 180.0])
 def test_other_directions_stand_and_go_where_asked(direction: float) -> None:
     m = sim.run_kick(KickRequest(direction)).metrics
