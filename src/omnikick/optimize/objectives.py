@@ -145,22 +145,17 @@ def _efficient(metrics: Metrics) -> tuple[float, ...]:
     return (energy + ENERGY_PENALTY_J if _useless(metrics) else energy,)
 
 
-def _balance(metrics: Metrics) -> tuple[float, ...]:
+def _balance(metrics: Metrics, zmp_key: str = "zmp_error_max_m", cop_key: str = "cop_error_max_m") -> tuple[float, ...]:
     # the larger of the FSR ZMP's and the true centre of pressure's error: an FSR clipped at its
     # range (25 N) cannot show the ZMP going further towards it, which a study would exploit
-    zmp = max(_number(metrics, "zmp_error_max_m", BALANCE_FAIL_PENALTY_M),
-              _number(metrics, "cop_error_max_m", 0.0))
+    zmp = max(_number(metrics, zmp_key, BALANCE_FAIL_PENALTY_M), _number(metrics, cop_key, 0.0))
     short = max(0.0, BALANCE_MIN_DISTANCE_M - _number(metrics, "ball_distance_m", 0.0))
     fail = BALANCE_FAIL_PENALTY_M if failure_penalty(metrics) else 0.0
     return (zmp + BALANCE_SHORT_PENALTY * short + fail,)
 
 
-def _steady_balance(metrics: Metrics) -> tuple[float, ...]:
-    zmp = max(_number(metrics, "zmp_error_max_outside_impact_m", BALANCE_FAIL_PENALTY_M),
-              _number(metrics, "cop_error_max_outside_impact_m", 0.0))
-    short = max(0.0, BALANCE_MIN_DISTANCE_M - _number(metrics, "ball_distance_m", 0.0))
-    fail = BALANCE_FAIL_PENALTY_M if failure_penalty(metrics) else 0.0
-    return (zmp + BALANCE_SHORT_PENALTY * short + fail,)
+#: ``balance`` on the errors outside the ball's impact
+_steady_balance = partial(_balance, zmp_key="zmp_error_max_outside_impact_m", cop_key="cop_error_max_outside_impact_m")
 
 
 def _pareto(metrics: Metrics) -> tuple[float, ...]:
