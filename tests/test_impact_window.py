@@ -75,16 +75,20 @@ def test_outside_impact_leaves_out_the_two_reads_after_the_first_touch(monkeypat
     assert metrics["cop_error_max_outside_impact_m"] <= metrics["cop_error_max_m"]
 
 
-def test_a_ball_two_millimetres_off_is_enough_for_a_read_to_catch_the_impact(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The impact's few milliseconds decide the largest error: caught with the ball 4 mm nearer, not on the spot."""
+@pytest.mark.parametrize("ball_offset_x_m", [-0.004, 0.004])
+def test_a_ball_a_few_millimetres_off_changes_the_largest_error_little(monkeypatch: pytest.MonkeyPatch,
+                                                                        ball_offset_x_m: float) -> None:
+    """The soft, unwedged strike (tests/test_ball_strike.py) leaves no spike for a read to catch or miss.
+
+    With the ball wedged between a stiff foot and the floor, the support foot's centre of
+    pressure jumped 6.5 cm within 2 ms of the touch, and this example's largest error went from
+    1.16 cm to 3.8 cm with the ball 4 mm nearer, depending on where in the 10 ms period the touch fell.
+    """
     nominal, *_ = _recorded_kick(monkeypatch, 0.0)
-    metrics, ticks, loads, touched = _recorded_kick(monkeypatch, -0.004)
+    metrics, *_ = _recorded_kick(monkeypatch, ball_offset_x_m)
     assert not metrics["fell"] and metrics["ball_distance_m"] > 2.0
-    assert metrics["zmp_error_max_m"] > 2.0 * metrics["zmp_error_max_outside_impact_m"]
-    assert metrics["zmp_error_max_m"] > 2.0 * nominal["zmp_error_max_m"]
-    # outside the impact the two balls' kicks balance alike
-    assert metrics["zmp_error_max_outside_impact_m"] == pytest.approx(nominal["zmp_error_max_outside_impact_m"],
-                                                                      rel=0.5)
+    for key in ("zmp_error_max_m", "cop_error_max_m"):
+        assert metrics[key] == pytest.approx(nominal[key], rel=0.25)
 
 
 def test_steady_balance_scores_the_errors_outside_the_impact() -> None:

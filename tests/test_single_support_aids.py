@@ -154,13 +154,14 @@ def test_a_foot_below_the_contact_load_adds_nothing_to_the_measured_zmp() -> Non
 
 
 def test_at_twice_the_default_perturbations_the_contact_load_saves_a_kick_that_fell() -> None:
-    """Stress kick 113 of ``stress --seed 1 --level 2`` with examples/balanced_all_directions.toml (measured).
+    """Stress kick 46 of ``stress --seed 1 --level 2`` with examples/balanced_all_directions.toml (measured).
 
     Its FSR offsets and noise on the kick foot in the air steered the balance until it fell; with
-    ``balance.fsr_contact_n = 6`` it stands (so did the other four of that run's five falls).
+    ``balance.fsr_contact_n = 6`` (the example's value) it stands. Of that run's 6 falls without it,
+    5 stand with it; with it the run has 3 falls.
     """
     params = load_parameters(Path(__file__).resolve().parents[1] / "examples" / "balanced_all_directions.toml")
-    case = draw_case(113, kick_seed(1, 113), params)
+    case = draw_case(46, kick_seed(1, 46), params)
 
     def fell(contact_n: float) -> bool:
         p = with_overrides(params, {"balance.fsr_contact_n": contact_n})

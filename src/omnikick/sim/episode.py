@@ -28,9 +28,10 @@ BALL_STOPPED_MPS = 0.01
 MAX_ROLL_S = 12.0  # cap on the time the ball may roll after the kick
 SINGLE_SUPPORT_N = 2.0  # the kick foot's FSRs read less than this in single support
 #: Sensor reads after the kick foot first touches the ball that the ``..._outside_impact_m`` errors leave out:
-#: the read that ends the control period of the touch, and the next. The impact moves the support foot's
-#: true centre of pressure by 4.5–6.5 cm within one or two 2 ms physics steps (measured), which a read
-#: catches or not depending on where the touch falls within the period.
+#: the read that ends the control period of the touch, and the next. With the soft, unwedged ball of
+#: :mod:`omnikick.sim.mjcf` the impact moves the support foot's true centre of pressure by 0.5–0.9 cm
+#: (measured at every physics step; 4.5–6.5 cm within one 2 ms step with the earlier wedging ball, which a
+#: read caught or not depending on where the touch fell within the period).
 IMPACT_READS = 2
 
 

@@ -2,7 +2,7 @@
 
 Model layout:
 
-- World: plane ``floor`` (turf-like sliding friction 1.0), one light, an inline
+- World: plane ``floor`` (turf-like sliding friction 1.0 for the feet), one light, an inline
   checker material (no files). Integrator ``implicitfast``.
 - Robot: free body ``Torso`` (freejoint ``root``) and one body per joint, named as
   the joint that moves it (body ``LHipPitch`` is moved by hinge ``LHipPitch``); body
@@ -29,10 +29,13 @@ Model layout:
   smaller upper foot box, capsules for thighs, shins and arms, boxes/spheres for
   torso and head. Robot geoms never collide with each other (contype 2,
   conaffinity 1), except the explicit pairs left foot ↔ right foot/shin and right
-  foot ↔ left shin. Floor and ball (contype 1, conaffinity 3) collide with all.
-- Ball: body ``ball`` with freejoint, SPL ball radius/mass, ``condim=6`` with the
-  calibrated rolling friction of :mod:`omnikick.sim.ball`. Friction cones are
-  elliptic (``impratio`` 10), see :data:`IMPRATIO`.
+  foot ↔ left shin. The floor (contype 1, conaffinity 3) collides with the robot.
+- Ball: body ``ball`` with freejoint, SPL ball radius/mass. It touches only through
+  explicit pairs: the floor with ``condim=6``, its own sliding friction
+  (:data:`BALL_FLOOR_FRICTION`) and the calibrated rolling friction of
+  :mod:`omnikick.sim.ball`; the feet and shins with the soft foam contact of
+  :data:`BALL_ROBOT_SOLREF`. Friction cones are elliptic (``impratio`` 10), see
+  :data:`IMPRATIO`.
 """
 
 from __future__ import annotations
@@ -69,12 +72,20 @@ COUPLING_TIMECONST_S = 0.004
 FOOT_UPPER_HEIGHT_M = 0.028
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
 WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
-#: The ball meets the floor through the bitmasks and the robot only through explicit pairs
-#: (feet, shins, thighs), which carry the foam ball's bounce.
-BALL_CONTYPE, BALL_CONAFFINITY = 4, 1
-#: Ball–robot contact: time constant [s] and damping ratio ζ of MuJoCo's spring-damper contact;
-#: ζ = 0.25 gives a coefficient of restitution of about exp(−ζπ/√(1−ζ²)) ≈ 0.44 (a foam ball).
-BALL_ROBOT_SOLREF = (0.008, 0.25)
+#: The ball meets the floor and the robot only through explicit pairs: the floor pair carries the
+#: ball's own sliding friction on the turf, the robot pairs (feet, shins) the foam ball's bounce.
+BALL_CONTYPE, BALL_CONAFFINITY = 0, 0
+#: Sliding friction of the ball on the turf (B-Human's SimRobot ball–carpet value, 0.4). With the
+#: floor's 1.0 for the ball too, a ball struck at its centre by the foot's front face (friction 1)
+#: wedged between foot and floor (friction angles 45° + 45° = the corner's 90°): the strike pressed
+#: it into the floor with several times the force that moved it, and the support foot's centre of
+#: pressure jumped 6.5 cm within 2 ms (2.8 cm with 0.4, and 0.7 cm with the softer ball below).
+BALL_FLOOR_FRICTION = 0.4
+#: Ball–robot contact: time constant [s] and damping ratio ζ of MuJoCo's spring-damper contact.
+#: ζ = 0.25 gives a coefficient of restitution of about exp(−ζπ/√(1−ζ²)) ≈ 0.44; 16 ms makes a
+#: contact stiffness of about 3 kN/m on the ball (1 cm of squeeze at 30 N, a soft foam ball) and a
+#: strike that lasts about 12 ms instead of a few physics steps.
+BALL_ROBOT_SOLREF = (0.016, 0.25)
 
 _PREFIX: dict[Side, str] = {"left": "L", "right": "R"}
 
@@ -210,8 +221,14 @@ def _robot_xml(robot: RobotModel, torso_height_m: float) -> tuple[list[str], lis
     return body, actuators, equality, pairs
 
 
+def _ball_friction(rolling_friction_m: float) -> tuple[float, ...]:
+    """The ball–floor pair's five friction coefficients: sliding ×2, torsional, rolling ×2."""
+    return (BALL_FLOOR_FRICTION, BALL_FLOOR_FRICTION, BALL_TORSIONAL_FRICTION_M, rolling_friction_m,
+            rolling_friction_m)
+
+
 def _ball_xml(ball_xy: Sequence[float], rolling_friction_m: float) -> list[str]:
-    friction = (FLOOR_FRICTION[0], BALL_TORSIONAL_FRICTION_M, rolling_friction_m)
+    friction = _ball_friction(rolling_friction_m)[1:4]  # sliding, torsional, rolling, as a geom lists them
     return [f'    <body name="ball" pos="{_f((ball_xy[0], ball_xy[1], BALL_RADIUS_M))}">',
             '      <freejoint name="ball"/>',
             f'      <geom name="ball" type="sphere" size="{_f(BALL_RADIUS_M)}" mass="{_f(BALL_MASS_KG)}" '
@@ -240,6 +257,8 @@ def build_mjcf(robot: RobotModel | None, ball_xy: tuple[float, float] | None = (
         world, actuators, equality, pairs = _robot_xml(robot, torso_height_m)
     if ball_xy is not None:
         world += _ball_xml(ball_xy, ball_rolling_friction_m)
+        pairs.append(f'    <pair geom1="ball" geom2="floor" condim="6" '
+                     f'friction="{_f(_ball_friction(ball_rolling_friction_m))}"/>')
         if robot is not None:
             hitters = [g for side in ("left", "right") for g in (*foot_geom_names(side), shin_geom_name(side))]
             pairs += [f'    <pair geom1="ball" geom2="{g}" condim="3" solref="{_f(BALL_ROBOT_SOLREF)}"/>'
