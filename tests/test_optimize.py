@@ -48,8 +48,12 @@ optuna = pytest.importorskip("optuna")
 
 
 def _trial_states(study_dir: Path) -> dict[str, int]:
+    """Trials per state; empty while the journal exists but the study is not yet written to it."""
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(study_dir / JOURNAL_FILE)))
-    study = optuna.load_study(study_name="omnikick", storage=storage)
+    try:
+        study = optuna.load_study(study_name="omnikick", storage=storage)
+    except KeyError:  # the study process has opened the journal but not yet created the study
+        return {}
     counts: dict[str, int] = {}
     for trial in study.get_trials(deepcopy=False):
         counts[trial.state.name] = counts.get(trial.state.name, 0) + 1
