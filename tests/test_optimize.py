@@ -242,9 +242,13 @@ def test_dask_path_runs_trials_on_a_local_cluster(tmp_path: Path) -> None:
 # -- the real kick -------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def real_study(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """run1 from the paper's T = 1.18 s (which barely moves the ball here), 12 trials on 2 workers."""
+    """run1 from a slow kick (T = 0.65 s, 0.24 m), 12 trials on 2 workers.
+
+    Not from the paper's T = 1.18 s: with this ball it sits on a local bump (0.31 m; 0.09 m at
+    1.05 s, 0.24 m at 1.3 s), from which 12 trials escaped in some runs and not in others.
+    """
     study_dir = tmp_path_factory.mktemp("real") / "run1"
-    seed = with_overrides(default_parameters(), {"kick.duration_s": 1.18})
+    seed = with_overrides(default_parameters(), {"kick.duration_s": 0.65})
     return run_study(StudyConfig("run1", 12, study_dir, workers=2, params=seed, progress=False))
 
 
