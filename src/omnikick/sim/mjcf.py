@@ -84,7 +84,7 @@ BALL_FLOOR_FRICTION = 0.4
 #: Ball–robot contact: time constant [s] and damping ratio ζ of MuJoCo's spring-damper contact.
 #: ζ = 0.25 gives a coefficient of restitution of about exp(−ζπ/√(1−ζ²)) ≈ 0.44; 16 ms makes a
 #: contact stiffness of about 3 kN/m on the ball (1 cm of squeeze at 30 N, a soft foam ball) and a
-#: strike that lasts about 12 ms instead of a few physics steps.
+#: strike that lasts about 18 ms (a flat face at 1.4 m/s, tests/test_ball_strike.py) instead of a few physics steps.
 BALL_ROBOT_SOLREF = (0.016, 0.25)
 
 _PREFIX: dict[Side, str] = {"left": "L", "right": "R"}
