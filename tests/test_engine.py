@@ -325,6 +325,29 @@ def test_the_all_directions_example_keeps_the_zmp_within_1_cm_and_still_kicks_ev
         assert other["fell"] is False and other["direction_error_deg"] <= 10.0 and other["ball_distance_m"] >= 0.5
 
 
+@pytest.mark.parametrize("direction", [90.0, -90.0, -120.0, 165.0, 180.0])
+def test_other_directions_stand_and_go_where_asked(direction: float) -> None:
+    m = sim.run_kick(KickRequest(direction)).metrics
+    assert m["fell"] is False
+    assert m["direction_error_deg"] <= 10.0
+    assert m["ball_distance_m"] >= 0.5
+
+
+@pytest.mark.parametrize("direction", [180.0, 165.0, -165.0])
+def test_heel_swings_inwards_with_its_back_face_square_to_the_kick(engine: KickEngine, direction: float) -> None:
+    plan = engine.planner.plan(KickRequest(direction))
+    assert plan.surface == "heel"
+    path = plan.end_m[:2] - plan.retraction_m[:2]
+    inward = -1.0 if plan.kick_side == "left" else 1.0  # towards the support foot
+    turn = math.degrees(math.atan2(path[1], path[0])) - direction
+    turn = (turn + 180.0) % 360.0 - 180.0
+    fade = 1.0 - abs(math.degrees(plan.foot_yaw_rad)) / 45.0  # the swing fades out as the foot turns
+    assert turn * -inward == pytest.approx(engine.params.foot.heel_swing_deg * fade, abs=1e-6)  # +angle: inwards, left
+    face = math.degrees(plan.foot_yaw_rad) + 180.0  # the back face's outward normal
+    assert abs((face - direction + 180.0) % 360.0 - 180.0) < 1e-6
+    assert plan.contact_m[2] == pytest.approx(engine.params.foot.heel_strike_height_m)
+
+
 def test_a_natural_ball_too_close_to_the_feet_slides_along_the_path_until_it_clears_them(engine: KickEngine) -> None:
     params = with_overrides(default_parameters(), {"foot.heel_contact_fraction": 0.3})
     plan = KickEngine(params=params).planner.plan(KickRequest(180.0))
