@@ -64,7 +64,7 @@ def add_optimize_parsers(subparsers: Any) -> None:
                           "duration; efficient: minimize the energy (fast and efficient kicks must move the "
                           "ball >= 1 m); balance: minimize the largest ZMP error in single support, FSR or true centre of "
                           "pressure (the ball must move >= 2 m); steady-balance: balance without the two sensor "
-                          "reads after the foot meets the ball, whose impact a read catches or not by chance; "
+                          "reads after the foot meets the ball (the strike's impact); "
                           "pareto: Pareto front of distance against duration and energy (NSGA-II)")
     optimize.add_argument("--robust", type=int_at_least(1), default=1, metavar="K",
                           help="score each candidate by the mean of K episodes (ball moved by up to 1 cm, "

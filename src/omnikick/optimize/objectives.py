@@ -18,12 +18,11 @@ moved, minus :data:`FALL_PENALTY` or :data:`GROUND_STRIKE_PENALTY`.
   the support foot the FSR ZMP stops following it, and a study on the FSR figure alone
   found kicks at 1.00 cm whose true error was 1.64 cm (measured).
 * ``steady-balance``: ``balance`` without the two sensor reads after the kick foot meets
-  the ball (``zmp_error_max_outside_impact_m``, ``cop_error_max_outside_impact_m``). The
-  impact moves the true centre of pressure 4.5–6.5 cm within a physics step or two;
-  whether a read catches that depends on where the touch falls within the control
-  period, which a ball a few millimetres off changes: 2, 4 and 6 mm nearer than planned,
-  the forward example's error is 2.78, 3.82 and 4.49 cm instead of 1.16 cm (measured),
-  so a study on ``balance`` partly picks kicks whose impact falls between two reads.
+  the ball (``zmp_error_max_outside_impact_m``, ``cop_error_max_outside_impact_m``), for
+  studies of the balance apart from the strike. With the earlier ball model, which wedged
+  between foot and floor, the impact moved the true centre of pressure 4.5–6.5 cm within
+  a physics step, and whether a read caught it depended on where the touch fell within
+  the control period; the present soft ball moves it 0.5–0.9 cm (measured).
 * ``pareto``: three values (maximize distance, minimize duration, minimize energy)
   for a multi-objective sampler; falls and ground strikes are reported as a
   constraint (feasible when ``<= 0``) besides the penalties.
@@ -183,8 +182,7 @@ OBJECTIVES: dict[str, Objective] = {
                   f"minimize the largest ZMP error in single support, of the FSR ZMP or the true centre of pressure "
                   f"(ball must move >= {BALANCE_MIN_DISTANCE_M:g} m)"),
         Objective("steady-balance", ("minimize",), ("zmp_error_max_outside_impact_m",), _steady_balance,
-                  "balance without the two sensor reads after the foot meets the ball (the impact's few "
-                  "milliseconds, which a read catches or not by chance)"),
+                  "balance without the two sensor reads after the foot meets the ball (the strike's impact)"),
         Objective("pareto", ("maximize", "minimize", "minimize"), ("ball_distance_m", "kick_duration_s", "energy_j"),
                   _pareto, "Pareto front of distance against kick duration and energy (NSGA-II)"),
     )
