@@ -486,8 +486,12 @@ class KickPlanner:
         run_up = float(np.linalg.norm(r_clip - contact[:2]))
         follow = float(np.linalg.norm(e_clip - contact[:2]))
         min_follow = MIN_FOLLOW_M[surface]
-        if run_up < MIN_RUN_UP_M or follow < min_follow:
-            short = max(MIN_RUN_UP_M - run_up, min_follow - follow)
+        # clip_segment falls short of the boundary by up to one of its 40 steps: a room short by
+        # less than that is its sampling (a natural ball leaves MIN_RUN_UP_M on the 5 mm grid)
+        run_up_tol = p.foot.retraction_m / 40
+        follow_tol = (BALL_RADIUS_M + p.foot.follow_through_m) / 40
+        if run_up < MIN_RUN_UP_M - run_up_tol or follow < min_follow - follow_tol:
+            short = max(MIN_RUN_UP_M - run_up_tol - run_up, min_follow - follow_tol - follow)
             raise OutOfReachError(
                 f"ball at ({ball[0]:.2f}, {ball[1]:.2f}) m leaves the {side} foot's {surface} kick towards "
                 f"{request.direction_deg:.0f}° {short:.3f} m too little room to swing inside the kick limits",
