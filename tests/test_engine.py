@@ -358,6 +358,25 @@ def test_a_natural_ball_too_close_to_the_feet_slides_along_the_path_until_it_cle
     assert engine.params.limits.margin_m - 1e-9 <= gap <= engine.params.limits.margin_m + 0.01
 
 
+@pytest.mark.parametrize("params_file", [None, "balanced_all_directions.toml"])
+def test_every_whole_degree_has_a_plan_with_a_natural_ball(params_file: str | None) -> None:
+    """No direction is refused for want of room: a natural ball leaves the minimum run-up and follow-through."""
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    params = default_parameters() if params_file is None else load_parameters(examples / params_file)
+    planner = KickEngine(params=params).planner
+    refused = []
+    for direction in range(-180, 180):
+        try:
+            plan = planner.plan(KickRequest(float(direction)))
+        except OutOfReachError as err:
+            refused.append((direction, str(err)))
+            continue
+        run_up = float(np.linalg.norm(plan.retraction_m[:2] - plan.contact_m[:2]))
+        # the clipped run-up may fall short of the minimum by one of the clip's 1/40 steps
+        assert run_up >= 0.03 - params.foot.retraction_m / 40 - 1e-9, direction
+    assert refused == []
+
+
 def test_com_placement_exact_beats_the_two_link_approximation() -> None:
     """Both CoM methods put the model's CoM near the target; the exact one within a millimetre."""
     errors: dict[str, float] = {}
