@@ -239,7 +239,8 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
     gain = 0.05
     params = with_overrides(default_parameters(), {"balance.gyro_damping_pitch_s": gain,  # alone: no ZMP feedback
                                                    "balance.gyro_damping_roll_s": gain,
-                                                   "balance.zmp_feedback_gain": 0.0})
+                                                   "balance.zmp_feedback_gain": 0.0,
+                                                   "foot.hold_landing": "off"})  # it would follow the offset legs
     rate = np.array([0.2, 0.3, 0.0])  # rad/s about the torso's x and y (the kick has no torso yaw)
 
     def spin(tick: int, reading: SensorReadings) -> SensorReadings:
@@ -263,7 +264,8 @@ def test_hip_gyro_damping_offsets_the_support_hip_pitch_by_gain_times_the_pitch_
     params = with_overrides(default_parameters(), {"balance.gyro_damping_hip_pitch_s": gain,
                                                    "balance.gyro_damping_pitch_s": 0.0,
                                                    "balance.gyro_damping_roll_s": 0.0,
-                                                   "balance.zmp_feedback_gain": 0.0})
+                                                   "balance.zmp_feedback_gain": 0.0,
+                                                   "foot.hold_landing": "off"})
     rate = np.array([0.5, 0.2, 0.0])  # rad/s about the torso's x and y
 
     def spin(tick: int, reading: SensorReadings) -> SensorReadings:

@@ -64,6 +64,8 @@ _SIDE_CODE = {"left": tick.LEFT, "right": tick.RIGHT}
 MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction and of the feedback offset [m]
 FEEDBACK_COM_GAIN = 1.2  # k_c / ω of the balance feedback (stability needs k_c > ω)
 MAX_ANKLE_OFFSET_RAD = 0.08  # bound of those offsets [rad]
+MAX_LANDING_OFFSET_M = 0.03  # bound of the kick foot's landing offset that foot.hold_landing follows [m]
+_LANDED_PHASES = (Phase.SHIFT_BACK, Phase.STAND)
 
 
 @dataclass(frozen=True)
@@ -201,6 +203,7 @@ class KickEngine:
         self.recovery: recovery.RecoveryStep | None = None  # the step that gave the kick up, if any
         self._seek_m, self._seek_done = 0.0, False  # how far the stepping foot went below the model's floor
         self._unload_m = 0.0  # how far the kick sole's target rose to free the kick foot (_unloaded) [m]
+        self._landing: np.ndarray | None = None  # where the kick foot landed less its planned spot (_landed) [m]
         self._push_watch = recovery.PushWatch(self.dt, math.sqrt(g / b.com_height_m))
         self.last: Telemetry | None = None
 
@@ -242,6 +245,7 @@ class KickEngine:
         self.recovery = None
         self._seek_m, self._seek_done = 0.0, False
         self._unload_m = 0.0
+        self._landing = None
         self._push_watch.reset()
         return plan
 
@@ -495,7 +499,7 @@ class KickEngine:
             self._seek_floor(sensors, plan)
             phase, kick_sole, kick_yaw = self.kick_sole_target(t)
         if self.recovery is None:
-            kick_sole = self._unloaded(plan, phase, t, kick_sole, sensors)
+            kick_sole = self._landed(plan, phase, t, self._unloaded(plan, phase, t, kick_sole, sensors), sensors)
         zref = self._zref[k]
         zdesired = self._zdesired[k]
 
@@ -564,6 +568,38 @@ class KickEngine:
         out = kick_sole.copy()
         out[2] += lift
         return out
+
+    def _landed(self, plan: KickPlan, phase: Phase, t: float, kick_sole: np.ndarray,
+                sensors: SensorReadings) -> np.ndarray:
+        """The kick-sole target moved to where the foot landed, over the shift back (``foot.hold_landing``).
+
+        At the first tick of the shift back the foot is down and bears weight: the encoders'
+        forward kinematics of both legs give its place relative to the support sole, which
+        friction then holds. The horizontal offset from the planned spot (bounded by
+        :data:`MAX_LANDING_OFFSET_M`; none without finite encoders) blends in over the shift
+        back and stays. The planning dry run does not know it (a few millimetres).
+        """
+        tl = self.timeline
+        if self.params.foot.hold_landing != "on" or tl is None or phase not in _LANDED_PHASES:
+            return kick_sole
+        if self._landing is None:
+            self._landing = self._measured_landing(plan, sensors)
+        s = _smooth((t - tl.start_of(Phase.SHIFT_BACK)) / tl.durations_s[6]) if phase is Phase.SHIFT_BACK else 1.0
+        out = kick_sole.copy()
+        out[:2] += s * self._landing
+        return out
+
+    def _measured_landing(self, plan: KickPlan, sensors: SensorReadings) -> np.ndarray:
+        """The kick sole's measured place less its planned rest spot, in G (2,) [m] (zeros without encoders)."""
+        q = np.asarray(sensors.joint_positions_rad, dtype=float)
+        if q.shape != self._cmd.shape or not np.all(np.isfinite(q)):
+            return np.zeros(2)
+        sup, kick = plan.support_side, plan.kick_side
+        r_sup, p_sup = self.kin.sole_in_torso(sup, leg_angles(q, sup))
+        _, p_kick = self.kin.sole_in_torso(kick, leg_angles(q, kick))
+        offset = (self.stand.sole_xyz[sup] + r_sup.T @ (p_kick - p_sup))[:2] - plan.kick_start_m[:2]
+        size = float(np.linalg.norm(offset))
+        return offset if size <= MAX_LANDING_OFFSET_M else offset * (MAX_LANDING_OFFSET_M / size)
 
     def _send(self, phase: Phase, zmp_meas: np.ndarray | None, zmp_desired: np.ndarray, sensors: SensorReadings,
               support: Side, psi: float) -> JointCommand:

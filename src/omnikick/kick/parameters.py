@@ -261,6 +261,13 @@ class FootParams(_Section):
             the servos' sag decides, not the CoM alone; the kick foot must be free before it
             lifts, or its load jumps onto the support foot at lift-off.
         unload_max_m: Bound of that rise [m]; the lift starts from it.
+        hold_landing: ``"on"``: while the weight shifts back, the kick foot's target moves
+            from its planned rest spot to where the foot landed (the encoders' forward
+            kinematics at the start of the shift back), and stays there. The support leg's
+            sag puts the foot down a few millimetres off the plan (6 mm inwards in the
+            forward kick, measured); a stand pose that ignores it squeezes the feet
+            against the floor's friction and they creep apart for seconds. ``"off"``: back
+            to the planned spot, as the paper.
 
     """
 
@@ -280,6 +287,7 @@ class FootParams(_Section):
     return_blend_s: Annotated[float, Range(0.02, 5.0)]
     unload_gain: Annotated[float, Range(0.0, 0.05)]
     unload_max_m: Annotated[float, Range(0.0, 0.03)]
+    hold_landing: Annotated[str, Choice(("on", "off"))]
 
 
 @dataclass(frozen=True)
