@@ -152,8 +152,9 @@ def _quintic(p0: float, a0: float, p1: float, duration: float, tau: float) -> fl
 def test_the_return_path_is_the_quintic_of_its_boundary_conditions(engine: KickEngine) -> None:
     """Against numpy's solve of the 6 boundary conditions per axis: p, v = 0, a = a_end at 0; p, 0, 0 at D.
 
-    That is the return when foot.return_blend_s is at least its duration (the defaults).
+    That is the return when foot.return_blend_s is at least its duration.
     """
+    engine = KickEngine(params=with_overrides(default_parameters(), {"foot.return_blend_s": 5.0}))
     plan = engine.start(KickRequest(0.0))
     assert engine.timeline is not None and engine._spline is not None
     assert engine.params.foot.return_blend_s >= engine.timeline.durations_s[4]
@@ -298,28 +299,39 @@ def test_the_true_centre_of_pressure_error_is_measured_beside_the_fsr_one(forwar
     assert 0.5 * m["zmp_error_rms_m"] <= m["cop_error_rms_m"] <= 2.0 * m["zmp_error_rms_m"]
 
 
-def test_the_balance_tuned_forward_kick_keeps_the_zmp_closer(forward_kick: dict) -> None:
+def test_the_forward_kick_keeps_the_zmp_within_1_cm(forward_kick: dict) -> None:
+    """The paper's figure, the ball's impact included: FSR ZMP and true centre of pressure."""
+    assert forward_kick["zmp_error_max_m"] < 0.01
+    assert forward_kick["cop_error_max_m"] < 0.01
+
+
+@pytest.fixture(scope="module")
+def long_kick() -> dict:
+    params = load_parameters(Path(__file__).resolve().parents[1] / "examples" / "long_kick.toml")
+    return sim.run_kick(KickRequest(0.0), params=params).metrics
+
+
+def test_the_balance_tuned_forward_kick_keeps_the_zmp_closer(long_kick: dict) -> None:
     """examples/balanced_forward_kick.toml (a `--objective balance` study) goes 2 m with a ZMP error near 1 cm.
 
     Both the FSR figure and the true centre of pressure's: the study scored the larger of the two.
+    Compared with the hand-tuned set whose other fields it keeps (examples/long_kick.toml).
     """
     path = Path(__file__).resolve().parents[1] / "examples" / "balanced_forward_kick.toml"
     m = sim.run_kick(KickRequest(0.0), params=load_parameters(path)).metrics
     assert m["fell"] is False and m["ground_strike"] is False
     assert m["ball_distance_m"] >= 2.0 and m["direction_error_deg"] <= 5.0
     assert m["zmp_error_max_m"] < 0.015 and m["cop_error_max_m"] < 0.015
-    assert m["zmp_error_max_m"] < 0.5 * forward_kick["zmp_error_max_m"]
-    assert m["cop_error_max_m"] < 0.5 * forward_kick["cop_error_max_m"]
+    assert m["zmp_error_max_m"] < 0.5 * long_kick["zmp_error_max_m"]
+    assert m["cop_error_max_m"] < 0.5 * long_kick["cop_error_max_m"]
 
 
-def test_the_all_directions_example_keeps_the_zmp_within_1_cm_and_still_kicks_everywhere(forward_kick: dict) -> None:
-    """examples/balanced_all_directions.toml: the forward kick's error under 1 cm (a third of the defaults'), other kicks fine."""
-    params = load_parameters(Path(__file__).resolve().parents[1] / "examples" / "balanced_all_directions.toml")
-    m = sim.run_kick(KickRequest(0.0), params=params).metrics
-    assert m["fell"] is False and m["ground_strike"] is False
-    assert m["ball_distance_m"] >= 2.0 and m["direction_error_deg"] <= 5.0
-    for key in ("zmp_error_max_m", "cop_error_max_m"):
-        assert m[key] < 0.01 and m[key] < 0.33 * forward_kick[key]
+def test_the_long_kick_example_goes_further_and_kicks_everywhere(forward_kick: dict, long_kick: dict) -> None:
+    """examples/long_kick.toml (the hand-tuned set): a tenth further than the defaults, straight, and other kicks fine."""
+    params = load_parameters(Path(__file__).resolve().parents[1] / "examples" / "long_kick.toml")
+    m = long_kick
+    assert m["fell"] is False and m["ground_strike"] is False and m["direction_error_deg"] <= 5.0
+    assert m["ball_distance_m"] > 1.1 * forward_kick["ball_distance_m"]
     for direction in (-90.0, 135.0, 180.0):
         other = sim.run_kick(KickRequest(direction), params=params).metrics
         assert other["fell"] is False and other["direction_error_deg"] <= 10.0 and other["ball_distance_m"] >= 0.5
@@ -353,12 +365,15 @@ def test_a_natural_ball_too_close_to_the_feet_slides_along_the_path_until_it_cle
     plan = KickEngine(params=params).planner.plan(KickRequest(180.0))
     clearance = engine.planner._ball_clearance(plan.ball_xy_m, plan.kick_side)
     assert clearance == 0.0
-    sole_back = plan.kick_start_m[0] - engine.robot.sole.back_m
-    gap = sole_back - (plan.ball_xy_m[0] + BALL_RADIUS_M)
+    sole = engine.robot.sole  # the left sole's rectangle at rest, then the ball's distance to it (shapely-free)
+    assert plan.kick_side == "left"
+    x0, y0 = plan.kick_start_m[:2]
+    nearest = np.clip(plan.ball_xy_m, [x0 - sole.back_m, y0 - sole.inner_m], [x0 + sole.front_m, y0 + sole.outer_m])
+    gap = float(np.hypot(*(plan.ball_xy_m - nearest))) - BALL_RADIUS_M
     assert engine.params.limits.margin_m - 1e-9 <= gap <= engine.params.limits.margin_m + 0.01
 
 
-@pytest.mark.parametrize("params_file", [None, "balanced_all_directions.toml"])
+@pytest.mark.parametrize("params_file", [None, "long_kick.toml"])
 def test_every_whole_degree_has_a_plan_with_a_natural_ball(params_file: str | None) -> None:
     """No direction is refused for want of room: a natural ball leaves the minimum run-up and follow-through."""
     examples = Path(__file__).resolve().parents[1] / "examples"

@@ -39,17 +39,27 @@ KINDS = ("fill", "element", "wrong_shape", "missing", "jump")
 SPEED_TOLERANCE_RAD = 1e-9
 SAFETY = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
+#: Room for a recovery step that sensors reading a push start (landing, shift and hold: under 2 s).
+RECOVERY_TICKS = 200
 Corruption = tuple[int, int, str, str, float, int]  # start tick, ticks, field, kind, value, element
 Feed = Callable[[int, SensorReadings], SensorReadings]
 
 
 @cache
 def engine(gain: float) -> KickEngine:
-    """The engine with the balance feedback at ``gain``; with the feedback on, the gyro damping is on too."""
-    damping = 0.08 if gain > 0.0 else 0.0
+    """The engine with the balance feedback at ``gain``; with the feedback on, the gyro damping is on too.
+
+    With ``gain`` 0 every use of the sensors is off (the ankle ZMP control, the hip's gyro damping, the
+    kick foot's unloading and its landing), so the engine runs the plan open loop.
+    """
+    if gain > 0.0:
+        return KickEngine(None, with_overrides(default_parameters(), {
+            "balance.zmp_feedback_gain": gain, "balance.gyro_damping_pitch_s": 0.08,
+            "balance.gyro_damping_roll_s": 0.08}))
     return KickEngine(None, with_overrides(default_parameters(), {
-        "balance.zmp_feedback_gain": gain, "balance.gyro_damping_pitch_s": damping,
-        "balance.gyro_damping_roll_s": damping}))
+        "balance.zmp_feedback_gain": 0.0, "balance.gyro_damping_pitch_s": 0.0, "balance.gyro_damping_roll_s": 0.0,
+        "balance.gyro_damping_hip_pitch_s": 0.0, "balance.ankle_zmp_gain": 0.0, "foot.unload_gain": 0.0,
+        "foot.hold_landing": "off", "recovery.step": "off"}))
 
 
 def nominal(engine_: KickEngine, tick: int, command: JointCommand, kick_side: str) -> SensorReadings:
@@ -90,7 +100,7 @@ def run_kick_open(engine_: KickEngine, direction_deg: float, corruptions: Sequen
     """All commands of one kick with the corrupted nominal stream; ``feed`` may transform each reading."""
     plan = engine_.start(KickRequest(direction_deg))
     assert engine_.timeline is not None
-    ticks = int(math.ceil(engine_.timeline.total_s / engine_.dt)) + 5
+    ticks = int(math.ceil(engine_.timeline.total_s / engine_.dt)) + 5 + RECOVERY_TICKS
     previous = JointCommand(engine_.stand_q.copy(), np.ones(len(JOINT_NAMES)), "idle")
     commands = [previous]
     for tick in range(ticks):
@@ -239,8 +249,9 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
     gain = 0.05
     params = with_overrides(default_parameters(), {"balance.gyro_damping_pitch_s": gain,  # alone: no ZMP feedback
                                                    "balance.gyro_damping_roll_s": gain,
-                                                   "balance.zmp_feedback_gain": 0.0,
-                                                   "foot.hold_landing": "off"})  # it would follow the offset legs
+                                                   "balance.gyro_damping_hip_pitch_s": 0.0,
+                                                   "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
+                                                   "foot.hold_landing": "off"})  # these would follow the offset legs
     rate = np.array([0.2, 0.3, 0.0])  # rad/s about the torso's x and y (the kick has no torso yaw)
 
     def spin(tick: int, reading: SensorReadings) -> SensorReadings:
@@ -264,8 +275,8 @@ def test_hip_gyro_damping_offsets_the_support_hip_pitch_by_gain_times_the_pitch_
     params = with_overrides(default_parameters(), {"balance.gyro_damping_hip_pitch_s": gain,
                                                    "balance.gyro_damping_pitch_s": 0.0,
                                                    "balance.gyro_damping_roll_s": 0.0,
-                                                   "balance.zmp_feedback_gain": 0.0,
-                                                   "foot.hold_landing": "off"})
+                                                   "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
+                                                   "foot.hold_landing": "off"})  # these would follow the offset legs
     rate = np.array([0.5, 0.2, 0.0])  # rad/s about the torso's x and y
 
     def spin(tick: int, reading: SensorReadings) -> SensorReadings:

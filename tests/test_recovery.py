@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from omnikick.kick import recovery
-from omnikick.kick.parameters import default_parameters, with_overrides
+from omnikick.kick.parameters import KickParameters, default_parameters, load_parameters, with_overrides
 from omnikick.kick.planner import KickRequest
 from omnikick.sim.episode import run_kick
 from omnikick.sim.perturbations import Perturbations, Push, sim_factory
@@ -87,19 +88,31 @@ def test_landing_spot_and_time() -> None:
     assert recovery.landing_ticks(rest, rest + [0.25, 0.0, 0.0], DT) == 25  # at STEP_SPEED_MPS
 
 
-def _pushed_kick(impulse: float, heading: float, step: str) -> dict[str, float | bool | str]:
-    params = with_overrides(default_parameters(), {"recovery.step": step})
+LONG_KICK = Path(__file__).resolve().parents[1] / "examples" / "long_kick.toml"
+
+
+def _pushed_kick(impulse: float, heading: float, step: str, base: KickParameters | None = None,
+                 ) -> dict[str, float | bool | str]:
+    params = with_overrides(base or default_parameters(), {"recovery.step": step})
     push = Perturbations.none().with_push(Push(impulse, heading, "kick", 0.0, 0.05))
     return run_kick(KickRequest(0.0), params, sim_factory=sim_factory(push)).metrics
 
 
-@pytest.mark.parametrize(("impulse", "heading", "direction"), [(2.1, 180.0, "back"), (1.6, 90.0, "out")])
-def test_a_step_catches_a_push_the_support_foot_cannot_hold(impulse: float, heading: float, direction: str) -> None:
-    """Pushed at the start of the kick phase: the kick is given up and the robot stays up; without the step it falls."""
-    stepped = _pushed_kick(impulse, heading, "on")
+@pytest.mark.parametrize(("impulse", "heading", "direction", "params_file"),
+                         [(1.0, 90.0, "out", None), (2.1, 180.0, "back", LONG_KICK), (1.6, 90.0, "out", LONG_KICK)])
+def test_a_step_catches_a_push_the_support_foot_cannot_hold(impulse: float, heading: float, direction: str,
+                                                            params_file: Path | None) -> None:
+    """Pushed at the start of the kick phase: the kick is given up and the robot stays up; without the step it falls.
+
+    The defaults' step out catches 0.9-1.16 N s that fell without it (measured); backwards the defaults stand
+    up to 1.9 N s without the step and 2.0 with it, too narrow for a test, so the back step is tested with
+    examples/long_kick.toml (2.0 without, 2.2 with).
+    """
+    base = None if params_file is None else load_parameters(params_file)
+    stepped = _pushed_kick(impulse, heading, "on", base)
     assert stepped["recovery_step"] == direction
     assert not stepped["fell"]
-    assert _pushed_kick(impulse, heading, "off")["fell"]
+    assert _pushed_kick(impulse, heading, "off", base)["fell"]
 
 
 def test_a_push_the_ankle_holds_does_not_give_the_kick_up() -> None:

@@ -21,6 +21,8 @@ from omnikick.sim.episode import run_kick
 from omnikick.sim.simulation import Simulation
 from omnikick.stress import draw_case, kick_seed, replay_kick
 
+LONG_KICK = Path(__file__).resolve().parents[1] / "examples" / "long_kick.toml"
+
 
 def _smoothstep(s: np.ndarray) -> np.ndarray:
     """The quintic with zero slope and curvature at 0 and 1, from its coefficients."""
@@ -80,8 +82,12 @@ def test_a_foot_that_bears_nothing_is_not_raised() -> None:
 
 
 def _kick_foot_load_at_lift_off(gain: float) -> tuple[float, float]:
-    """The kick foot's true floor load as the lift starts [N], and the lift's largest true CoP error [m]."""
-    params = with_overrides(default_parameters(), {"foot.unload_gain": gain})
+    """The kick foot's true floor load as the lift starts [N], and the lift's largest true CoP error [m].
+
+    On examples/long_kick.toml, the hand-tuned set, whose other fields were tuned without the unloading
+    (the defaults unload, and their other fields were searched with it).
+    """
+    params = with_overrides(load_parameters(LONG_KICK), {"foot.unload_gain": gain})
     loads: list[dict[str, float]] = []
     cops: list[np.ndarray | None] = []
 
@@ -154,14 +160,14 @@ def test_a_foot_below_the_contact_load_adds_nothing_to_the_measured_zmp() -> Non
 
 
 def test_at_twice_the_default_perturbations_the_contact_load_saves_a_kick_that_fell() -> None:
-    """Stress kick 46 of ``stress --seed 1 --level 2`` with examples/balanced_all_directions.toml (measured).
+    """Stress kick 55 of ``stress --seed 1 --level 2`` with the defaults (measured).
 
     Its FSR offsets and noise on the kick foot in the air steered the balance until it fell; with
-    ``balance.fsr_contact_n = 6`` (the example's value) it stands. Of that run's 6 falls without it,
-    5 stand with it; with it the run has 3 falls.
+    ``balance.fsr_contact_n = 6`` (the default) it stands. That run has 4 falls without it and none
+    with it (``--seed 2``: 4 without, 1 with).
     """
-    params = load_parameters(Path(__file__).resolve().parents[1] / "examples" / "balanced_all_directions.toml")
-    case = draw_case(46, kick_seed(1, 46), params)
+    params = default_parameters()
+    case = draw_case(55, kick_seed(1, 55), params)
 
     def fell(contact_n: float) -> bool:
         p = with_overrides(params, {"balance.fsr_contact_n": contact_n})
