@@ -32,6 +32,7 @@ The support sole stays where it stood; G is the stand pose's ground frame.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -110,6 +111,13 @@ def _return_path(p0: np.ndarray, a0: np.ndarray, p1: np.ndarray, duration_s: flo
     if 0.0 <= tau < blend_s:
         out = out + (0.5 * tau * tau * (1.0 - tau / blend_s) ** 3) * a0
     return out
+
+
+@functools.lru_cache(maxsize=16)
+def _servo_filter(omega: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The servo lag's discrete filter (``b``, ``a``) and its unit-step initial state (see ``_servo_lag``)."""
+    b, a = bilinear([omega * omega], [1.0, 2.0 * omega, omega * omega], fs=1.0 / dt)
+    return b, a, lfilter_zi(b, a)
 
 
 def _smooth(s: float) -> float:
@@ -325,9 +333,9 @@ class KickEngine:
         omega = self.params.balance.servo_bandwidth_radps
         if omega <= 0.0 or len(links) < 3:
             return links
-        b, a = bilinear([omega * omega], [1.0, 2.0 * omega, omega * omega], fs=1.0 / self.dt)
+        b, a, zi0 = _servo_filter(float(omega), float(self.dt))
         flat = links.reshape(len(links), -1)
-        zi = lfilter_zi(b, a)[:, None] * flat[0][None, :]
+        zi = zi0[:, None] * flat[0][None, :]
         out, _ = lfilter(b, a, flat, axis=0, zi=zi)
         return np.asarray(out).reshape(links.shape)
 
@@ -884,13 +892,12 @@ class KickEngine:
         or whose finite positive readings sum to less than ``balance.fsr_contact_n``.
         """
         forces = self._forces
-        contact_n = self.params.balance.fsr_contact_n
         for row, reading in enumerate((sensors.fsr_left_n, sensors.fsr_right_n)):
             f = np.asarray(reading, dtype=float)
             forces[row] = f if f.shape == (4,) else 0.0  # a missing foot's sensors add nothing
-            if contact_n > 0.0 and float(np.sum(np.where(np.isfinite(forces[row]) & (forces[row] > 0.0),
-                                                         forces[row], 0.0))) < contact_n:
-                forces[row] = 0.0  # a foot in the air: its offsets and noise are no pressure
+        contact_n = self.params.balance.fsr_contact_n
+        if contact_n > 0.0:
+            tick.drop_light_feet(forces, contact_n)  # a foot in the air: its offsets and noise are no pressure
         tilt = np.asarray(sensors.torso_roll_pitch_rad, dtype=float)
         if tilt.shape != (2,):
             tilt = tilt[:2] if tilt.size >= 2 and np.all(np.isfinite(tilt)) else self._no_tilt

@@ -85,6 +85,19 @@ def _measure_in(r_t: np.ndarray, support: int, pos: np.ndarray, rot: np.ndarray,
 
 
 @jit
+def drop_light_feet(forces: np.ndarray, contact_n: float) -> None:
+    """Zero each row (a foot's FSRs) of ``forces`` (2, 4) whose finite positive readings sum to less than ``contact_n``."""
+    for row in range(forces.shape[0]):
+        total = 0.0
+        for i in range(forces.shape[1]):
+            v = forces[row, i]
+            if math.isfinite(v) and v > 0.0:
+                total += v
+        if total < contact_n:
+            forces[row, :] = 0.0
+
+
+@jit
 def measure(q: np.ndarray, support: int, tilt: np.ndarray, leg_idx: np.ndarray, offsets: np.ndarray,
             k: np.ndarray, k2: np.ndarray, leg_mass: np.ndarray, leg_com: np.ndarray, total_mass: float,
             upper_moment: np.ndarray, foot_height: float, sole_g: np.ndarray, fsr: np.ndarray,

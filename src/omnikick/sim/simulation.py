@@ -576,9 +576,10 @@ class Simulation:
         d = self.data
         fsr = np.empty((2, 4))
         _fsr_readings(self._foot_loads(), self._fsr_quads, self.robot.fsr_max_n, True, fsr)
-        rot = d.xmat[self._torso].reshape(3, 3)
-        roll = np.arctan2(rot[2, 1], rot[2, 2])
-        pitch = np.arctan2(-rot[2, 0], np.hypot(rot[2, 1], rot[2, 2]))
+        rot = d.xmat[self._torso]  # row-major 3x3: the third row is [6:9]
+        r20, r21, r22 = float(rot[6]), float(rot[7]), float(rot[8])
+        roll = math.atan2(r21, r22)
+        pitch = math.atan2(-r20, math.hypot(r21, r22))
         return SensorReadings(
             time_s=float(d.time),
             joint_positions_rad=d.qpos[self._qadr],  # fancy indexing copies
