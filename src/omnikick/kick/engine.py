@@ -66,6 +66,9 @@ MAX_COMPENSATION_M = 0.03  # bound of the whole-body ZMP correction and of the f
 FEEDBACK_COM_GAIN = 1.2  # k_c / ω of the balance feedback (stability needs k_c > ω)
 MAX_ANKLE_OFFSET_RAD = 0.08  # bound of those offsets [rad]
 MAX_LANDING_OFFSET_M = 0.03  # bound of the kick foot's landing offset that foot.hold_landing follows [m]
+#: ... which blends in over this much of the shift back [s]: the sooner, the shorter the feet are squeezed
+#: (0.2 s: half the solver's contact updates after the touch of a blend over the whole 0.8 s shift back, measured)
+LANDING_BLEND_S = 0.2
 _LANDED_PHASES = (Phase.SHIFT_BACK, Phase.STAND)
 
 
@@ -579,20 +582,21 @@ class KickEngine:
 
     def _landed(self, plan: KickPlan, phase: Phase, t: float, kick_sole: np.ndarray,
                 sensors: SensorReadings) -> np.ndarray:
-        """The kick-sole target moved to where the foot landed, over the shift back (``foot.hold_landing``).
+        """The kick-sole target moved to where the foot landed, early in the shift back (``foot.hold_landing``).
 
         At the first tick of the shift back the foot is down and bears weight: the encoders'
         forward kinematics of both legs give its place relative to the support sole, which
         friction then holds. The horizontal offset from the planned spot (bounded by
-        :data:`MAX_LANDING_OFFSET_M`; none without finite encoders) blends in over the shift
-        back and stays. The planning dry run does not know it (a few millimetres).
+        :data:`MAX_LANDING_OFFSET_M`; none without finite encoders) blends in over the first
+        :data:`LANDING_BLEND_S` of the shift back and stays. The planning dry run does not know it (a few millimetres).
         """
         tl = self.timeline
         if self.params.foot.hold_landing != "on" or tl is None or phase not in _LANDED_PHASES:
             return kick_sole
         if self._landing is None:
             self._landing = self._measured_landing(plan, sensors)
-        s = _smooth((t - tl.start_of(Phase.SHIFT_BACK)) / tl.durations_s[6]) if phase is Phase.SHIFT_BACK else 1.0
+        blend = min(LANDING_BLEND_S, tl.durations_s[6])
+        s = _smooth((t - tl.start_of(Phase.SHIFT_BACK)) / blend) if phase is Phase.SHIFT_BACK and blend > 0.0 else 1.0
         out = kick_sole.copy()
         out[:2] += s * self._landing
         return out

@@ -261,9 +261,9 @@ class FootParams(_Section):
             the servos' sag decides, not the CoM alone; the kick foot must be free before it
             lifts, or its load jumps onto the support foot at lift-off.
         unload_max_m: Bound of that rise [m]; the lift starts from it.
-        hold_landing: ``"on"``: while the weight shifts back, the kick foot's target moves
-            from its planned rest spot to where the foot landed (the encoders' forward
-            kinematics at the start of the shift back), and stays there. The support leg's
+        hold_landing: ``"on"``: as the weight starts to shift back, the kick foot's target
+            moves (within 0.2 s) from its planned rest spot to where the foot landed (the
+            encoders' forward kinematics at the start of the shift back), and stays there. The support leg's
             sag puts the foot down a few millimetres off the plan (6 mm inwards in the
             forward kick, measured); a stand pose that ignores it squeezes the feet
             against the floor's friction and they creep apart for seconds. ``"off"``: back
