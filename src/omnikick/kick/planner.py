@@ -37,6 +37,7 @@ AIM_WINDOW = math.radians(8.0)  # surfaces aimed up to this much beyond the yaw 
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
 SIDE_PATH_REF_M = 0.10  # side or heel kick path length that takes its duration factor · T [m]
 MIN_RUN_UP_M = 0.03  # the foot needs this much path before the ball to gather speed
+CLIP_STEPS = 40  # KickLimits.clip_segment samples a segment in this many steps
 #: ... and room to go on into the ball: the servos lag a fore-aft swing by 2–3 cm (measured), a
 #: sideways one (hip roll, lighter load) much less
 MIN_FOLLOW_M: dict[str, float] = {"front": 0.04, "heel": 0.04, "inner": 0.012, "outer": 0.012}
@@ -119,11 +120,11 @@ class KickLimits:
     def clip_segment(self, inside: np.ndarray, target: np.ndarray) -> np.ndarray:
         """The point of the segment inside → target farthest towards target that is still reachable.
 
-        The segment is sampled in 40 steps, so the point may fall short of the boundary by up to
-        1/40 of the segment (a margin the planner relies on: a foot sent to the very edge of
+        The segment is sampled in :data:`CLIP_STEPS` steps, so the point may fall short of the
+        boundary by up to one step (a margin the planner relies on: a foot sent to the very edge of
         the reach dips when its leg straightens, measured).
         """
-        for f in np.linspace(1.0, 0.0, 41):
+        for f in np.linspace(1.0, 0.0, CLIP_STEPS + 1):
             p = inside + f * (target - inside)
             if self.contains(p):
                 return p
@@ -486,10 +487,10 @@ class KickPlanner:
         run_up = float(np.linalg.norm(r_clip - contact[:2]))
         follow = float(np.linalg.norm(e_clip - contact[:2]))
         min_follow = MIN_FOLLOW_M[surface]
-        # clip_segment falls short of the boundary by up to one of its 40 steps: a room short by
-        # less than that is its sampling (a natural ball leaves MIN_RUN_UP_M on the 5 mm grid)
-        run_up_tol = p.foot.retraction_m / 40
-        follow_tol = (BALL_RADIUS_M + p.foot.follow_through_m) / 40
+        # clip_segment falls short of the boundary by up to one of its steps: a room short by less
+        # than that is its sampling (a natural ball leaves MIN_RUN_UP_M on the 5 mm grid)
+        run_up_tol = p.foot.retraction_m / CLIP_STEPS
+        follow_tol = (BALL_RADIUS_M + p.foot.follow_through_m) / CLIP_STEPS
         if run_up < MIN_RUN_UP_M - run_up_tol or follow < min_follow - follow_tol:
             short = max(MIN_RUN_UP_M - run_up_tol - run_up, min_follow - follow_tol - follow)
             raise OutOfReachError(
