@@ -18,6 +18,8 @@ from omnikick.kick.planner import BALL_RADIUS_M
 from omnikick.kinematics.transforms import rot_z
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
 
 @pytest.fixture(scope="module")
 def engine() -> KickEngine:
@@ -307,8 +309,7 @@ def test_the_forward_kick_keeps_the_zmp_within_1_cm(forward_kick: dict) -> None:
 
 @pytest.fixture(scope="module")
 def long_kick() -> dict:
-    params = load_parameters(Path(__file__).resolve().parents[1] / "examples" / "long_kick.toml")
-    return sim.run_kick(KickRequest(0.0), params=params).metrics
+    return sim.run_kick(KickRequest(0.0), params=load_parameters(EXAMPLES / "long_kick.toml")).metrics
 
 
 def test_the_balance_tuned_forward_kick_keeps_the_zmp_closer(long_kick: dict) -> None:
@@ -317,8 +318,7 @@ def test_the_balance_tuned_forward_kick_keeps_the_zmp_closer(long_kick: dict) ->
     Both the FSR figure and the true centre of pressure's: the study scored the larger of the two.
     Compared with the hand-tuned set whose other fields it keeps (examples/long_kick.toml).
     """
-    path = Path(__file__).resolve().parents[1] / "examples" / "balanced_forward_kick.toml"
-    m = sim.run_kick(KickRequest(0.0), params=load_parameters(path)).metrics
+    m = sim.run_kick(KickRequest(0.0), params=load_parameters(EXAMPLES / "balanced_forward_kick.toml")).metrics
     assert m["fell"] is False and m["ground_strike"] is False
     assert m["ball_distance_m"] >= 2.0 and m["direction_error_deg"] <= 5.0
     assert m["zmp_error_max_m"] < 0.015 and m["cop_error_max_m"] < 0.015
@@ -328,7 +328,7 @@ def test_the_balance_tuned_forward_kick_keeps_the_zmp_closer(long_kick: dict) ->
 
 def test_the_long_kick_example_goes_further_and_kicks_everywhere(forward_kick: dict, long_kick: dict) -> None:
     """examples/long_kick.toml (the hand-tuned set): a tenth further than the defaults, straight, and other kicks fine."""
-    params = load_parameters(Path(__file__).resolve().parents[1] / "examples" / "long_kick.toml")
+    params = load_parameters(EXAMPLES / "long_kick.toml")
     m = long_kick
     assert m["fell"] is False and m["ground_strike"] is False and m["direction_error_deg"] <= 5.0
     assert m["ball_distance_m"] > 1.1 * forward_kick["ball_distance_m"]
@@ -376,8 +376,7 @@ def test_a_natural_ball_too_close_to_the_feet_slides_along_the_path_until_it_cle
 @pytest.mark.parametrize("params_file", [None, "long_kick.toml"])
 def test_every_whole_degree_has_a_plan_with_a_natural_ball(params_file: str | None) -> None:
     """No direction is refused for want of room: a natural ball leaves the minimum run-up and follow-through."""
-    examples = Path(__file__).resolve().parents[1] / "examples"
-    params = default_parameters() if params_file is None else load_parameters(examples / params_file)
+    params = default_parameters() if params_file is None else load_parameters(EXAMPLES / params_file)
     planner = KickEngine(params=params).planner
     refused = []
     for direction in range(-180, 180):
