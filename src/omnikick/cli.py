@@ -24,6 +24,7 @@ from typing import IO, Any, NoReturn
 from omnikick import __version__
 from omnikick.argtypes import finite_float, non_negative_float, positive_float, positive_int
 from omnikick.errors import OmnikickError
+from omnikick.lola.commands import add_lola_parsers
 from omnikick.optimize.cli_commands import add_optimize_parsers
 from omnikick.push import add_push_parser
 from omnikick.stress import add_stress_parser
@@ -231,6 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_optimize_parsers(sub)
     add_stress_parser(sub)
     add_push_parser(sub)
+    add_lola_parsers(sub)
     return parser
 
 
@@ -243,6 +245,12 @@ def _import_mujoco() -> None:
     """
     try:
         import mujoco  # noqa: F401
+    except ModuleNotFoundError as error:
+        if error.name != "mujoco":
+            raise
+        raise OmnikickError("this command runs the simulator, which needs the Python package 'mujoco'; install it "
+                            "with: pip install 'omnikick[sim]' (`omnikick lola stand` and `lola kick` need no "
+                            "simulator)") from None
     except Exception as error:  # the GL libraries raise AttributeError, OSError, ImportError, RuntimeError
         gl = os.environ.get("MUJOCO_GL")
         hint = f" with MUJOCO_GL={gl}; unset it or choose another platform (egl, osmesa)" if gl else ""
@@ -255,7 +263,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
         handler: Callable[[argparse.Namespace, IO[str]], int] = args.handler
-        _import_mujoco()
+        if getattr(args, "needs_sim", True):
+            _import_mujoco()
         return handler(args, sys.stdout)
     except SystemExit as exit_:  # --help and --version
         return exit_.code if isinstance(exit_.code, int) else 0

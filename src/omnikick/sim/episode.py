@@ -65,7 +65,7 @@ def wrap_deg(a: float) -> float:
 def run_kick(request: KickRequest, params: KickParameters | None = None, robot: RobotModel | None = None,
              sim_robot: RobotModel | None = None, seed: int = 0, record: bool = False,
              on_tick: Callable[[Simulation], None] | None = None,
-             sim_factory: Callable[..., Simulation] | None = None) -> EpisodeResult:
+             sim_factory: Callable[..., Simulation] | None = None, control_dt_s: float = 0.01) -> EpisodeResult:
     """Run one kick episode and measure it.
 
     Args:
@@ -77,10 +77,11 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         record: keep a per-tick :class:`Trace` for plots.
         on_tick: called after every control tick (e.g. to render video frames).
         sim_factory: builds the :class:`Simulation` (for perturbed simulators); same arguments.
+        control_dt_s: the engine's and the simulator's control period [s] (0.012: the NAO V6's LoLA cycle).
 
     """
     robot = robot or nao_h25()
-    engine = KickEngine(robot, params)
+    engine = KickEngine(robot, params, control_dt_s=control_dt_s)
     plan = engine.start(request)
     factory = sim_factory or Simulation
     sim = factory(sim_robot or robot, control_dt_s=engine.dt, ball_xy=tuple(plan.ball_xy_m), seed=seed)

@@ -1,0 +1,150 @@
+"""``omnikick lola serve | stand | kick``: the simulated LoLA robot and the client that runs the engine on LoLA.
+
+``stand`` and ``kick`` import no simulator: they are what runs on a NAO. ``serve``
+imports :mod:`omnikick.sim.lola_robot` (MuJoCo) when it runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import IO, Any
+
+from omnikick.argtypes import finite_float, positive_float
+from omnikick.lola.protocol import DEFAULT_SOCKET
+
+#: The keys of ``lola stand`` / ``lola kick`` printed first.
+CLIENT_KEYS = ("exit_reason", "cycles", "replies", "missed_deadlines", "skipped_packets", "fell", "max_tilt_deg",
+               "stiffness_ramp_s", "reply_latency_ms_p50", "reply_latency_ms_p99", "reply_latency_ms_max")
+SERVE_KEYS = ("end_reason", "ball_distance_m", "ball_direction_deg", "fell", "cycles", "replies", "missed_replies",
+              "sensor_packet_bytes", "invalid_actuator_packets")
+#: The faults ``lola serve`` injects (:mod:`omnikick.sim.lola_robot` says what each does).
+FAULT_NAMES: tuple[str, ...] = ("split", "backlog", "close", "late", "alternate-imu", "hot")
+#: The simulator's servo models (one until servo profiles land: the present position servo of omnikick.sim.mjcf).
+SERVO_NAMES: tuple[str, ...] = ("legacy",)
+#: --seconds of serve and stand: at most a day.
+MAX_SECONDS = 86400.0
+
+
+def _seconds(text: str) -> float:
+    value = positive_float(text)
+    if value > MAX_SECONDS:
+        raise argparse.ArgumentTypeError(f"{text!r} is more than {MAX_SECONDS:.0f} s (a day)")
+    return value
+
+
+def _ball(text: str) -> float:
+    value = finite_float(text)
+    if abs(value) > 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a ball coordinate is within 1 m of the robot")
+    return value
+
+
+def _emit(values: dict[str, Any], as_json: bool, out: IO[str], first: tuple[str, ...]) -> None:
+    from omnikick.cli import dumps_json, format_table
+
+    print(dumps_json(values) if as_json else format_table(values, first), file=out)
+
+
+def _client(args: argparse.Namespace, out: IO[str]) -> int:
+    from omnikick.kick.parameters import default_parameters, load_parameters
+    from omnikick.kick.planner import KickRequest
+    from omnikick.lola.runner import LolaRunner
+    from omnikick.lola.stream import LolaConnection
+
+    params = default_parameters() if getattr(args, "params", None) is None else load_parameters(args.params)
+    request = None
+    if args.lola_command == "kick":
+        ball = None if args.ball is None else (args.ball[0], args.ball[1])
+        request = KickRequest(args.direction, ball, args.foot)
+    runner = LolaRunner(params)
+    if request is not None:
+        runner.natural_ball(request)  # a ball out of reach is a usage error before anything connects
+    if not args.json:
+        print("omnikick: preparing the engine (compiles on first use)…", file=sys.stderr)
+    runner.warm_up()
+    report = runner.run(LolaConnection(args.socket, retries=args.retries), request,
+                        stand_s=getattr(args, "seconds", 0.0))
+    values = report.to_dict()
+    _emit(values, args.json, out, CLIENT_KEYS)
+    if report.exit_reason != "done":
+        print(f"omnikick: lola: {report.exit_reason}; joints set soft", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _serve(args: argparse.Namespace, out: IO[str]) -> int:
+    from omnikick.sim.lola_robot import ServeSettings, serve_once
+
+    ball = None
+    if args.no_ball:
+        ball = None
+    elif args.ball is not None:
+        ball = (args.ball[0], args.ball[1])
+    else:
+        from omnikick.kick.engine import KickEngine
+        from omnikick.kick.planner import KickRequest
+        from omnikick.lola.protocol import LOLA_CYCLE_S
+
+        spot = KickEngine(control_dt_s=LOLA_CYCLE_S).planner.plan(KickRequest(0.0)).ball_xy_m
+        ball = (float(spot[0]), float(spot[1]))
+    settings = ServeSettings(args.socket, realtime=args.realtime, seconds=args.seconds, ball_xy_m=ball,
+                             faults=tuple(args.fault or ()), servo=args.servo, seed=args.seed)
+    if not args.json:
+        print(f"omnikick: serving a simulated NAO on {args.socket} ({'real time' if args.realtime else 'lock-step'})",
+              file=sys.stderr)
+    report = serve_once(settings)
+    _emit(report.to_dict(), args.json, out, SERVE_KEYS)
+    return 0
+
+
+def add_lola_parsers(sub: Any) -> None:
+    """``omnikick lola …`` on the main parser's subcommands."""
+    lola = sub.add_parser("lola", help="run the engine on a NAO through LoLA, or serve the simulator as one",
+                          description="LoLA is the NAO V6's low-level interface: a Unix socket on which the robot "
+                          "sends a sensor packet every 12 ms and takes one actuator packet back.")
+    commands = lola.add_subparsers(dest="lola_command", metavar="LOLA_COMMAND", required=True)
+
+    serve = commands.add_parser("serve", help="serve the MuJoCo simulation as a LoLA robot on a Unix socket",
+                                description="Bind the socket, accept one client, send LoLA's 896-byte sensor "
+                                "packets and apply the replies; print the served episode when the client leaves.")
+    serve.add_argument("--socket", required=True, metavar="PATH", help="the Unix socket to bind")
+    serve.add_argument("--realtime", action="store_true",
+                       help="one packet every 12 ms of wall clock, as LoLA (default: lock-step, for tests)")
+    serve.add_argument("--seconds", type=_seconds, default=None, metavar="S",
+                       help="stop after S simulated seconds (default: when the client leaves)")
+    serve.add_argument("--ball", type=_ball, nargs=2, metavar=("X", "Y"),
+                       help="ball on the floor, ground frame [m] (default: the planner's spot for a forward kick)")
+    serve.add_argument("--no-ball", action="store_true", help="no ball")
+    serve.add_argument("--servo", choices=SERVO_NAMES, default=SERVO_NAMES[0],
+                       help="the simulated servos (default %(default)s)")
+    serve.add_argument("--fault", choices=FAULT_NAMES, action="append", metavar="NAME",
+                       help=f"inject a fault, repeatable: {', '.join(FAULT_NAMES)}")
+    serve.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    serve.add_argument("--json", action="store_true", help="print one JSON object")
+    serve.set_defaults(handler=_serve, needs_sim=True)
+
+    for name in ("stand", "kick"):
+        what = "stand on the stand pose" if name == "stand" else "kick once"
+        client = commands.add_parser(name, help=f"connect to LoLA, ramp up, {what}, go soft and exit",
+                                     description=f"Connect to LoLA (or `omnikick lola serve`), ramp stiffness and "
+                                     f"pose to the stand pose, {what}, then ramp the stiffness down and exit. "
+                                     "Imports no simulator.")
+        client.add_argument("--socket", default=DEFAULT_SOCKET, metavar="PATH",
+                            help=f"LoLA's socket (default {DEFAULT_SOCKET})")
+        client.add_argument("--retries", type=int, default=50, metavar="N",
+                            help="connection attempts, 0.1 s apart (default 50)")
+        if name == "stand":
+            client.add_argument("--seconds", type=_seconds, required=True, metavar="S",
+                                help="time to stand after the ramp [s]")
+        else:
+            client.add_argument("--direction", type=finite_float, required=True, metavar="DEG",
+                                help="kick direction [deg]: 0 ahead, +90 left, ±180 backwards")
+            client.add_argument("--ball", type=_ball, nargs=2, metavar=("X", "Y"),
+                                help="ball position, ground frame [m] (default: the planner's spot)")
+            client.add_argument("--foot", choices=("left", "right", "auto"), default="auto",
+                                help="kick foot (default auto)")
+        client.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the defaults")
+        client.add_argument("--json", action="store_true", help="print one JSON object")
+        client.set_defaults(handler=_client, needs_sim=False)
+

@@ -1,0 +1,364 @@
+"""The control loop on LoLA: one actuator packet for every sensor packet, a kick on request.
+
+:class:`LolaRunner` runs the engine on a NAO V6 (or on ``omnikick lola serve``):
+
+1. **connect** with retries (LoLA may still be starting);
+2. **ramp**: from wherever the robot is, joint targets move to the engine's stand
+   pose at a bounded speed (``ramp_speed_radps``) while every stiffness rises
+   linearly from what the robot reports to 1 within ``stiffness_ramp_s``;
+3. **stand** on the engine's stand pose; for a kick, after ``stand_before_kick_s``
+   the plan (:meth:`KickEngine.start`, 10–60 ms, longer than a 12 ms cycle) is made
+   on a second engine in a background thread while the loop keeps answering
+   every packet with the stand; the planned engine takes over on the first cycle
+   after the plan is ready;
+4. **kick**, then stand on for ``stand_after_kick_s``;
+5. **exit**: stiffness ramps down to 0 within ``soft_ramp_s`` (the targets held,
+   then the measured angles, so nothing jumps when stiffness returns).
+
+Whatever ends the run early goes to the same safe state and names the reason in
+:attr:`LolaReport.exit_reason`: a fall (``Angles`` beyond ``fall_tilt_rad``), a
+joint at ``Status`` ≥ 2 (very hot), stale data (no packet for ``stale_after_s``),
+a lost socket (nothing can be sent then), a malformed packet, or Ctrl-C.
+
+Every packet sent holds 25 finite positions within the joint limits and 25
+stiffnesses in [0, 1] (:func:`safe_command`). When packets were skipped (the loop
+fell behind and drained a backlog, :meth:`LolaConnection.receive_newest`), the
+engine is stepped once per missed cycle (at most ``max_catch_up``), so that its
+timeline keeps LoLA's clock: the engine counts ticks, it does not read
+``SensorReadings.time_s``. A reply is a **missed deadline** when it leaves later
+than one cycle after its packet arrived, or when a packet got no reply at all.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from omnikick.interface import SensorReadings
+from omnikick.kick.engine import KickEngine
+from omnikick.kick.parameters import KickParameters
+from omnikick.kick.planner import KickPlan, KickRequest
+from omnikick.lola.mapping import sensor_readings, to_engine_joints, to_lola_joints
+from omnikick.lola.protocol import (
+    LOLA_CYCLE_S,
+    LOLA_JOINTS,
+    STATUS_VERY_HOT,
+    ActuatorPacket,
+    ProtocolError,
+    encode_actuator_packet,
+)
+from omnikick.lola.stream import LolaConnection, LolaLost, StaleData
+from omnikick.robot.nao import JOINT_NAMES, RobotModel, nao_h25
+
+
+@dataclass(frozen=True)
+class RunnerSettings:
+    """The loop's limits and timings (SI units)."""
+
+    stiffness_ramp_s: float = 1.0  # stiffness from the robot's to 1 within this
+    ramp_speed_radps: float = 0.6  # joint speed of the move to the stand pose
+    stand_before_kick_s: float = 0.5  # standing, after the ramp, before the kick's plan is made
+    stand_after_kick_s: float = 2.0  # standing on after the engine says done
+    soft_ramp_s: float = 0.3  # stiffness from 1 to 0 at the exit
+    stale_after_s: float = 0.1  # no packet for this long: stale data (8 cycles)
+    fall_tilt_rad: float = 0.7  # |torso roll| or |torso pitch| beyond this: fallen (40°)
+    max_catch_up: int = 8  # engine steps for missed cycles, at most, per packet
+    cycle_s: float = LOLA_CYCLE_S
+
+
+@dataclass
+class LolaReport:
+    """What a run did (JSON keys of ``omnikick lola stand`` / ``lola kick``)."""
+
+    cycles: int = 0  # sensor packets LoLA sent while connected (answered or skipped)
+    replies: int = 0  # actuator packets sent
+    missed_deadlines: int = 0  # replies later than one cycle, plus packets never answered
+    skipped_packets: int = 0  # older packets dropped when draining a backlog
+    fell: bool = False
+    max_tilt_deg: float = 0.0  # largest |torso roll| or |torso pitch| seen (LoLA's Angles)
+    stiffness_ramp_s: float = math.nan  # from the first packet until pose and stiffness were reached
+    exit_reason: str = ""
+    reply_latency_ms_p50: float = math.nan  # packet arrival → reply written
+    reply_latency_ms_p99: float = math.nan
+    reply_latency_ms_max: float = math.nan
+    planning_ms: float = math.nan  # KickEngine.start in the background thread
+    kick_started: bool = False
+    kick_done: bool = False
+    kick_direction_deg: float = math.nan
+    ball_x_m: float = math.nan
+    ball_y_m: float = math.nan
+    kick_foot: str = ""
+    robot_config: list[str] = field(default_factory=list)
+    latencies_s: list[float] = field(default_factory=list, repr=False)
+
+    def to_dict(self) -> dict[str, object]:
+        out = asdict(self)
+        out.pop("latencies_s")
+        return out
+
+    def finish(self) -> None:
+        if self.latencies_s:
+            ms = np.asarray(self.latencies_s) * 1000.0
+            self.reply_latency_ms_p50 = float(np.percentile(ms, 50))
+            self.reply_latency_ms_p99 = float(np.percentile(ms, 99))
+            self.reply_latency_ms_max = float(ms.max())
+
+
+class SafeExit(Exception):
+    """Leave the loop through the safe state with this reason."""
+
+
+def safe_command(positions: np.ndarray, stiffness: np.ndarray, lower: np.ndarray,
+                 upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions within [lower, upper] (a non-finite one becomes the nearer limit's middle) and stiffness in [0, 1]."""
+    q = np.array(positions, dtype=float)
+    bad = ~np.isfinite(q)
+    q[bad] = 0.5 * (lower[bad] + upper[bad])
+    k = np.array(stiffness, dtype=float)
+    k[~np.isfinite(k)] = 0.0
+    return np.clip(q, lower, upper), np.clip(k, 0.0, 1.0)
+
+
+class _Planning:
+    """``engine.start(request)`` in a background thread; :attr:`plan` once it is done."""
+
+    def __init__(self, engine: KickEngine, request: KickRequest) -> None:
+        self.engine = engine
+        self.request = request
+        self.plan: KickPlan | None = None
+        self.error: BaseException | None = None
+        self.seconds = math.nan
+        self._thread = threading.Thread(target=self._run, name="omnikick-plan", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        start = time.perf_counter()
+        try:
+            self.plan = self.engine.start(self.request)
+        except BaseException as error:  # handed to the loop, which exits safely with it
+            self.error = error
+        self.seconds = time.perf_counter() - start
+
+    @property
+    def ready(self) -> bool:
+        return not self._thread.is_alive()
+
+
+def warm_up(engine: KickEngine) -> None:
+    """Compile and exercise the engine's kernels before the loop: plan a forward kick, step it a few ticks.
+
+    The first plan in a new install compiles the kernels (tens of seconds, cached on disk after);
+    none of that may happen inside a 12 ms cycle. The engine is left planned; start() resets it.
+    """
+    engine.start(KickRequest(0.0))
+    load = np.full(4, engine.kin.total_mass_kg * engine.robot.gravity_mps2 / 8.0)  # the weight on both feet
+    for k in range(3):
+        engine.step(SensorReadings(time_s=k * engine.dt, joint_positions_rad=engine.stand_q.copy(),
+                                   fsr_left_n=load.copy(), fsr_right_n=load.copy()))
+
+
+class LolaRunner:
+    """The engine on LoLA: ramp, stand, an optional kick, safe exit (module docstring).
+
+    Args:
+        params: kick parameters (package defaults if None).
+        robot: the controller's robot table.
+        settings: the loop's timings and limits.
+
+    """
+
+    def __init__(self, params: KickParameters | None = None, robot: RobotModel | None = None,
+                 settings: RunnerSettings | None = None) -> None:
+        self.settings = settings or RunnerSettings()
+        self.robot = robot or nao_h25()
+        self.params = params
+        dt = self.settings.cycle_s
+        self.stand_engine = KickEngine(self.robot, params, control_dt_s=dt)
+        self.kick_engine = KickEngine(self.robot, params, control_dt_s=dt)
+        self.lower = self.robot.lower_limits_rad
+        self.upper = self.robot.upper_limits_rad
+        self.stand_q = self.stand_engine.stand_q.copy()
+        self.report = LolaReport()
+        self._warm = False
+        self._engine_done = False
+        self.on_cycle: Callable[[str, SensorReadings], None] | None = None  # (state, readings), for tests
+
+    def warm_up(self) -> None:
+        """:func:`warm_up` on the kick engine (call before :meth:`run`; ``run`` calls it if not done)."""
+        warm_up(self.kick_engine)
+        self._warm = True
+
+    def natural_ball(self, request: KickRequest) -> np.ndarray:
+        """Where the planner puts the ball for ``request`` (its own ball if it has one), ground frame [m]."""
+        return self.kick_engine.planner.plan(request).ball_xy_m.copy()
+
+    # -- the loop -----------------------------------------------------------------------------------
+    def run(self, connection: LolaConnection, request: KickRequest | None = None,
+            stand_s: float = 0.0) -> LolaReport:
+        """Connect and run: stand ``stand_s`` after the ramp (no ``request``) or kick, then exit safely."""
+        if not self._warm:
+            self.warm_up()
+        report = self.report = LolaReport()
+        if request is not None:
+            report.kick_direction_deg = float(request.direction_deg)
+        previous_switch = sys.getswitchinterval()
+        sys.setswitchinterval(0.0005)  # the planning thread yields the interpreter to the loop within 0.5 ms
+        connection.connect()
+        try:
+            self._loop(connection, request, stand_s)
+        finally:
+            sys.setswitchinterval(previous_switch)
+            connection.close()
+            report.finish()
+        return report
+
+    def _loop(self, conn: LolaConnection, request: KickRequest | None, stand_s: float) -> None:
+        s, report = self.settings, self.report
+        state = "ramp"
+        start_q = start_k = None
+        q_cmd = self.stand_q.copy()
+        k_cmd = np.ones(len(JOINT_NAMES))
+        first = True
+        t_state = 0.0
+        planning: _Planning | None = None
+        engine = self.stand_engine
+        pending: float | None = None  # arrival of the packet not yet answered
+        readings: SensorReadings | None = None
+        try:
+            while True:
+                try:
+                    received = conn.receive_newest(5.0 if first else s.stale_after_s)
+                except StaleData as error:
+                    raise SafeExit(f"stale data: {error}") from None
+                packet = received.packet
+                pending = received.arrival_s
+                report.cycles += 1 + received.skipped
+                report.skipped_packets += received.skipped
+                report.missed_deadlines += received.skipped
+                if first:
+                    first = False
+                    report.robot_config = list(packet.robot_config)
+                    start_q = to_engine_joints(packet.position_rad)
+                    start_k = np.clip(to_engine_joints(packet.stiffness), 0.0, 1.0)
+                    q_cmd = start_q.copy()
+                now = (report.cycles - 1) * s.cycle_s  # LoLA's clock: its packets, answered or skipped
+                readings = sensor_readings(packet, now, self.robot.gravity_mps2)
+                tilt = float(np.max(np.abs(packet.angles_rad)))
+                report.max_tilt_deg = max(report.max_tilt_deg, math.degrees(tilt))
+                if tilt > s.fall_tilt_rad:
+                    report.fell = True
+                    raise SafeExit(f"fell: torso tilt {math.degrees(tilt):.0f} deg")
+                hot = np.flatnonzero(packet.status >= STATUS_VERY_HOT)
+                if hot.size:
+                    names = ", ".join(LOLA_JOINTS[i] for i in hot)
+                    raise SafeExit(f"hot joint: {names} at status {int(packet.status[hot].max())}")
+                if self.on_cycle is not None:
+                    self.on_cycle(state, readings)
+
+                if state == "ramp":
+                    assert start_k is not None
+                    step = s.ramp_speed_radps * s.cycle_s * (1 + received.skipped)
+                    q_cmd = q_cmd + np.clip(self.stand_q - q_cmd, -step, step)
+                    frac = min(1.0, now / s.stiffness_ramp_s) if s.stiffness_ramp_s > 0 else 1.0
+                    k_cmd = start_k + frac * (1.0 - start_k)
+                    if frac >= 1.0 and np.allclose(q_cmd, self.stand_q, atol=1e-9):
+                        report.stiffness_ramp_s = now
+                        state, t_state = "stand", now
+                elif state == "stand":
+                    q_cmd, k_cmd = self._engine_step(engine, readings, received.skipped)
+                    standing = now - t_state
+                    if request is None:
+                        if standing >= stand_s:
+                            raise SafeExit("done")
+                    elif planning is None and standing >= s.stand_before_kick_s:
+                        planning = _Planning(self.kick_engine, request)
+                    elif planning is not None and planning.ready:
+                        report.planning_ms = planning.seconds * 1000.0
+                        if planning.error is not None:
+                            raise SafeExit(f"kick refused: {' '.join(str(planning.error).split())}")
+                        plan = planning.plan
+                        assert plan is not None
+                        report.kick_started = True
+                        report.ball_x_m, report.ball_y_m = (float(v) for v in plan.ball_xy_m)
+                        report.kick_foot = plan.kick_side
+                        engine = self.kick_engine
+                        state, t_state = "kick", now
+                elif state == "kick":
+                    command_done = self._engine_done
+                    q_cmd, k_cmd = self._engine_step(engine, readings, received.skipped)
+                    if self._engine_done and not command_done:
+                        report.kick_done = True
+                        state, t_state = "after", now
+                elif state == "after":
+                    q_cmd, k_cmd = self._engine_step(engine, readings, received.skipped)
+                    if now - t_state >= s.stand_after_kick_s:
+                        raise SafeExit("done")
+                self._send(conn, q_cmd, k_cmd, received.arrival_s)
+                pending = None
+        except SafeExit as exit_:
+            report.exit_reason = str(exit_)
+            self._soft_exit(conn, q_cmd, k_cmd, pending)
+        except LolaLost as error:
+            report.exit_reason = f"socket lost: {error}"
+        except ProtocolError as error:
+            report.exit_reason = f"bad packet: {error}"
+            self._soft_exit(conn, q_cmd, k_cmd, pending)
+        except KeyboardInterrupt:
+            report.exit_reason = "interrupted"
+            self._soft_exit(conn, q_cmd, k_cmd, pending)
+            raise
+
+    def _engine_step(self, engine: KickEngine, readings: SensorReadings, skipped: int) -> tuple[np.ndarray, np.ndarray]:
+        """One engine tick, and one more per missed cycle (the engine's clock is its tick count)."""
+        command = None
+        for _ in range(1 + min(skipped, self.settings.max_catch_up)):
+            command = engine.step(readings)
+        assert command is not None
+        self._engine_done = command.done
+        return np.asarray(command.positions_rad, dtype=float), np.asarray(command.stiffness, dtype=float)
+
+    def _send(self, conn: LolaConnection, q: np.ndarray, k: np.ndarray, arrival_s: float) -> None:
+        q_safe, k_safe = safe_command(q, k, self.lower, self.upper)
+        data = encode_actuator_packet(ActuatorPacket(to_lola_joints(q_safe), to_lola_joints(k_safe)))
+        conn.send(data)
+        latency = time.monotonic() - arrival_s
+        self.report.replies += 1
+        self.report.latencies_s.append(latency)
+        if latency > self.settings.cycle_s:
+            self.report.missed_deadlines += 1
+
+    def _soft_exit(self, conn: LolaConnection, q: np.ndarray, k: np.ndarray, pending: float | None) -> None:
+        """Ramp every stiffness to 0 within ``soft_ramp_s``, one packet a cycle (the first answers ``pending``).
+
+        The targets are held for the first half of the ramp, then follow the measured angles, so that
+        nothing jumps when stiffness comes back. If LoLA stops sending, one limp packet is tried.
+        """
+        s = self.settings
+        cycles = max(1, int(math.ceil(s.soft_ramp_s / s.cycle_s)))
+        k_start = np.clip(np.nan_to_num(k, nan=0.0), 0.0, 1.0)
+        target = q
+        try:
+            for i in range(1, cycles + 1):
+                if pending is None:
+                    received = conn.receive_newest(s.stale_after_s)
+                    self.report.cycles += 1 + received.skipped
+                    self.report.skipped_packets += received.skipped
+                    self.report.missed_deadlines += received.skipped
+                    pending = received.arrival_s
+                    if 2 * i > cycles:
+                        target = to_engine_joints(received.packet.position_rad)
+                self._send(conn, target, k_start * (1.0 - i / cycles), pending)
+                pending = None
+        except (LolaLost, StaleData, ProtocolError):
+            try:  # LoLA stopped sending: one last limp command, if the socket still takes it
+                zero = np.zeros(len(JOINT_NAMES))
+                limp = safe_command(target, zero, self.lower, self.upper)[0]
+                conn.send(encode_actuator_packet(ActuatorPacket(to_lola_joints(limp), np.zeros(len(LOLA_JOINTS)))))
+            except (LolaLost, ProtocolError):
+                pass
