@@ -142,11 +142,12 @@ def _cmd_kick(args: argparse.Namespace, out: IO[str]) -> int:
 
         result = render_kick_video(request, params, args.video, seed=args.seed, fps=args.fps,
                                    width=args.video_size[0], height=args.video_size[1], record=bool(args.plot),
-                                   sim_factory=factory)
+                                   sim_factory=factory, control_dt_s=args.control_dt)
     else:
         from omnikick.sim.episode import run_kick
 
-        result = run_kick(request, params, seed=args.seed, record=bool(args.plot), sim_factory=factory)
+        result = run_kick(request, params, seed=args.seed, record=bool(args.plot), sim_factory=factory,
+                          control_dt_s=args.control_dt)
     if args.plot:
         from omnikick.plots import plot_kick
 
@@ -167,6 +168,15 @@ def _cmd_bench(args: argparse.Namespace, out: IO[str]) -> int:
     values = run_bench(episodes=args.episodes, progress=not args.json)
     _emit(values, args.json, out, BENCH_KEYS)
     return 0
+
+
+def _control_period(text: str) -> float:
+    """A control period [s]: a multiple of the simulator's 2 ms step within the engine's [0.002, 0.05] s."""
+    value = positive_float(text)
+    steps = value / 0.002
+    if not 1 <= round(steps) <= 25 or abs(steps - round(steps)) > 1e-6:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a multiple of 0.002 s between 0.002 and 0.05 s")
+    return value
 
 
 # -- parser --------------------------------------------------------------------------------------
@@ -199,6 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     kick.add_argument("--perturb", type=non_negative_float, default=0.0, metavar="LEVEL",
                       help="simulator perturbations (sensor noise, latency, model error, ball placement) at LEVEL "
                            "times their defaults; 0 (default) = none; replays a case of `omnikick stress`")
+    kick.add_argument("--control-dt", type=_control_period, default=0.01, metavar="S",
+                      help="control period [s]: 0.01 (default) or 0.012, the NAO V6's LoLA cycle (a multiple of the "
+                           "simulator's 2 ms step)")
     kick.add_argument("--json", action="store_true", help="print one JSON object (NaN as null)")
     kick.add_argument("--plot", metavar="FILE", help="write the kick's plots (.png, .pdf or .svg; needs omnikick[plot])")
     kick.add_argument("--video", metavar="FILE", help="write a video of the kick (.mp4 or .gif; needs omnikick[video])")

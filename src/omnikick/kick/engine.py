@@ -144,6 +144,12 @@ class KickEngine:
         stand_q: the stand pose (26,) the kick starts from and returns to.
         com_iterations: torso corrections per tick of the exact CoM method.
 
+    ``balance_after_kick`` (attribute, default False): after the kick's last phase, ``step`` goes on
+    running the stand phase's feedback (observer, preview, CoM–ZMP feedback, ankle control, gyro
+    damping) with both feet where they landed, and says ``done``, instead of holding the last
+    pose open loop. The LoLA runner (:mod:`omnikick.lola.runner`) turns it on; the simulated
+    episodes keep the hold.
+
     """
 
     def __init__(self, robot: RobotModel | None = None, params: KickParameters | None = None,
@@ -217,8 +223,17 @@ class KickEngine:
         self._landing: np.ndarray | None = None  # where the kick foot landed less its planned spot (_landed) [m]
         self._push_watch = recovery.PushWatch(self.dt, math.sqrt(g / b.com_height_m))
         self.last: Telemetry | None = None
+        self.balance_after_kick = False
+        self._balancing = False
 
     # -- planning --------------------------------------------------------------
+    def natural_ball(self, direction_deg: float, foot: str = "auto") -> np.ndarray:
+        """Where the planner wants the ball for a kick towards ``direction_deg`` (ground frame, (2,) [m]).
+
+        The plan's ``ball_xy_m`` for a request without a ball; nothing of the engine changes.
+        """
+        return self.planner.plan(KickRequest(direction_deg, None, foot)).ball_xy_m.copy()  # type: ignore[arg-type]
+
     def start(self, request: KickRequest) -> KickPlan:
         """Plan a kick from the stand pose; the next ``step`` calls execute it."""
         plan = self.planner.plan(request)
@@ -487,7 +502,8 @@ class KickEngine:
             return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.IDLE.value, done=False)
         over = self._tick * self.dt >= self.timeline.total_s if self.recovery is None \
             else self._tick >= self.recovery.end_tick
-        if over:  # the kick is over: hold the last pose
+        balancing = self._balancing = over and self.balance_after_kick and self.recovery is None
+        if over and not balancing:  # the kick is over: hold the last pose
             self._tick += 1
             out = self._cmd.copy()
             tick.limit(out, self._out, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R)
@@ -497,7 +513,9 @@ class KickEngine:
         sensors = self._guard(sensors)
         k = min(self._tick, len(self._zref) - 1)
         t = self._tick * self.dt
-        if self.recovery is None and self._tick < len(self._targets):  # the dry run's, for this very t
+        if balancing:  # the kick's stand phase carried on: both feet where they stand, the feedback running
+            phase, kick_sole, kick_yaw = Phase.STAND, plan.kick_start_m.copy(), 0.0
+        elif self.recovery is None and self._tick < len(self._targets):  # the dry run's, for this very t
             phase, kick_sole, kick_yaw = self._targets[self._tick]
         else:
             phase, kick_sole, kick_yaw = self.kick_sole_target(t)
@@ -618,6 +636,8 @@ class KickEngine:
         """Step 6 of the tick: the ankle ZMP control, the gyro damping, and the command sent."""
         self._ankle_zmp_control(phase, zmp_meas, zmp_desired)
         self._out = self._damped(self._cmd, sensors, support, psi)
+        if self._balancing:  # done, and still balancing (balance_after_kick)
+            return JointCommand(self._out.copy(), np.ones_like(self._cmd), Phase.DONE.value, done=True)
         return JointCommand(self._out.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
 
     def _damped(self, q: np.ndarray, sensors: SensorReadings, support: Side, psi: float) -> np.ndarray:

@@ -10,7 +10,7 @@ import argparse
 import sys
 from typing import IO, Any
 
-from omnikick.argtypes import finite_float, positive_float
+from omnikick.argtypes import finite_float, positive_float, positive_int
 from omnikick.lola.protocol import DEFAULT_SOCKET
 
 #: The keys of ``lola stand`` / ``lola kick`` printed first.
@@ -63,8 +63,12 @@ def _client(args: argparse.Namespace, out: IO[str]) -> int:
     if not args.json:
         print("omnikick: preparing the engine (compiles on first use)…", file=sys.stderr)
     runner.warm_up()
-    report = runner.run(LolaConnection(args.socket, retries=args.retries), request,
-                        stand_s=getattr(args, "seconds", 0.0))
+    try:
+        report = runner.run(LolaConnection(args.socket, retries=args.retries), request,
+                            stand_s=getattr(args, "seconds", 0.0), kicks=getattr(args, "count", 1),
+                            every_s=getattr(args, "every", 0.0))
+    finally:
+        runner.close()
     values = report.to_dict()
     _emit(values, args.json, out, CLIENT_KEYS)
     if report.exit_reason != "done":
@@ -89,7 +93,8 @@ def _serve(args: argparse.Namespace, out: IO[str]) -> int:
         spot = KickEngine(control_dt_s=LOLA_CYCLE_S).planner.plan(KickRequest(0.0)).ball_xy_m
         ball = (float(spot[0]), float(spot[1]))
     settings = ServeSettings(args.socket, realtime=args.realtime, seconds=args.seconds, ball_xy_m=ball,
-                             faults=tuple(args.fault or ()), servo=args.servo, seed=args.seed)
+                             faults=tuple(args.fault or ()), servo=args.servo, seed=args.seed,
+                             respawn_ball=args.respawn_ball)
     if not args.json:
         print(f"omnikick: serving a simulated NAO on {args.socket} ({'real time' if args.realtime else 'lock-step'})",
               file=sys.stderr)
@@ -116,6 +121,8 @@ def add_lola_parsers(sub: Any) -> None:
     serve.add_argument("--ball", type=_ball, nargs=2, metavar=("X", "Y"),
                        help="ball on the floor, ground frame [m] (default: the planner's spot for a forward kick)")
     serve.add_argument("--no-ball", action="store_true", help="no ball")
+    serve.add_argument("--respawn-ball", action="store_true",
+                       help="put the ball back on its spot once it stopped away from it (for repeated kicks)")
     serve.add_argument("--servo", choices=SERVO_NAMES, default=SERVO_NAMES[0],
                        help="the simulated servos (default %(default)s)")
     serve.add_argument("--fault", choices=FAULT_NAMES, action="append", metavar="NAME",
@@ -144,6 +151,10 @@ def add_lola_parsers(sub: Any) -> None:
                                 help="ball position, ground frame [m] (default: the planner's spot)")
             client.add_argument("--foot", choices=("left", "right", "auto"), default="auto",
                                 help="kick foot (default auto)")
+            client.add_argument("--count", type=positive_int, default=1, metavar="N",
+                                help="kicks to make, one after the other (default 1)")
+            client.add_argument("--every", type=_seconds, default=0.0, metavar="S",
+                                help="with --count: at least S seconds from one kick request to the next")
         client.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the defaults")
         client.add_argument("--json", action="store_true", help="print one JSON object")
         client.set_defaults(handler=_client, needs_sim=False)

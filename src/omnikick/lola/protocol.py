@@ -25,7 +25,6 @@ framing, :mod:`omnikick.lola.mapping` the units and joint orders.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -181,10 +180,9 @@ def _array(values: Mapping[str, Any], key: str, size: int, finite: bool = True) 
     if not isinstance(raw, list | tuple) or len(raw) != size:
         got = "missing" if raw is None else f"{len(raw)} values" if isinstance(raw, list | tuple) else type(raw).__name__
         raise ProtocolError(f"{key}: expected {size} numbers, got {got}")
-    try:
-        array = np.array([float(v) for v in raw])
-    except (TypeError, ValueError):
-        raise ProtocolError(f"{key}: not all values are numbers") from None
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in raw):
+        raise ProtocolError(f"{key}: not all values are numbers")
+    array = np.array([float(v) for v in raw])
     if finite and not np.isfinite(array).all():
         raise ProtocolError(f"{key} holds a value that is not finite")
     return array
@@ -205,10 +203,10 @@ def decode_sensor_packet(values: object) -> SensorPacket:
     if status is None:
         status_array = np.zeros(N_JOINTS, dtype=np.int64)
     elif isinstance(status, list | tuple) and len(status) == N_JOINTS and all(
-            isinstance(s, int | float) and math.isfinite(s) for s in status):
-        status_array = np.array([int(s) for s in status], dtype=np.int64)
+            isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= 127 for s in status):
+        status_array = np.array(status, dtype=np.int64)
     else:
-        raise ProtocolError("Status: expected 25 integers")
+        raise ProtocolError("Status: expected 25 integers from 0 to 127")
     config = values.get("RobotConfig", ())
     if not isinstance(config, list | tuple):
         raise ProtocolError("RobotConfig: expected a list of strings")

@@ -8,9 +8,9 @@
    linearly from what the robot reports to 1 within ``stiffness_ramp_s``;
 3. **stand** on the engine's stand pose; for a kick, after ``stand_before_kick_s``
    the plan (:meth:`KickEngine.start`, 10–60 ms, longer than a 12 ms cycle) is made
-   on a second engine in a background thread while the loop keeps answering
-   every packet with the stand; the planned engine takes over on the first cycle
-   after the plan is ready;
+   in a planning process of its own (:class:`PlanningProcess`) while the loop keeps
+   answering every packet with the stand; the planned engine takes over on the
+   first cycle after it is back;
 4. **kick**, then stand on for ``stand_after_kick_s``;
 5. **exit**: stiffness ramps down to 0 within ``soft_ramp_s`` (the targets held,
    then the measured angles, so nothing jumps when stiffness returns).
@@ -31,12 +31,16 @@ than one cycle after its packet arrived, or when a packet got no reply at all.
 
 from __future__ import annotations
 
+import gc
 import math
+import multiprocessing
+import pickle
 import sys
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from multiprocessing.connection import Connection
 
 import numpy as np
 
@@ -88,13 +92,14 @@ class LolaReport:
     reply_latency_ms_p99: float = math.nan
     reply_latency_ms_max: float = math.nan
     planning_ms: float = math.nan  # KickEngine.start in the background thread
-    kick_started: bool = False
-    kick_done: bool = False
+    kicks_requested: int = 0
+    kicks_done: int = 0
     kick_direction_deg: float = math.nan
     ball_x_m: float = math.nan
     ball_y_m: float = math.nan
     kick_foot: str = ""
     robot_config: list[str] = field(default_factory=list)
+    late_replies: list[dict[str, object]] = field(default_factory=list)  # the first 50 missed deadlines
     latencies_s: list[float] = field(default_factory=list, repr=False)
 
     def to_dict(self) -> dict[str, object]:
@@ -125,23 +130,86 @@ def safe_command(positions: np.ndarray, stiffness: np.ndarray, lower: np.ndarray
     return np.clip(q, lower, upper), np.clip(k, 0.0, 1.0)
 
 
-class _Planning:
-    """``engine.start(request)`` in a background thread; :attr:`plan` once it is done."""
+def _planner_main(conn: Connection, robot: RobotModel, params: KickParameters | None, dt: float) -> None:
+    """The planning process: one engine, warmed up, planning each request it is sent; the planned engine goes back."""
+    engine = KickEngine(robot, params, control_dt_s=dt)
+    engine.balance_after_kick = True  # after a kick, the stand keeps its feedback
+    warm_up(engine)
+    conn.send_bytes(b"ready")
+    while True:
+        try:
+            request = conn.recv()
+        except (EOFError, OSError):
+            return
+        if request is None:
+            return
+        try:
+            engine.start(request)
+            reply: tuple[str, object] = ("ok", engine)
+        except Exception as error:  # a refused kick goes back to the loop, which exits safely with it
+            reply = ("error", error)
+        conn.send_bytes(pickle.dumps(reply, protocol=pickle.HIGHEST_PROTOCOL))
 
-    def __init__(self, engine: KickEngine, request: KickRequest) -> None:
-        self.engine = engine
+
+class PlanningProcess:
+    """:meth:`KickEngine.start` in a process of its own, so that planning never holds the control loop's interpreter.
+
+    In a thread of the loop's process, the planner's NumPy calls held Python's interpreter lock for
+    up to 14 ms at a time (measured), longer than a 12 ms LoLA cycle. The process plans on its own
+    engine and sends the planned engine back (about 90 kB); a thread of the loop's process receives
+    and unpickles it (about 3 ms).
+    """
+
+    def __init__(self, robot: RobotModel, params: KickParameters | None, dt: float, start_timeout_s: float = 300.0) -> None:
+        context = multiprocessing.get_context("spawn")
+        self._conn, child = context.Pipe()
+        self._process = context.Process(target=_planner_main, args=(child, robot, params, dt), daemon=True,
+                                        name="omnikick-planner")
+        self._process.start()
+        child.close()
+        if not self._conn.poll(start_timeout_s) or self._conn.recv_bytes() != b"ready":
+            self.close()
+            raise LolaLost("the planning process did not start")
+
+    def submit(self, request: KickRequest) -> _Planning:
+        return _Planning(self._conn, request)
+
+    def close(self) -> None:
+        try:
+            self._conn.send(None)
+        except (OSError, ValueError):
+            pass
+        self._conn.close()
+        self._process.join(timeout=5)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join()
+
+
+class _Planning:
+    """One request to the :class:`PlanningProcess`, waited for in a background thread; :attr:`engine` when done."""
+
+    def __init__(self, conn: Connection, request: KickRequest) -> None:
         self.request = request
+        self.engine: KickEngine | None = None
         self.plan: KickPlan | None = None
         self.error: BaseException | None = None
         self.seconds = math.nan
+        self._conn = conn
         self._thread = threading.Thread(target=self._run, name="omnikick-plan", daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
         start = time.perf_counter()
         try:
-            self.plan = self.engine.start(self.request)
-        except BaseException as error:  # handed to the loop, which exits safely with it
+            self._conn.send(self.request)
+            kind, value = pickle.loads(self._conn.recv_bytes())
+            if kind == "ok":
+                self.engine = value
+                self.plan = value.plan
+            else:
+                self.error = value
+        except BaseException as error:  # a lost planner: the loop exits safely with it
             self.error = error
         self.seconds = time.perf_counter() - start
 
@@ -180,45 +248,67 @@ class LolaRunner:
         self.params = params
         dt = self.settings.cycle_s
         self.stand_engine = KickEngine(self.robot, params, control_dt_s=dt)
-        self.kick_engine = KickEngine(self.robot, params, control_dt_s=dt)
+        self._warm_engine = KickEngine(self.robot, params, control_dt_s=dt)  # compiles this process's kernels
+        self._planner: PlanningProcess | None = None
+        self._max_step = self.robot.max_speeds_radps * dt
+        self._last_sent: np.ndarray | None = None
         self.lower = self.robot.lower_limits_rad
         self.upper = self.robot.upper_limits_rad
         self.stand_q = self.stand_engine.stand_q.copy()
         self.report = LolaReport()
         self._warm = False
+        self._state = ""
+        self._planning_now = False
         self._engine_done = False
         self.on_cycle: Callable[[str, SensorReadings], None] | None = None  # (state, readings), for tests
 
     def warm_up(self) -> None:
-        """:func:`warm_up` on the kick engine (call before :meth:`run`; ``run`` calls it if not done)."""
-        warm_up(self.kick_engine)
+        """Compile the kernels here and start the planning process (before :meth:`run`; ``run`` does it if needed)."""
+        warm_up(self._warm_engine)
+        if self._planner is None:
+            self._planner = PlanningProcess(self.robot, self.params, self.settings.cycle_s)
         self._warm = True
+
+    def close(self) -> None:
+        """Stop the planning process."""
+        if self._planner is not None:
+            self._planner.close()
+            self._planner = None
 
     def natural_ball(self, request: KickRequest) -> np.ndarray:
         """Where the planner puts the ball for ``request`` (its own ball if it has one), ground frame [m]."""
-        return self.kick_engine.planner.plan(request).ball_xy_m.copy()
+        return self._warm_engine.planner.plan(request).ball_xy_m.copy()
 
     # -- the loop -----------------------------------------------------------------------------------
     def run(self, connection: LolaConnection, request: KickRequest | None = None,
-            stand_s: float = 0.0) -> LolaReport:
-        """Connect and run: stand ``stand_s`` after the ramp (no ``request``) or kick, then exit safely."""
+            stand_s: float = 0.0, kicks: int = 1, every_s: float = 0.0) -> LolaReport:
+        """Connect and run: stand ``stand_s`` after the ramp (no ``request``), or kick; then exit safely.
+
+        With ``kicks`` > 1 the request is repeated, each at least ``every_s`` after the one before
+        (and after ``stand_after_kick_s`` of standing); the plans alternate between two engines, so
+        that one is planned while the other holds the robot.
+        """
         if not self._warm:
             self.warm_up()
         report = self.report = LolaReport()
+        self._last_sent = None
         if request is not None:
             report.kick_direction_deg = float(request.direction_deg)
+        gc.collect()
+        gc.freeze()  # what the engines hold stays out of the collector's scans inside the loop
         previous_switch = sys.getswitchinterval()
-        sys.setswitchinterval(0.0005)  # the planning thread yields the interpreter to the loop within 0.5 ms
+        sys.setswitchinterval(0.0005)  # the thread that receives a plan yields the interpreter to the loop soon
         connection.connect()
         try:
-            self._loop(connection, request, stand_s)
+            self._loop(connection, request, stand_s, max(1, kicks), every_s)
         finally:
             sys.setswitchinterval(previous_switch)
             connection.close()
             report.finish()
         return report
 
-    def _loop(self, conn: LolaConnection, request: KickRequest | None, stand_s: float) -> None:
+    def _loop(self, conn: LolaConnection, request: KickRequest | None, stand_s: float, kicks: int,
+              every_s: float) -> None:
         s, report = self.settings, self.report
         state = "ramp"
         start_q = start_k = None
@@ -229,6 +319,7 @@ class LolaRunner:
         planning: _Planning | None = None
         engine = self.stand_engine
         pending: float | None = None  # arrival of the packet not yet answered
+        last_request = -math.inf  # LoLA time of the last kick request [s]
         readings: SensorReadings | None = None
         try:
             while True:
@@ -276,29 +367,36 @@ class LolaRunner:
                     if request is None:
                         if standing >= stand_s:
                             raise SafeExit("done")
-                    elif planning is None and standing >= s.stand_before_kick_s:
-                        planning = _Planning(self.kick_engine, request)
+                    elif planning is None and standing >= s.stand_before_kick_s and now - last_request >= every_s:
+                        assert self._planner is not None
+                        planning = self._planner.submit(request)
+                        last_request = now
+                        report.kicks_requested += 1
                     elif planning is not None and planning.ready:
                         report.planning_ms = planning.seconds * 1000.0
                         if planning.error is not None:
                             raise SafeExit(f"kick refused: {' '.join(str(planning.error).split())}")
                         plan = planning.plan
-                        assert plan is not None
-                        report.kick_started = True
+                        assert plan is not None and planning.engine is not None
                         report.ball_x_m, report.ball_y_m = (float(v) for v in plan.ball_xy_m)
                         report.kick_foot = plan.kick_side
-                        engine = self.kick_engine
+                        engine = planning.engine
+                        planning = None
+                        self._engine_done = False
                         state, t_state = "kick", now
                 elif state == "kick":
                     command_done = self._engine_done
                     q_cmd, k_cmd = self._engine_step(engine, readings, received.skipped)
                     if self._engine_done and not command_done:
-                        report.kick_done = True
+                        report.kicks_done += 1
                         state, t_state = "after", now
                 elif state == "after":
                     q_cmd, k_cmd = self._engine_step(engine, readings, received.skipped)
                     if now - t_state >= s.stand_after_kick_s:
-                        raise SafeExit("done")
+                        if report.kicks_done >= kicks:
+                            raise SafeExit("done")
+                        state, t_state = "stand", now
+                self._state, self._planning_now = state, planning is not None and not planning.ready
                 self._send(conn, q_cmd, k_cmd, received.arrival_s)
                 pending = None
         except SafeExit as exit_:
@@ -324,7 +422,10 @@ class LolaRunner:
         return np.asarray(command.positions_rad, dtype=float), np.asarray(command.stiffness, dtype=float)
 
     def _send(self, conn: LolaConnection, q: np.ndarray, k: np.ndarray, arrival_s: float) -> None:
+        if self._last_sent is not None:  # never faster than the servos' speed limits (a switch of engines)
+            q = self._last_sent + np.clip(q - self._last_sent, -self._max_step, self._max_step)
         q_safe, k_safe = safe_command(q, k, self.lower, self.upper)
+        self._last_sent = q_safe
         data = encode_actuator_packet(ActuatorPacket(to_lola_joints(q_safe), to_lola_joints(k_safe)))
         conn.send(data)
         latency = time.monotonic() - arrival_s
@@ -332,12 +433,17 @@ class LolaRunner:
         self.report.latencies_s.append(latency)
         if latency > self.settings.cycle_s:
             self.report.missed_deadlines += 1
+            if len(self.report.late_replies) < 50:
+                self.report.late_replies.append({"cycle": self.report.cycles, "state": self._state,
+                                                 "latency_ms": latency * 1000.0,
+                                                 "planning": self._planning_now})
 
     def _soft_exit(self, conn: LolaConnection, q: np.ndarray, k: np.ndarray, pending: float | None) -> None:
         """Ramp every stiffness to 0 within ``soft_ramp_s``, one packet a cycle (the first answers ``pending``).
 
-        The targets are held for the first half of the ramp, then follow the measured angles, so that
-        nothing jumps when stiffness comes back. If LoLA stops sending, one limp packet is tried.
+        The targets are held while the stiffness falls; the last packet, at stiffness 0, carries the
+        measured angles (so that nothing jumps when stiffness comes back). If LoLA stops sending, one
+        limp packet is tried.
         """
         s = self.settings
         cycles = max(1, int(math.ceil(s.soft_ramp_s / s.cycle_s)))
@@ -351,7 +457,7 @@ class LolaRunner:
                     self.report.skipped_packets += received.skipped
                     self.report.missed_deadlines += received.skipped
                     pending = received.arrival_s
-                    if 2 * i > cycles:
+                    if i == cycles:  # limp: the measured angles, so that nothing jumps when stiffness returns
                         target = to_engine_joints(received.packet.position_rad)
                 self._send(conn, target, k_start * (1.0 - i / cycles), pending)
                 pending = None

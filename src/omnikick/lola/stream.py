@@ -36,7 +36,8 @@ class PacketStream:
             self._unpacker.feed(data)
             return list(self._unpacker)
         except (msgpack.BufferFull, msgpack.FormatError, msgpack.StackError, ValueError) as error:
-            raise ProtocolError(f"corrupt LoLA stream: {type(error).__name__}: {error}") from None
+            detail = f": {error}" if str(error) else ""
+            raise ProtocolError(f"corrupt LoLA stream ({type(error).__name__}{detail})") from None
 
 
 class LolaLost(ProtocolError):
@@ -72,6 +73,7 @@ class LolaConnection:
         self.retry_delay_s = retry_delay_s
         self._sock: socket.socket | None = None
         self._stream = PacketStream()
+        self._closed = False
         self.bytes_sent = 0
 
     def connect(self) -> None:
@@ -104,18 +106,20 @@ class LolaConnection:
         Raises :class:`LolaLost` at end of stream and :class:`StaleData` when the time is up.
         """
         sock = self._socket()
+        if self._closed:
+            raise LolaLost("LoLA closed the socket")
         deadline = time.monotonic() + timeout_s
         complete: list[object] = []
         arrival = 0.0
         while True:
-            waiting = not complete
-            remaining = deadline - time.monotonic() if waiting else 0.0
-            if waiting and remaining <= 0.0:
-                raise StaleData(f"no sensor packet from LoLA for {timeout_s * 1000:.0f} ms")
-            ready, _, _ = select.select([sock], [], [], max(0.0, remaining))
+            # wait while nothing is complete; once something is, only drain what is already there
+            remaining = max(0.0, deadline - time.monotonic()) if not complete else 0.0
+            ready, _, _ = select.select([sock], [], [], remaining)
             if not ready:
                 if complete:
                     break
+                if time.monotonic() >= deadline:
+                    raise StaleData(f"no sensor packet from LoLA for {timeout_s * 1000:.0f} ms")
                 continue
             try:
                 data = sock.recv(65536)
@@ -124,6 +128,9 @@ class LolaConnection:
             except OSError as error:
                 raise LolaLost(f"LoLA's socket failed: {error}") from None
             if not data:
+                if complete:  # the newest packet before the end; the next call reports the end
+                    self._closed = True
+                    break
                 raise LolaLost("LoLA closed the socket")
             objects = self._stream.feed(data)
             if objects:

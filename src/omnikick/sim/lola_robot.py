@@ -83,6 +83,7 @@ class ServeSettings:
     faults: tuple[str, ...] = ()
     servo: str = "legacy"
     seed: int = 0
+    respawn_ball: bool = False  # put the ball back on its spot once it has stopped away from it (repeated kicks)
     accept_timeout_s: float = 60.0
     reply_timeout_s: float = 10.0  # lock-step: a client silent this long is gone
 
@@ -117,6 +118,7 @@ class ServeReport:
     ball_direction_deg: float = math.nan
     ball_start_m: list[float] = field(default_factory=list)
     ball_end_m: list[float] = field(default_factory=list)
+    ball_distances_m: list[float] = field(default_factory=list)  # with respawn_ball: each kick's, before the respawn
     simulated_s: float = 0.0
     faults: list[str] = field(default_factory=list)
     fault_at_s: float = math.nan  # when the mid-kick fault fired
@@ -251,11 +253,29 @@ class LolaRobot:
 
     def _advance(self) -> None:
         self.sim.step()
+        if self.settings.respawn_ball and self.ball_start is not None:
+            self._respawn()
         if self._held:
             self.report.held_s += LOLA_CYCLE_S
             self.report.fell = self.report.fell or self.sim.fell()
         elif self.report.replies:
             self.report.fell_after_release = self.report.fell_after_release or self.sim.fell()
+
+    def _respawn(self) -> None:
+        """A ball that stopped more than 0.5 m from its spot goes back there, at rest (between kicks)."""
+        if self.ball_start is None or self.sim.ball_speed_mps() >= BALL_STOPPED_MPS:
+            return
+        m, d = self.sim.model, self.sim.data
+        body = m.body("ball").id
+        adr = int(m.jnt_qposadr[m.body_jntadr[body]])
+        dof = int(m.jnt_dofadr[m.body_jntadr[body]])
+        away = float(np.hypot(*(d.qpos[adr:adr + 2] - self.ball_start[:2])))
+        if away < 0.5:
+            return
+        self.report.ball_distances_m.append(away)
+        d.qpos[adr:adr + 3] = self.ball_start
+        d.qpos[adr + 3:adr + 7] = (1.0, 0.0, 0.0, 0.0)
+        d.qvel[dof:dof + 6] = 0.0
 
     def serve(self) -> ServeReport:
         """Bind, accept one client, serve it until it leaves (or ``seconds``), then finish the ball's roll."""

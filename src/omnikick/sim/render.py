@@ -152,7 +152,7 @@ def _video_writer(path: Path, fps: float) -> Any:
 
 def render_kick_video(request: KickRequest, params: KickParameters | None, path: str | Path, seed: int = 0,
                       fps: float = 30.0, width: int = 640, height: int = 480, record: bool = False,
-                      sim_factory: Any = None) -> Any:
+                      sim_factory: Any = None, control_dt_s: float = 0.01) -> Any:
     """Run one kick episode, render it offscreen and write it to ``path`` (.mp4 or .gif).
 
     A frame is rendered whenever the simulation time reaches the next multiple of
@@ -169,6 +169,7 @@ def render_kick_video(request: KickRequest, params: KickParameters | None, path:
         height: frame height [pixels].
         record: also keep the episode's trace (for :func:`omnikick.plots.plot_kick`).
         sim_factory: builds a perturbed simulator (see :func:`omnikick.stress.kick_sim_factory`); None = plain.
+        control_dt_s: the control period [s] (0.012: the NAO V6's LoLA cycle).
 
     Returns:
         The :class:`omnikick.sim.episode.EpisodeResult` of the rendered episode.
@@ -217,7 +218,8 @@ def render_kick_video(request: KickRequest, params: KickParameters | None, path:
         state["frames"] += 1
 
     try:
-        result = run_kick(request, params, seed=seed, record=record, on_tick=on_tick, sim_factory=sim_factory)
+        result = run_kick(request, params, seed=seed, record=record, on_tick=on_tick, sim_factory=sim_factory,
+                          control_dt_s=control_dt_s)
     finally:
         if renderer is not None:
             renderer.close()

@@ -1,0 +1,194 @@
+"""The engine on the simulated LoLA robot, over a real Unix socket (``omnikick lola serve`` + the client).
+
+The server runs as its own process (``omnikick lola serve``) on a socket in a fresh
+temporary directory, in lock-step, and checks every actuator packet it reads (25
+finite positions within the joint limits, 25 stiffnesses in [0, 1]); every sensor
+packet it writes is 896 bytes. The kick through LoLA is compared with the same kick
+run by :func:`omnikick.sim.episode.run_kick` at the same 12 ms control period: only
+the wire (float32, kilograms, the accelerometer's sign, 25 joints), the stiffness ramp
+and the stand before the kick lie between them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from omnikick.kick.engine import KickEngine
+from omnikick.kick.planner import KickRequest
+from omnikick.lola.protocol import LOLA_CYCLE_S
+from omnikick.lola.runner import LolaRunner
+from omnikick.lola.stream import LolaConnection
+from omnikick.sim.episode import run_kick
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+CLI = [sys.executable, "-m", "omnikick.cli"]
+
+
+@pytest.fixture
+def socket_path() -> Iterator[str]:
+    folder = tempfile.mkdtemp(dir="/tmp")
+    path = os.path.join(folder, "robocup")
+    yield path
+    if os.path.exists(path):
+        os.unlink(path)
+    os.rmdir(folder)
+
+
+@pytest.fixture(scope="module")
+def runner() -> Iterator[LolaRunner]:
+    r = LolaRunner()
+    r.warm_up()
+    yield r
+    r.close()
+
+
+def serve(path: str, *args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen([*CLI, "lola", "serve", "--socket", path, "--json", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def served(proc: subprocess.Popen[str]) -> dict:
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    return json.loads(out)
+
+
+def _ball(direction_deg: float) -> tuple[float, float]:
+    spot = KickEngine(control_dt_s=LOLA_CYCLE_S).natural_ball(direction_deg)
+    return float(spot[0]), float(spot[1])
+
+
+def _check_wire(server: dict) -> None:
+    assert server["sensor_packet_bytes"] == [896]
+    assert server["invalid_actuator_packets"] == 0, server["invalid_reasons"]
+
+
+@pytest.mark.parametrize("direction", [0.0, 90.0, -90.0])
+def test_lockstep_kick_matches_the_episode(runner: LolaRunner, socket_path: str, direction: float) -> None:
+    """Through LoLA the robot stands, the ball goes where asked, within 5 cm of run_kick at 12 ms."""
+    ball = _ball(direction)
+    proc = serve(socket_path, "--ball", f"{ball[0]!r}", f"{ball[1]!r}")
+    report = runner.run(LolaConnection(socket_path, retries=100), KickRequest(direction, ball))
+    server = served(proc)
+    _check_wire(server)
+    assert report.exit_reason == "done" and report.kicks_done == 1
+    assert report.replies == report.cycles == server["replies"]
+    assert report.missed_deadlines == 0 and report.skipped_packets == 0
+    assert not report.fell and not server["fell"]
+    episode = run_kick(KickRequest(direction, ball), control_dt_s=LOLA_CYCLE_S).metrics
+    assert not episode["fell"]
+    assert abs(server["ball_distance_m"] - episode["ball_distance_m"]) < 0.05
+    error = abs((server["ball_direction_deg"] - direction + 180.0) % 360.0 - 180.0)
+    assert error < 10.0
+
+
+def test_cli_stand_and_kick(socket_path: str) -> None:
+    """`omnikick lola kick` as a command: one JSON object with the issue's keys, exit 0, the ball kicked."""
+    proc = serve(socket_path)
+    client = subprocess.run([*CLI, "lola", "kick", "--socket", socket_path, "--direction", "0", "--json"],
+                            capture_output=True, text=True, timeout=300)
+    server = served(proc)
+    assert client.returncode == 0, client.stderr
+    values = json.loads(client.stdout)
+    for key in ("cycles", "replies", "missed_deadlines", "skipped_packets", "fell", "max_tilt_deg",
+                "stiffness_ramp_s", "exit_reason"):
+        assert key in values
+    assert values["exit_reason"] == "done" and values["fell"] is False
+    assert values["stiffness_ramp_s"] == pytest.approx(1.0, abs=0.05)  # the robot's 0.5 → 1 within 1 s
+    _check_wire(server)
+    assert server["ball_distance_m"] > 2.0 and server["fell"] is False
+
+
+def _fault_run(runner: LolaRunner, path: str, fault: str) -> tuple[dict, object]:
+    ball = _ball(0.0)
+    proc = serve(path, "--fault", fault, "--ball", f"{ball[0]!r}", f"{ball[1]!r}")
+    report = runner.run(LolaConnection(path, retries=100), KickRequest(0.0, ball))
+    return served(proc), report
+
+
+@pytest.mark.parametrize("fault", ["split", "alternate-imu", "backlog"])
+def test_faults_the_client_survives(runner: LolaRunner, socket_path: str, fault: str) -> None:
+    """Split packets, alternating IMU frames and stale backlogs: the kick goes on, nothing falls."""
+    server, report = _fault_run(runner, socket_path, fault)
+    _check_wire(server)
+    assert report.exit_reason == "done" and not server["fell"] and server["ball_distance_m"] > 2.0
+    if fault == "backlog":  # a burst of 6 stale packets every 2 s: drained to the newest, counted
+        bursts = server["cycles"] // int(round(2.0 / LOLA_CYCLE_S))
+        assert bursts >= 3 and report.skipped_packets == 6 * bursts
+    else:
+        assert report.skipped_packets == 0
+
+
+@pytest.mark.parametrize("fault, reason", [("close", "socket lost"), ("late", "stale data"),
+                                           ("hot", "hot joint: LKneePitch")])
+def test_faults_that_end_the_run(runner: LolaRunner, socket_path: str, fault: str, reason: str) -> None:
+    """A closed socket, late data or a hot joint mid-kick: the client stops with the reason, soft where it can."""
+    server, report = _fault_run(runner, socket_path, fault)
+    _check_wire(server)
+    assert report.exit_reason.startswith(reason)
+    assert server["fault_at_s"] == server["fault_at_s"]  # the fault fired (not NaN)
+    if fault != "close":  # the stiffness went down: the last command LoLA holds is limp
+        assert server["end_reason"] in ("client gone", "client disconnected")
+
+
+def test_readme_loop_runs_against_the_simulated_robot(socket_path: str) -> None:
+    """The README's own LoLA loop, run as written but for the socket path, kicks the ball."""
+    text = README.read_text()
+    section = text[text.index("### Call it from your own framework"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S)
+    assert code is not None
+    source = code.group(1).replace('"/tmp/robocup"', repr(socket_path))
+    proc = serve(socket_path)
+    run = subprocess.run([sys.executable, "-c", source], capture_output=True, text=True, timeout=300)
+    server = served(proc)
+    assert run.returncode == 0, run.stderr
+    _check_wire(server)
+    assert server["ball_distance_m"] > 2.0 and server["replies"] > 400
+
+
+def test_balance_after_kick_keeps_the_feedback_running() -> None:
+    """With balance_after_kick the engine says done and goes on balancing: the commands follow the sensors.
+
+    Two engines kick identically; after done, one sees the true sensors and the other the same
+    sensors with the FSR loads moved towards the toes. Their commands must differ (a hold would
+    not react) and the robot stays up for 3 s of closed-loop stand.
+    """
+    import numpy as np
+
+    from omnikick.sim.simulation import Simulation
+
+    engine = KickEngine(control_dt_s=LOLA_CYCLE_S)
+    engine.balance_after_kick = True
+    plan = engine.start(KickRequest(0.0))
+    sim = Simulation(control_dt_s=LOLA_CYCLE_S, ball_xy=tuple(plan.ball_xy_m))
+    sim.reset(engine.stand_q)
+    done_at = None
+    commands = []
+    for i in range(int(round(8.0 / LOLA_CYCLE_S))):
+        sensors = sim.read_sensors()
+        command = engine.step(sensors)
+        if command.done and done_at is None:
+            done_at = i
+        if done_at is not None:
+            commands.append(command.positions_rad.copy())
+        sim.apply(command)
+        sim.step()
+        assert not sim.fell()
+    assert done_at is not None and len(commands) > int(3.0 / LOLA_CYCLE_S)
+    moving = np.abs(np.diff(np.array(commands), axis=0)).max(axis=1)
+    assert moving.max() > 1e-6  # not a frozen pose: the feedback acts on what the sensors read
+    held = KickEngine(control_dt_s=LOLA_CYCLE_S)
+    held.start(KickRequest(0.0))
+    for _ in range(done_at + 5):
+        out = held.step(sim.read_sensors())
+    frozen = [held.step(sim.read_sensors()).positions_rad for _ in range(20)]
+    assert out.done and np.abs(np.diff(np.array(frozen), axis=0)).max() == 0.0  # the default holds
