@@ -34,6 +34,7 @@ from __future__ import annotations
 import gc
 import math
 import multiprocessing
+import os
 import pickle
 import sys
 import threading
@@ -73,6 +74,7 @@ class RunnerSettings:
     stale_after_s: float = 0.1  # no packet for this long: stale data (8 cycles)
     fall_tilt_rad: float = 0.7  # |torso roll| or |torso pitch| beyond this: fallen (40°)
     max_catch_up: int = 8  # engine steps for missed cycles, at most, per packet
+    realtime_priority: int = 20  # SCHED_FIFO priority of the loop's thread, where the system allows it (0: none)
     cycle_s: float = LOLA_CYCLE_S
 
 
@@ -99,7 +101,12 @@ class LolaReport:
     ball_y_m: float = math.nan
     kick_foot: str = ""
     robot_config: list[str] = field(default_factory=list)
+    battery_charge: float = math.nan  # LoLA's Battery[0] in the last packet, 0..1
+    max_joint_temperature_c: float = math.nan  # the hottest joint seen [°C]
     late_replies: list[dict[str, object]] = field(default_factory=list)  # the first 50 missed deadlines
+    realtime_priority: int = 0  # the SCHED_FIFO priority the loop ran at (0: the system refused, or not asked)
+    gc_collections: int = 0  # Python's garbage collections inside the loop
+    gc_max_ms: float = 0.0  # the longest of them
     latencies_s: list[float] = field(default_factory=list, repr=False)
 
     def to_dict(self) -> dict[str, object]:
@@ -113,6 +120,31 @@ class LolaReport:
             self.reply_latency_ms_p50 = float(np.percentile(ms, 50))
             self.reply_latency_ms_p99 = float(np.percentile(ms, 99))
             self.reply_latency_ms_max = float(ms.max())
+
+
+def _raise_priority(priority: int, report: LolaReport) -> tuple[int, int] | None:
+    """Put the calling thread on SCHED_FIFO at ``priority`` if the system allows it; the old policy, or None.
+
+    Robot frameworks run their motion thread so (LoLA itself is a real-time process): a thread of
+    ordinary priority waits behind every other runnable process when it wakes for a packet.
+    """
+    if priority <= 0 or not hasattr(os, "sched_setscheduler"):
+        return None
+    try:
+        old = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError):
+        return None
+    report.realtime_priority = priority
+    return old
+
+
+def _restore_priority(previous: tuple[int, int] | None) -> None:
+    if previous is not None:
+        try:
+            os.sched_setscheduler(0, previous[0], os.sched_param(previous[1]))
+        except OSError:
+            pass
 
 
 class SafeExit(Exception):
@@ -257,6 +289,7 @@ class LolaRunner:
         self.stand_q = self.stand_engine.stand_q.copy()
         self.report = LolaReport()
         self._warm = False
+        self._gc_start = 0.0
         self._state = ""
         self._planning_now = False
         self._engine_done = False
@@ -268,6 +301,13 @@ class LolaRunner:
         if self._planner is None:
             self._planner = PlanningProcess(self.robot, self.params, self.settings.cycle_s)
         self._warm = True
+
+    def _gc_timer(self, phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            self._gc_start = time.perf_counter()
+            return
+        self.report.gc_collections += 1
+        self.report.gc_max_ms = max(self.report.gc_max_ms, (time.perf_counter() - self._gc_start) * 1000.0)
 
     def close(self) -> None:
         """Stop the planning process."""
@@ -285,8 +325,8 @@ class LolaRunner:
         """Connect and run: stand ``stand_s`` after the ramp (no ``request``), or kick; then exit safely.
 
         With ``kicks`` > 1 the request is repeated, each at least ``every_s`` after the one before
-        (and after ``stand_after_kick_s`` of standing); the plans alternate between two engines, so
-        that one is planned while the other holds the robot.
+        (and after ``stand_after_kick_s`` of standing); each plan comes back from the planning process
+        as a new engine, and the one before holds the robot until it does.
         """
         if not self._warm:
             self.warm_up()
@@ -296,6 +336,8 @@ class LolaRunner:
             report.kick_direction_deg = float(request.direction_deg)
         gc.collect()
         gc.freeze()  # what the engines hold stays out of the collector's scans inside the loop
+        gc.callbacks.append(self._gc_timer)
+        previous_policy = _raise_priority(self.settings.realtime_priority, report)
         previous_switch = sys.getswitchinterval()
         sys.setswitchinterval(0.0005)  # the thread that receives a plan yields the interpreter to the loop soon
         connection.connect()
@@ -303,6 +345,8 @@ class LolaRunner:
             self._loop(connection, request, stand_s, max(1, kicks), every_s)
         finally:
             sys.setswitchinterval(previous_switch)
+            gc.callbacks.remove(self._gc_timer)
+            _restore_priority(previous_policy)
             connection.close()
             report.finish()
         return report
@@ -340,6 +384,11 @@ class LolaRunner:
                     q_cmd = start_q.copy()
                 now = (report.cycles - 1) * s.cycle_s  # LoLA's clock: its packets, answered or skipped
                 readings = sensor_readings(packet, now, self.robot.gravity_mps2)
+                report.battery_charge = float(packet.battery[0])
+                if np.isfinite(packet.temperature_c).any():
+                    hottest = float(np.nanmax(packet.temperature_c))
+                    known = report.max_joint_temperature_c
+                    report.max_joint_temperature_c = hottest if math.isnan(known) else max(known, hottest)
                 tilt = float(np.max(np.abs(packet.angles_rad)))
                 report.max_tilt_deg = max(report.max_tilt_deg, math.degrees(tilt))
                 if tilt > s.fall_tilt_rad:

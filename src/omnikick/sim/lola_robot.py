@@ -24,7 +24,7 @@ held at stiffness 0.5, as a program before could have left it. The served episod
 metrics: the ball's displacement, and whether the robot fell while the client held
 it (every leg stiffness commanded ≥ 0.5); when the client lets go (exit ramp,
 disconnect) the robot is no longer judged, and the simulation runs on, holding the
-last command, until the ball stops.
+last command, for 3 s and until the ball stops (``fell_after_release`` says whether it fell then).
 """
 
 from __future__ import annotations
@@ -68,6 +68,8 @@ LATE_PAUSE_S = 0.3
 SINGLE_SUPPORT_N = 2.0
 HELD_STIFFNESS = 0.5  # the client holds the robot while every leg stiffness it commands is at least this
 MAX_ROLL_S = 12.0
+AFTER_CLIENT_S = 3.0  # simulated on after the client left, its last command held
+REALTIME_PRIORITY = 30  # above the client's default 20, as LoLA's
 BALL_STOPPED_MPS = 0.01
 _LEG_LOLA = np.array([LOLA_JOINTS.index(n) for n in LOLA_JOINTS if "Hip" in n or "Knee" in n or "Ankle" in n])
 
@@ -124,6 +126,8 @@ class ServeReport:
     fault_at_s: float = math.nan  # when the mid-kick fault fired
     servo: str = "legacy"
     realtime: bool = False
+    realtime_priority: int = 0  # the SCHED_FIFO priority it served at (0: not real time, or refused)
+    overruns: int = 0  # real time: cycles this process itself ran more than half a cycle late
     end_reason: str = ""
 
     def to_dict(self) -> dict[str, object]:
@@ -303,6 +307,12 @@ class LolaRobot:
 
     def _session(self, conn: socket.socket) -> str:
         conn.setblocking(True)
+        if self.settings.realtime and hasattr(os, "sched_setscheduler"):
+            try:  # LoLA is a real-time process: so is its stand-in, where the system allows it
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+                self.report.realtime_priority = REALTIME_PRIORITY
+            except OSError:
+                pass
         t0 = time.monotonic()
         cycle = 0
         start_sim = self.sim.time_s
@@ -336,6 +346,9 @@ class LolaRobot:
                 pause = t0 + cycle * LOLA_CYCLE_S - time.monotonic()
                 if pause > 0:
                     time.sleep(pause)
+                elif pause < -0.5 * LOLA_CYCLE_S:  # an overrun of this process: the next cycle starts now, as
+                    self.report.overruns += 1      # LoLA's does, instead of a burst of packets to catch up
+                    t0 -= pause
 
     def _collect(self, conn: socket.socket, deadline: float, lock_step: bool) -> bool | None:
         """Read replies until ``deadline`` (real time) or the first complete one (lock-step); None at EOF."""
@@ -365,6 +378,9 @@ class LolaRobot:
     def _roll_out(self) -> None:
         """The client is gone: hold its last command and let the ball stop; then measure it."""
         self._held = False
+        settle = self.sim.time_s + AFTER_CLIENT_S
+        while self.sim.time_s < settle:  # long enough to see whether the robot falls without the client
+            self._advance()
         if self.ball_start is not None:
             end = self.sim.time_s + MAX_ROLL_S
             while self.sim.time_s < end and self.sim.ball_speed_mps() >= BALL_STOPPED_MPS:
