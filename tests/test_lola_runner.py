@@ -200,3 +200,15 @@ def test_no_simulator_import() -> None:
             "print(sorted(m for m in ('mujoco', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_trouble_at_the_first_packet_never_stiffens_a_limp_robot(runner: LolaRunner, socket_path: str) -> None:
+    """A joint already very hot when the run starts: the exit ramps down from the robot's own stiffness (0)."""
+    measured = to_lola_joints(_crouched()).tolist()
+    lola = ScriptedLola(socket_path, lambda i: sensor_map(measured, 0.0, status=2), packets=50)
+    report = runner.run(LolaConnection(socket_path, retries=20, retry_delay_s=0.05), stand_s=10.0)
+    lola.close()
+    assert report.exit_reason.startswith("hot joint")
+    q, k = _check_packets(lola.replies)
+    assert len(lola.replies) > 0 and k.max() == 0.0
+    np.testing.assert_allclose(q[0], np.float32(measured), atol=1e-6)  # the robot's own angles, no jump

@@ -62,7 +62,7 @@ def _client(args: argparse.Namespace, out: IO[str]) -> int:
         runner.natural_ball(request)  # a ball out of reach is a usage error before anything connects
     if not args.json:
         print("omnikick: preparing the engine (compiles on first use)…", file=sys.stderr)
-    runner.warm_up()
+    runner.warm_up(planning=request is not None)
     try:
         report = runner.run(LolaConnection(args.socket, retries=args.retries), request,
                             stand_s=getattr(args, "seconds", 0.0), kicks=getattr(args, "count", 1),

@@ -39,7 +39,6 @@ import pickle
 import sys
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from multiprocessing.connection import Connection
 
@@ -153,7 +152,7 @@ class SafeExit(Exception):
 
 def safe_command(positions: np.ndarray, stiffness: np.ndarray, lower: np.ndarray,
                  upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Positions within [lower, upper] (a non-finite one becomes the nearer limit's middle) and stiffness in [0, 1]."""
+    """Positions within [lower, upper] (a non-finite one: the middle of its range) and stiffness in [0, 1] (NaN: 0)."""
     q = np.array(positions, dtype=float)
     bad = ~np.isfinite(q)
     q[bad] = 0.5 * (lower[bad] + upper[bad])
@@ -293,12 +292,14 @@ class LolaRunner:
         self._state = ""
         self._planning_now = False
         self._engine_done = False
-        self.on_cycle: Callable[[str, SensorReadings], None] | None = None  # (state, readings), for tests
 
-    def warm_up(self) -> None:
-        """Compile the kernels here and start the planning process (before :meth:`run`; ``run`` does it if needed)."""
+    def warm_up(self, planning: bool = True) -> None:
+        """Compile the kernels here and start the planning process (before :meth:`run`; ``run`` does it if needed).
+
+        ``planning=False`` leaves the planning process out (a run that only stands needs none).
+        """
         warm_up(self._warm_engine)
-        if self._planner is None:
+        if planning and self._planner is None:
             self._planner = PlanningProcess(self.robot, self.params, self.settings.cycle_s)
         self._warm = True
 
@@ -328,8 +329,8 @@ class LolaRunner:
         (and after ``stand_after_kick_s`` of standing); each plan comes back from the planning process
         as a new engine, and the one before holds the robot until it does.
         """
-        if not self._warm:
-            self.warm_up()
+        if not self._warm or (request is not None and self._planner is None):
+            self.warm_up(planning=request is not None)
         report = self.report = LolaReport()
         self._last_sent = None
         if request is not None:
@@ -355,16 +356,15 @@ class LolaRunner:
               every_s: float) -> None:
         s, report = self.settings, self.report
         state = "ramp"
-        start_q = start_k = None
+        start_k = None
         q_cmd = self.stand_q.copy()
-        k_cmd = np.ones(len(JOINT_NAMES))
+        k_cmd = np.zeros(len(JOINT_NAMES))  # until the first packet says what the robot has
         first = True
         t_state = 0.0
         planning: _Planning | None = None
         engine = self.stand_engine
         pending: float | None = None  # arrival of the packet not yet answered
         last_request = -math.inf  # LoLA time of the last kick request [s]
-        readings: SensorReadings | None = None
         try:
             while True:
                 try:
@@ -379,9 +379,8 @@ class LolaRunner:
                 if first:
                     first = False
                     report.robot_config = list(packet.robot_config)
-                    start_q = to_engine_joints(packet.position_rad)
                     start_k = np.clip(to_engine_joints(packet.stiffness), 0.0, 1.0)
-                    q_cmd = start_q.copy()
+                    q_cmd, k_cmd = to_engine_joints(packet.position_rad), start_k.copy()
                 now = (report.cycles - 1) * s.cycle_s  # LoLA's clock: its packets, answered or skipped
                 readings = sensor_readings(packet, now, self.robot.gravity_mps2)
                 report.battery_charge = float(packet.battery[0])
@@ -398,8 +397,6 @@ class LolaRunner:
                 if hot.size:
                     names = ", ".join(LOLA_JOINTS[i] for i in hot)
                     raise SafeExit(f"hot joint: {names} at status {int(packet.status[hot].max())}")
-                if self.on_cycle is not None:
-                    self.on_cycle(state, readings)
 
                 if state == "ramp":
                     assert start_k is not None
