@@ -148,8 +148,9 @@ def test_ramp_from_where_the_robot_is_then_stand_then_soft(runner: LolaRunner, s
     np.testing.assert_allclose(k[:ramp, 0], expected, atol=1e-6)
     stand = runner.stand_q
     reach = int(np.ceil(np.abs(to_lola_joints(stand) - np.float32(measured)).max() / step))
-    np.testing.assert_allclose(q[reach + 2], to_lola_joints(stand), atol=1e-6)  # the stand pose reached
+    np.testing.assert_allclose(q[reach - 1], to_lola_joints(stand), atol=1e-6)  # the stand pose reached
     soft = int(np.ceil(SETTINGS.soft_ramp_s / SETTINGS.cycle_s))
+    assert np.abs(q[reach:-soft] - to_lola_joints(stand)).max() < 0.01  # then balancing about it
     assert np.all(np.diff(k[-soft:, 0]) < 0) and k[-1].max() == 0.0  # down to limp at the exit
     assert report.stiffness_ramp_s == pytest.approx(reach * SETTINGS.cycle_s, abs=2 * SETTINGS.cycle_s)
 

@@ -192,3 +192,27 @@ def test_balance_after_kick_keeps_the_feedback_running() -> None:
         out = held.step(sim.read_sensors())
     frozen = [held.step(sim.read_sensors()).positions_rad for _ in range(20)]
     assert out.done and np.abs(np.diff(np.array(frozen), axis=0)).max() == 0.0  # the default holds
+
+
+def test_start_stand_balances_on_both_feet() -> None:
+    """start_stand: from the first step the stand's feedback runs (commands follow the sensors); 5 s, no fall, still."""
+    import numpy as np
+
+    from omnikick.sim.simulation import Simulation
+
+    engine = KickEngine(control_dt_s=LOLA_CYCLE_S)
+    engine.start_stand()
+    sim = Simulation(control_dt_s=LOLA_CYCLE_S, ball_xy=None)
+    sim.reset(engine.stand_q)
+    commands, coms = [], []
+    for _ in range(int(round(5.0 / LOLA_CYCLE_S))):
+        command = engine.step(sim.read_sensors())
+        assert command.done and engine.last is not None and engine.last.phase.value == "stand"
+        sim.apply(command)
+        sim.step()
+        assert not sim.fell()
+        commands.append(command.positions_rad.copy())
+        coms.append(sim.com_position()[:2].copy())
+    assert np.abs(np.diff(np.array(commands), axis=0)).max() > 1e-5  # closed loop, not a held pose
+    late = np.array(coms)[-int(round(2.0 / LOLA_CYCLE_S)):]
+    assert np.ptp(late, axis=0).max() < 0.001  # standing still: the CoM moves < 1 mm over the last 2 s

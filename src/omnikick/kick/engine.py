@@ -234,6 +234,19 @@ class KickEngine:
         """
         return self.planner.plan(KickRequest(direction_deg, None, foot)).ball_xy_m.copy()  # type: ignore[arg-type]
 
+    def start_stand(self) -> KickPlan:
+        """Balance on both feet at the stand pose, with no kick: the stand phase's feedback from the first step.
+
+        A forward kick's plan is made (its stand phase is the reference: the ZMP between the feet,
+        both soles at their stand spots) and the engine starts past its end, with
+        ``balance_after_kick`` on, so that every ``step`` runs the closed-loop stand and says ``done``.
+        """
+        plan = self.start(KickRequest(0.0))
+        assert self.timeline is not None
+        self._tick = int(math.ceil(self.timeline.total_s / self.dt))
+        self.balance_after_kick = True
+        return plan
+
     def start(self, request: KickRequest) -> KickPlan:
         """Plan a kick from the stand pose; the next ``step`` calls execute it."""
         plan = self.planner.plan(request)

@@ -6,7 +6,8 @@
 2. **ramp**: from wherever the robot is, joint targets move to the engine's stand
    pose at a bounded speed (``ramp_speed_radps``) while every stiffness rises
    linearly from what the robot reports to 1 within ``stiffness_ramp_s``;
-3. **stand** on the engine's stand pose; for a kick, after ``stand_before_kick_s``
+3. **stand**, balancing (:meth:`KickEngine.start_stand`: the kick's stand-phase feedback
+   on both feet); for a kick, after ``stand_before_kick_s``
    the plan (:meth:`KickEngine.start`, 10–60 ms, longer than a 12 ms cycle) is made
    in a planning process of its own (:class:`PlanningProcess`) while the loop keeps
    answering every packet with the stand; the planned engine takes over on the
@@ -333,6 +334,7 @@ class LolaRunner:
             self.warm_up(planning=request is not None)
         report = self.report = LolaReport()
         self._last_sent = None
+        self.stand_engine.start_stand()  # the closed-loop stand (10-60 ms: before connecting)
         if request is not None:
             report.kick_direction_deg = float(request.direction_deg)
         gc.collect()

@@ -69,7 +69,7 @@ SINGLE_SUPPORT_N = 2.0
 HELD_STIFFNESS = 0.5  # the client holds the robot while every leg stiffness it commands is at least this
 MAX_ROLL_S = 12.0
 AFTER_CLIENT_S = 3.0  # simulated on after the client left, its last command held
-REALTIME_PRIORITY = 30  # above the client's default 20, as LoLA's
+REALTIME_PRIORITY = 10  # below the client's 20: its physics is not LoLA's work, and the client is what is measured
 BALL_STOPPED_MPS = 0.01
 _LEG_LOLA = np.array([LOLA_JOINTS.index(n) for n in LOLA_JOINTS if "Hip" in n or "Knee" in n or "Ankle" in n])
 
