@@ -80,9 +80,9 @@ def _client(args: argparse.Namespace, out: IO[str]) -> int:
 def _serve(args: argparse.Namespace, out: IO[str]) -> int:
     from omnikick.sim.lola_robot import ServeSettings, serve_once
 
-    ball = None
+    ball: tuple[float, float] | None = None
     if args.no_ball:
-        ball = None
+        pass
     elif args.ball is not None:
         ball = (args.ball[0], args.ball[1])
     else:
@@ -118,9 +118,10 @@ def add_lola_parsers(sub: Any) -> None:
                        help="one packet every 12 ms of wall clock, as LoLA (default: lock-step, for tests)")
     serve.add_argument("--seconds", type=_seconds, default=None, metavar="S",
                        help="stop after S simulated seconds (default: when the client leaves)")
-    serve.add_argument("--ball", type=_ball, nargs=2, metavar=("X", "Y"),
-                       help="ball on the floor, ground frame [m] (default: the planner's spot for a forward kick)")
-    serve.add_argument("--no-ball", action="store_true", help="no ball")
+    ball = serve.add_mutually_exclusive_group()
+    ball.add_argument("--ball", type=_ball, nargs=2, metavar=("X", "Y"),
+                      help="ball on the floor, ground frame [m] (default: the planner's spot for a forward kick)")
+    ball.add_argument("--no-ball", action="store_true", help="no ball")
     serve.add_argument("--respawn-ball", action="store_true",
                        help="put the ball back on its spot once it stopped away from it (for repeated kicks)")
     serve.add_argument("--servo", choices=SERVO_NAMES, default=SERVO_NAMES[0],

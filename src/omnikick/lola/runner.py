@@ -12,9 +12,10 @@
    in a planning process of its own (:class:`PlanningProcess`) while the loop keeps
    answering every packet with the stand; the planned engine takes over on the
    first cycle after it is back;
-4. **kick**, then stand on for ``stand_after_kick_s``;
-5. **exit**: stiffness ramps down to 0 within ``soft_ramp_s`` (the targets held,
-   then the measured angles, so nothing jumps when stiffness returns).
+4. **kick**, then stand on for ``stand_after_kick_s``, the kick's feedback still running
+   (:attr:`KickEngine.balance_after_kick`);
+5. **exit**: stiffness ramps down to 0 within ``soft_ramp_s`` (the targets held; the
+   last, limp packet carries the measured angles, so nothing jumps when stiffness returns).
 
 Whatever ends the run early goes to the same safe state and names the reason in
 :attr:`LolaReport.exit_reason`: a fall (``Angles`` beyond ``fall_tilt_rad``), a
@@ -280,7 +281,6 @@ class LolaRunner:
         self.params = params
         dt = self.settings.cycle_s
         self.stand_engine = KickEngine(self.robot, params, control_dt_s=dt)
-        self._warm_engine = KickEngine(self.robot, params, control_dt_s=dt)  # compiles this process's kernels
         self._planner: PlanningProcess | None = None
         self._max_step = self.robot.max_speeds_radps * dt
         self._last_sent: np.ndarray | None = None
@@ -299,7 +299,7 @@ class LolaRunner:
 
         ``planning=False`` leaves the planning process out (a run that only stands needs none).
         """
-        warm_up(self._warm_engine)
+        warm_up(self.stand_engine)  # compiles this process's kernels; run() re-plans it as a stand
         if planning and self._planner is None:
             self._planner = PlanningProcess(self.robot, self.params, self.settings.cycle_s)
         self._warm = True
@@ -319,7 +319,7 @@ class LolaRunner:
 
     def natural_ball(self, request: KickRequest) -> np.ndarray:
         """Where the planner puts the ball for ``request`` (its own ball if it has one), ground frame [m]."""
-        return self._warm_engine.planner.plan(request).ball_xy_m.copy()
+        return self.stand_engine.planner.plan(request).ball_xy_m.copy()
 
     # -- the loop -----------------------------------------------------------------------------------
     def run(self, connection: LolaConnection, request: KickRequest | None = None,
