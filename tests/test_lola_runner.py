@@ -10,9 +10,7 @@ is ever sent, and a fall or a hot joint ends the run.
 
 from __future__ import annotations
 
-import os
 import socket
-import tempfile
 import threading
 from collections.abc import Iterator
 
@@ -98,16 +96,6 @@ def runner() -> Iterator[LolaRunner]:
     r.warm_up()
     yield r
     r.close()
-
-
-@pytest.fixture
-def socket_path() -> Iterator[str]:
-    folder = tempfile.mkdtemp(dir="/tmp")
-    path = os.path.join(folder, "robocup")
-    yield path
-    if os.path.exists(path):
-        os.unlink(path)
-    os.rmdir(folder)
 
 
 def _crouched() -> np.ndarray:

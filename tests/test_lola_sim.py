@@ -12,11 +12,9 @@ and the stand before the kick lie between them.
 from __future__ import annotations
 
 import json
-import os
 import re
 import subprocess
 import sys
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -31,16 +29,6 @@ from omnikick.sim.episode import run_kick
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 CLI = [sys.executable, "-m", "omnikick.cli"]
-
-
-@pytest.fixture
-def socket_path() -> Iterator[str]:
-    folder = tempfile.mkdtemp(dir="/tmp")
-    path = os.path.join(folder, "robocup")
-    yield path
-    if os.path.exists(path):
-        os.unlink(path)
-    os.rmdir(folder)
 
 
 @pytest.fixture(scope="module")
