@@ -78,7 +78,7 @@ def _client(args: argparse.Namespace, out: IO[str]) -> int:
 
 
 def _serve(args: argparse.Namespace, out: IO[str]) -> int:
-    from omnikick.sim.lola_robot import ServeSettings, serve_once
+    from omnikick.sim.lola_robot import LolaRobot, ServeSettings
 
     ball: tuple[float, float] | None = None
     if args.no_ball:
@@ -98,7 +98,7 @@ def _serve(args: argparse.Namespace, out: IO[str]) -> int:
     if not args.json:
         print(f"omnikick: serving a simulated NAO on {args.socket} ({'real time' if args.realtime else 'lock-step'})",
               file=sys.stderr)
-    report = serve_once(settings)
+    report = LolaRobot(settings).serve()  # every packet's 896 bytes are checked as it is encoded
     _emit(report.to_dict(), args.json, out, SERVE_KEYS)
     return 0
 

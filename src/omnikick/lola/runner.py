@@ -115,6 +115,12 @@ class LolaReport:
         out.pop("latencies_s")
         return out
 
+    def count(self, skipped: int) -> None:
+        """One packet read, after ``skipped`` older ones drained unanswered (each a missed deadline)."""
+        self.cycles += 1 + skipped
+        self.skipped_packets += skipped
+        self.missed_deadlines += skipped
+
     def finish(self) -> None:
         if self.latencies_s:
             ms = np.asarray(self.latencies_s) * 1000.0
@@ -375,9 +381,7 @@ class LolaRunner:
                     raise SafeExit(f"stale data: {error}") from None
                 packet = received.packet
                 pending = received.arrival_s
-                report.cycles += 1 + received.skipped
-                report.skipped_packets += received.skipped
-                report.missed_deadlines += received.skipped
+                report.count(received.skipped)
                 if first:
                     first = False
                     report.robot_config = list(packet.robot_config)
@@ -501,9 +505,7 @@ class LolaRunner:
             for i in range(1, cycles + 1):
                 if pending is None:
                     received = conn.receive_newest(s.stale_after_s)
-                    self.report.cycles += 1 + received.skipped
-                    self.report.skipped_packets += received.skipped
-                    self.report.missed_deadlines += received.skipped
+                    self.report.count(received.skipped)
                     pending = received.arrival_s
                     if i == cycles:  # limp: the measured angles, so that nothing jumps when stiffness returns
                         target = to_engine_joints(received.packet.position_rad)

@@ -46,7 +46,6 @@ from omnikick.lola.protocol import (
     LOLA_CYCLE_S,
     LOLA_JOINTS,
     N_JOINTS,
-    SENSOR_PACKET_BYTES,
     ProtocolError,
     SensorPacket,
     decode_actuator_packet,
@@ -394,11 +393,3 @@ class LolaRobot:
             self.report.ball_direction_deg = float(math.degrees(math.atan2(disp[1], disp[0])))
         self.report.simulated_s = self.sim.time_s
 
-
-def serve_once(settings: ServeSettings) -> ServeReport:
-    """``LolaRobot(settings).serve()``; the socket's size check of the first packet is part of the report."""
-    robot = LolaRobot(settings)
-    report = robot.serve()
-    if report.sensor_packet_bytes and report.sensor_packet_bytes != [SENSOR_PACKET_BYTES]:
-        raise ProtocolError(f"sensor packets of {report.sensor_packet_bytes} bytes written")
-    return report
