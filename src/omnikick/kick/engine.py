@@ -56,7 +56,7 @@ from omnikick.kinematics.kernels import np_clip
 from omnikick.kinematics.leg_ik import LegIK
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
-from omnikick.sensor_guard import SensorGuard
+from omnikick.kick.sensor_guard import SensorGuard
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 _HYP_L = JOINT_INDEX["LHipYawPitch"]
@@ -509,7 +509,7 @@ class KickEngine:
         """One control tick: sensors in, joint targets (within joint and speed limits) out.
 
         Implausible readings (outside the sensors' ranges, not finite, wrong shapes) are
-        dropped first (:mod:`omnikick.sensor_guard`); the engine then runs on the model.
+        dropped first (:mod:`omnikick.kick.sensor_guard`); the engine then runs on the model.
         """
         if self.plan is None or self.timeline is None:
             return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.IDLE.value, done=False)

@@ -27,7 +27,7 @@ from omnikick.lola.runner import LolaRunner
 from omnikick.lola.stream import LolaConnection
 from omnikick.sim.episode import run_kick
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 CLI = [sys.executable, "-m", "omnikick.cli"]
 
 

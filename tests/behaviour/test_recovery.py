@@ -88,7 +88,7 @@ def test_landing_spot_and_time() -> None:
     assert recovery.landing_ticks(rest, rest + [0.25, 0.0, 0.0], DT) == 25  # at STEP_SPEED_MPS
 
 
-LONG_KICK = Path(__file__).resolve().parents[1] / "examples" / "long_kick.toml"
+LONG_KICK = Path(__file__).resolve().parents[2] / "examples" / "long_kick.toml"
 
 
 def _pushed_kick(impulse: float, heading: float, step: str, base: KickParameters | None = None,

@@ -18,7 +18,7 @@ from omnikick.optimize.objectives import get_objective
 from omnikick.sim.episode import IMPACT_READS, SINGLE_SUPPORT_N, run_kick
 from omnikick.sim.simulation import Simulation
 
-FORWARD_EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "balanced_forward_kick.toml"
+FORWARD_EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "balanced_forward_kick.toml"
 
 
 def _recorded_kick(monkeypatch: pytest.MonkeyPatch, ball_offset_x_m: float) -> tuple[dict, list, list, list]:
@@ -78,7 +78,7 @@ def test_outside_impact_leaves_out_the_two_reads_after_the_first_touch(monkeypat
 @pytest.mark.parametrize("ball_offset_x_m", [-0.004, 0.004])
 def test_a_ball_a_few_millimetres_off_changes_the_largest_error_little(monkeypatch: pytest.MonkeyPatch,
                                                                         ball_offset_x_m: float) -> None:
-    """The soft, unwedged strike (tests/test_ball_strike.py) leaves no spike for a read to catch or miss.
+    """The soft, unwedged strike (tests/behaviour/test_ball_strike.py) leaves no spike for a read to catch or miss.
 
     With the ball wedged between a stiff foot and the floor, the support foot's centre of
     pressure jumped 6.5 cm within 2 ms of the touch, and this example's largest error went from

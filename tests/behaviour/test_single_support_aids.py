@@ -21,7 +21,7 @@ from omnikick.sim.episode import run_kick
 from omnikick.sim.simulation import Simulation
 from omnikick.stress import draw_case, kick_seed, replay_kick
 
-LONG_KICK = Path(__file__).resolve().parents[1] / "examples" / "long_kick.toml"
+LONG_KICK = Path(__file__).resolve().parents[2] / "examples" / "long_kick.toml"
 
 
 def _smoothstep(s: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ from omnikick.kick.planner import BALL_RADIUS_M
 from omnikick.kinematics.transforms import rot_z
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 @pytest.fixture(scope="module")

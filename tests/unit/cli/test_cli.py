@@ -188,7 +188,7 @@ def test_closed_loop_example_runs_and_kicks() -> None:
     import sys
     from pathlib import Path
 
-    script = Path(__file__).resolve().parents[1] / "examples" / "closed_loop.py"
+    script = Path(__file__).resolve().parents[3] / "examples" / "closed_loop.py"
     done = subprocess.run([sys.executable, str(script), "--direction", "0"], capture_output=True, text=True,
                           timeout=300, check=False)
     assert done.returncode == 0, done.stderr
