@@ -27,8 +27,8 @@ from omnikick.interface import JointCommand, SensorReadings
 from omnikick.kick.engine import KickEngine
 from omnikick.kick.parameters import default_parameters, with_overrides
 from omnikick.kick.planner import KickRequest
-from omnikick.robot.nao import JOINT_INDEX, JOINT_NAMES
 from omnikick.kick.sensor_guard import guard_sensors
+from omnikick.robot.nao import JOINT_INDEX, JOINT_NAMES
 
 SINGLE_SUPPORT = frozenset({"lift", "retract", "kick", "return", "put_down"})
 DIRECTIONS_DEG = (0.0, 40.0, 90.0, -120.0, 180.0)  # a few, so the planner's kick limits stay cached

@@ -49,6 +49,7 @@ from omnikick.kick.dry_run import dry_run_loop
 from omnikick.kick.parameters import KickParameters, default_parameters
 from omnikick.kick.phases import Phase, PhaseTimeline
 from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
+from omnikick.kick.sensor_guard import SensorGuard
 from omnikick.kinematics import tick
 from omnikick.kinematics.com_ik import TwoLinkModel
 from omnikick.kinematics.forward import Kinematics, leg_angles
@@ -56,7 +57,6 @@ from omnikick.kinematics.kernels import np_clip
 from omnikick.kinematics.leg_ik import LegIK
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
-from omnikick.kick.sensor_guard import SensorGuard
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 _HYP_L = JOINT_INDEX["LHipYawPitch"]
