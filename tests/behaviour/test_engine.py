@@ -255,7 +255,7 @@ def test_torso_yaw_lets_both_legs_share_hip_yaw_pitch(engine: KickEngine) -> Non
 
 
 # -- in the simulator --------------------------------------------------------------------------------
-sim = pytest.importorskip("omnikick.sim.episode")
+sim = pytest.importorskip("omnikick.runs.episode")
 
 
 def test_fsr_zmp_matches_the_contact_centre_of_pressure_in_simulation() -> None:

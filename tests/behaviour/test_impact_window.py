@@ -15,7 +15,7 @@ import pytest
 from omnikick.kick import KickEngine, KickRequest
 from omnikick.kick.parameters import load_parameters
 from omnikick.optimize.objectives import get_objective
-from omnikick.sim.episode import IMPACT_READS, SINGLE_SUPPORT_N, run_kick
+from omnikick.runs.episode import IMPACT_READS, SINGLE_SUPPORT_N, run_kick
 from omnikick.sim.simulation import Simulation
 
 FORWARD_EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "balanced_forward_kick.toml"

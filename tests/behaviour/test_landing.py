@@ -15,7 +15,7 @@ from omnikick.interface import JointCommand
 from omnikick.kick import KickEngine, KickRequest, Phase, default_parameters
 from omnikick.kick.parameters import with_overrides
 from omnikick.kinematics.forward import leg_angles
-from omnikick.sim.episode import SETTLE_S, STAND_AFTER_S
+from omnikick.runs.episode import SETTLE_S, STAND_AFTER_S
 from omnikick.sim.simulation import Simulation
 
 

@@ -4,7 +4,7 @@ The server runs as its own process (``omnikick lola serve``) on a socket in a fr
 temporary directory, in lock-step, and checks every actuator packet it reads (25
 finite positions within the joint limits, 25 stiffnesses in [0, 1]); every sensor
 packet it writes is 896 bytes. The kick through LoLA is compared with the same kick
-run by :func:`omnikick.sim.episode.run_kick` at the same 12 ms control period: only
+run by :func:`omnikick.runs.episode.run_kick` at the same 12 ms control period: only
 the wire (float32, kilograms, the accelerometer's sign, 25 joints), the stiffness ramp
 and the stand before the kick lie between them.
 """
@@ -25,7 +25,7 @@ from omnikick.kick.planner import KickRequest
 from omnikick.lola.protocol import LOLA_CYCLE_S
 from omnikick.lola.runner import LolaRunner
 from omnikick.lola.stream import LolaConnection
-from omnikick.sim.episode import run_kick
+from omnikick.runs.episode import run_kick
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 CLI = [sys.executable, "-m", "omnikick.cli"]

@@ -15,7 +15,7 @@ from omnikick.interface import JointCommand, SensorReadings
 from omnikick.kick.planner import KickRequest
 from omnikick.robot.nao import JOINT_NAMES, nao_h25
 from omnikick.robot.posture import bent_knee_stand
-from omnikick.sim.episode import run_kick
+from omnikick.runs.episode import run_kick
 from omnikick.sim.perturbations import (
     NAO_ENCODER_RESOLUTION_RAD,
     Perturbations,

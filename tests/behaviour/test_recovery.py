@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from omnikick.kick import recovery
 from omnikick.kick.parameters import KickParameters, default_parameters, load_parameters, with_overrides
 from omnikick.kick.planner import KickRequest
-from omnikick.sim.episode import run_kick
+from omnikick.runs.episode import run_kick
 from omnikick.sim.perturbations import Perturbations, Push, sim_factory
 
 DT = 0.01

@@ -17,9 +17,9 @@ import pytest
 from omnikick.interface import SensorReadings
 from omnikick.kick import KickEngine, KickRequest, Phase, default_parameters
 from omnikick.kick.parameters import load_parameters, with_overrides
-from omnikick.sim.episode import run_kick
+from omnikick.runs.episode import run_kick
+from omnikick.runs.stress import draw_case, kick_seed, replay_kick
 from omnikick.sim.simulation import Simulation
-from omnikick.stress import draw_case, kick_seed, replay_kick
 
 LONG_KICK = Path(__file__).resolve().parents[2] / "examples" / "long_kick.toml"
 

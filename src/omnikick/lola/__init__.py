@@ -1,6 +1,6 @@
 """omnikick on a real NAO V6: LoLA's protocol, the joint and unit mapping, and the control loop.
 
-Library code with no simulator import; ``omnikick lola serve`` (:mod:`omnikick.sim.lola_robot`)
+Library code with no simulator import; ``omnikick lola serve`` (:mod:`omnikick.runs.lola_serve`)
 is the simulated robot it is tested against.
 """
 

@@ -2,7 +2,7 @@
 
 Optuna, cmaes and Dask are optional (``pip install 'omnikick[optimize]'``); they
 are imported when a study runs. The names below are loaded on first use, so
-``import omnikick.optimize.cli_commands`` (done by the CLI) stays cheap.
+``import omnikick.cli.optimize`` (done by the CLI) stays cheap.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ _EXPORTS = {
     "OBJECTIVES": "objectives", "EvalResult": "objectives", "EvalTask": "objectives", "Objective": "objectives",
     "evaluate": "objectives", "get_objective": "objectives",
     "SPACES": "spaces", "Dimension": "spaces", "ParameterSpace": "spaces", "get_space": "spaces",
-    "SUMMARY_KEYS": "study", "StudyConfig": "study", "measure_study_overhead": "study", "run_study": "study",
+    "SUMMARY_KEYS": "summary", "StudyConfig": "config", "measure_study_overhead": "study", "run_study": "study",
     "table1": "table1",
 }
 __all__ = sorted(_EXPORTS)

@@ -335,7 +335,7 @@ def _episodes(task: EvalTask) -> list[Metrics]:
     from there, as after a perception error.
     """
     from omnikick.kick.planner import KickRequest
-    from omnikick.sim.episode import run_kick
+    from omnikick.runs.episode import run_kick
     from omnikick.sim.simulation import Simulation
 
     params = _kick_parameters(task)

@@ -18,8 +18,9 @@ from typing import Any
 
 from omnikick.errors import OmnikickError
 from omnikick.kick.parameters import KickParameters, default_parameters, with_overrides
+from omnikick.optimize.config import StudyConfig
 from omnikick.optimize.spaces import get_space
-from omnikick.optimize.study import StudyConfig, run_study
+from omnikick.optimize.study import run_study
 
 #: The paper's seed values (paper §6, Table 1, row "Seed").
 PAPER_SEED: dict[str, float] = {"kick.duration_s": 1.18, "kick.percent": 0.5,
@@ -156,26 +157,17 @@ def table1(trials: int = 100, out: str | Path | None = "table1.md", workers: int
                          int(summary["trials_completed"]), params, summary["evals_to_95pct"]))
     markdown = format_table1(rows, trials=trials)
     if out_path is not None:
-        _write_text_atomic(out_path, markdown)
+        _write_markdown(out_path, markdown)
     return {"rows": [asdict(r) for r in rows], "paper": [asdict(r) for r in PAPER_TABLE1], "markdown": markdown,
             "out": str(out_path) if out_path is not None else None, "summaries": summaries}
 
 
-def _write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file in the same folder and ``os.replace``."""
-    import os
-    import tempfile
+def _write_markdown(path: Path, text: str) -> None:
+    """Write the table to ``path`` atomically, making its folder if needed."""
+    from omnikick.report.atomic import write_text_atomic
 
-    directory = path.parent if str(path.parent) else Path(".")
     try:
-        directory.mkdir(parents=True, exist_ok=True)
-        descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+        path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as error:
-        raise OmnikickError(f"cannot write {path}: {error}") from None
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    except OSError as error:
-        Path(temporary).unlink(missing_ok=True)
-        raise OmnikickError(f"cannot write {path}: {error}") from None
+        raise OmnikickError(f"cannot write {path}: {error.strerror or error}") from None
+    write_text_atomic(path, text)

@@ -29,9 +29,9 @@ import mujoco
 import numpy as np
 
 from omnikick.errors import ParameterError
+from omnikick.kick.planner import BALL_RADIUS_M  # the SPL ball's radius, defined once (the planner's)
 from omnikick.robot.nao import nao_h25
 
-BALL_RADIUS_M = 0.05
 BALL_MASS_KG = 0.044
 #: Free-rolling deceleration the ball is calibrated to [m/s²] (B-Human, SPL carpet).
 TARGET_ROLLING_DECELERATION_MPS2 = 0.35

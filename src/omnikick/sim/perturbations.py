@@ -345,7 +345,7 @@ class PerturbedSimulation(Simulation):
 
 
 def sim_factory(perturbations: Perturbations | None = None) -> Callable[..., Simulation]:
-    """A simulator factory for :func:`~omnikick.sim.episode.run_kick` (``sim_factory=``) with these perturbations.
+    """A simulator factory for :func:`~omnikick.runs.episode.run_kick` (``sim_factory=``) with these perturbations.
 
     The factory takes :class:`Simulation`'s arguments; it is picklable (for worker processes).
     """

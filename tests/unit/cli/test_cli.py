@@ -12,7 +12,9 @@ from typing import Any
 
 import pytest
 
-from omnikick import cli, plots, sweep
+from omnikick import cli
+from omnikick.report import plots
+from omnikick.runs import sweep
 
 # DESIGN §5, written out here so that a key dropped anywhere fails this test.
 DESIGN_METRICS = (
@@ -196,3 +198,33 @@ def test_closed_loop_example_runs_and_kicks() -> None:
     assert "fell: False" in last
     x = float(last.split("[")[1].split()[0])
     assert x > 0.5  # the ball left its spot (0.21 m) forwards
+
+
+#: Modules that a help text or an argument error must not import (the engine's compiled kernels, the simulator).
+HEAVY = ("mujoco", "numba", "omnikick.kick.engine", "omnikick.sim", "matplotlib", "optuna")
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["--version"], ["kick", "--help"], ["sweep", "--step", "x"],
+                                  ["stress", "--kicks", "0"], ["optimize", "--help"], ["lola", "kick", "--help"],
+                                  ["push", "--phase", "nowhere"], ["nonsense"]])
+def test_help_and_argument_errors_import_no_engine(argv: list[str]) -> None:
+    """``--help`` and a bad argument answer from the parser alone, in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    code = ("import sys, contextlib, io; from omnikick.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):\n"
+            f"    code = main({argv!r})\n"
+            f"print(code, [m for m in {HEAVY!r} if m in sys.modules])")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    exit_code, imported = result.stdout.split(" ", 1)
+    assert int(exit_code) == (0 if "--help" in argv or "--version" in argv else 2)
+    assert imported.strip() == "[]"
+
+
+def test_push_phases_are_the_single_support_phases() -> None:
+    """The ``push --phase`` choices, written out to keep the parser light, are the engine's single-support phases."""
+    from omnikick.cli.push import PUSH_PHASES
+    from omnikick.kick.phases import Phase
+
+    assert PUSH_PHASES == tuple(p.value for p in Phase if p.single_support)

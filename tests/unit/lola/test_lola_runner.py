@@ -184,7 +184,7 @@ def test_no_simulator_import() -> None:
     import subprocess
     import sys
 
-    code = ("import sys, omnikick.lola.runner, omnikick.lola.commands, omnikick.cli; "
+    code = ("import sys, omnikick.lola.runner, omnikick.cli.lola, omnikick.cli; "
             "omnikick.cli.build_parser().parse_args(['lola', 'stand', '--seconds', '1']); "
             "print(sorted(m for m in ('mujoco', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout

@@ -22,9 +22,10 @@ import numpy as np
 import pytest
 
 from omnikick import cli
+from omnikick.cli import optimize as cli_commands
 from omnikick.errors import OmnikickError, ParameterError
 from omnikick.kick.parameters import default_parameters, with_overrides
-from omnikick.optimize import cli_commands
+from omnikick.optimize.config import JOURNAL_FILE, StudyConfig
 from omnikick.optimize.objectives import (
     OBJECTIVES,
     ROBUST_BALL_OFFSET_M,
@@ -33,15 +34,9 @@ from omnikick.optimize.objectives import (
     robust_ball_offset,
 )
 from omnikick.optimize.spaces import SPACES, get_space
-from omnikick.optimize.study import (
-    JOURNAL_FILE,
-    StudyConfig,
-    _folder_lock,
-    evals_to_fraction,
-    pareto_front,
-    repair_journal,
-    run_study,
-)
+from omnikick.optimize.storage import folder_lock, repair_journal
+from omnikick.optimize.study import run_study
+from omnikick.optimize.summary import evals_to_fraction, pareto_front
 from omnikick.optimize.table1 import PAPER_TABLE1, Table1Row, format_table1
 
 optuna = pytest.importorskip("optuna")
@@ -181,7 +176,8 @@ def test_resume_after_kill(tmp_path: Path) -> None:
     study_dir, trials = tmp_path / "killed", 30
     script = textwrap.dedent(f"""
         from pathlib import Path
-        from omnikick.optimize.study import StudyConfig, run_study
+        from omnikick.optimize.config import StudyConfig
+        from omnikick.optimize.study import run_study
         run_study(StudyConfig("run2", {trials}, Path({str(study_dir)!r}), objective="_quadratic_slow",
                               workers=2, progress=False))
     """)
@@ -219,7 +215,7 @@ def test_resume_after_kill(tmp_path: Path) -> None:
 def test_study_folder_is_locked_and_config_checked(tmp_path: Path) -> None:
     study_dir = tmp_path / "s"
     study_dir.mkdir()
-    with _folder_lock(study_dir), pytest.raises(OmnikickError, match="in use"):
+    with folder_lock(study_dir), pytest.raises(OmnikickError, match="in use"):
         run_study(StudyConfig("run1", 3, study_dir, objective="_quadratic", workers=1, progress=False))
     run_study(StudyConfig("run1", 3, study_dir, objective="_quadratic", workers=1, progress=False))
     with pytest.raises(OmnikickError, match="started with space = 'run1'"):

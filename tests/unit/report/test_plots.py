@@ -11,9 +11,9 @@ import pytest
 from omnikick._optional import MissingDependencyError, require
 from omnikick.errors import OmnikickError, ParameterError, SimulationError
 from omnikick.kick.planner import KickRequest
-from omnikick.plots import check_plot_path, plot_kick, plot_sweep, sole_outline
+from omnikick.report.plots import check_plot_path, plot_kick, plot_sweep, sole_outline
 from omnikick.robot.nao import nao_h25
-from omnikick.sim.episode import EpisodeResult
+from omnikick.runs.episode import EpisodeResult
 
 
 def _rows() -> list[dict[str, object]]:
@@ -71,7 +71,7 @@ def test_missing_optional_dependency_names_the_extra() -> None:
 
 def test_kick_video_gif_shows_the_robot_moving(tmp_path: Path) -> None:
     pytest.importorskip("imageio")
-    from omnikick.sim.render import render_kick_video, select_gl_backend
+    from omnikick.runs.video import render_kick_video, select_gl_backend
 
     try:
         select_gl_backend()

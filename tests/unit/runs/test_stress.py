@@ -11,9 +11,9 @@ from typing import Any
 
 import pytest
 
-from omnikick import stress
-from omnikick.atomic import write_json_atomic, write_text_atomic
 from omnikick.errors import OmnikickError
+from omnikick.report.atomic import write_json_atomic, write_text_atomic
+from omnikick.runs import stress
 
 
 def strict_load(path: Path) -> Any:

@@ -2,7 +2,7 @@
 
 Episodes run in worker processes (``concurrent.futures.ProcessPoolExecutor``);
 results are kept in direction order. With ``--out`` the results file is rewritten
-atomically (:func:`omnikick.atomic.write_json_atomic`: temporary file, then ``os.replace``) after
+atomically (:func:`omnikick.report.atomic.write_json_atomic`: temporary file, then ``os.replace``) after
 every finished kick, so a sweep stopped by Ctrl-C or a crash keeps all it had
 finished. Workers ignore SIGINT: Ctrl-C reaches the parent only, which writes
 the file, cancels the kicks not yet started and exits with code 130.
@@ -10,17 +10,16 @@ the file, cancels the kicks not yet started and exits with code 130.
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
-from omnikick.atomic import write_json_atomic
 from omnikick.errors import OmnikickError, ParameterError
 from omnikick.kick.parameters import KickParameters
-from omnikick.parallel import map_unordered
+from omnikick.report.atomic import write_json_atomic
+from omnikick.runs.parallel import map_unordered
 
 Metrics = dict[str, Any]
 #: Columns of the per-direction table: (metric key, header, decimals or None for text).
@@ -48,7 +47,7 @@ def sweep_directions(step_deg: float) -> list[float]:
 def kick_one(direction_deg: float, params: KickParameters | None, seed: int) -> Metrics:
     """The metrics of one episode towards ``direction_deg``; an :class:`OmnikickError` becomes an ``error`` entry."""
     from omnikick.kick.planner import KickRequest
-    from omnikick.sim.episode import run_kick
+    from omnikick.runs.episode import run_kick
 
     try:
         return dict(run_kick(KickRequest(direction_deg), params, seed=seed).metrics)
@@ -136,7 +135,7 @@ def _cell(value: Any, decimals: int | None) -> str:
 
 def format_sweep_table(results: Sequence[Metrics], summary: dict[str, Any]) -> str:
     """The per-direction table (right-aligned columns) and the summary lines."""
-    from omnikick.cli import format_table
+    from omnikick.report.output import format_table
 
     widths = [max(len(title), 8) for _, title, _ in TABLE_COLUMNS]
     lines = [" ".join(f"{title:>{w}}" for (_, title, _), w in zip(TABLE_COLUMNS, widths, strict=True))]
@@ -147,26 +146,3 @@ def format_sweep_table(results: Sequence[Metrics], summary: dict[str, Any]) -> s
         lines.append(" ".join(f"{_cell(row.get(key), decimals):>{w}}"
                               for (key, _, decimals), w in zip(TABLE_COLUMNS, widths, strict=True)))
     return "\n".join(lines) + "\n\nsummary\n" + format_table(summary)
-
-
-def run_sweep_command(args: argparse.Namespace, out: IO[str]) -> int:
-    """The ``sweep`` subcommand: returns 0, or raises KeyboardInterrupt after saving (exit 130 in the CLI)."""
-    from omnikick.cli import dumps_json
-    from omnikick.kick.parameters import load_parameters
-
-    params = load_parameters(args.params) if args.params else None
-    if args.plot:
-        from omnikick.plots import check_plot_path
-
-        check_plot_path(args.plot)
-    results = run_sweep(args.step, params, seed=args.seed, workers=args.workers, out=args.out)
-    summary = summarize(results)
-    if args.plot:
-        from omnikick.plots import plot_sweep
-
-        plot_sweep(results, args.plot)
-    if args.json:
-        print(dumps_json({"directions": results, "summary": summary}), file=out)
-    else:
-        print(format_sweep_table(results, summary), file=out)
-    return 0

@@ -15,37 +15,33 @@ So a kick is replayed from its direction, ball and kick seed alone —
 (numbers printed with ``repr`` so that they round-trip exactly).
 
 Kicks run in worker processes; with ``--out`` the results file is rewritten
-atomically (:mod:`omnikick.atomic`) after every finished kick, so Ctrl-C or a
+atomically (:mod:`omnikick.report.atomic`) after every finished kick, so Ctrl-C or a
 crash keeps everything finished (the CLI exits with 130 on Ctrl-C).
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import os
 import shlex
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
-from io import BytesIO
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
-from omnikick.argtypes import int_at_least, non_negative_float, positive_int
 from omnikick.errors import OmnikickError, OutOfReachError, ParameterError
-from omnikick.parallel import map_unordered
+from omnikick.runs.episode import kick_sim_factory
+from omnikick.runs.parallel import map_unordered
 
 if TYPE_CHECKING:
-    from matplotlib.figure import Figure
 
     from omnikick.kick.parameters import KickParameters
     from omnikick.kick.planner import KickPlanner
-    from omnikick.sim.episode import EpisodeResult
-    from omnikick.sim.simulation import Simulation
+    from omnikick.runs.episode import EpisodeResult
 
 Record = dict[str, Any]
 R = TypeVar("R")
@@ -124,20 +120,11 @@ def draw_case(index: int, seed: int, params: KickParameters | None = None) -> St
     return StressCase(index, seed, direction, (float(natural[0]), float(natural[1])))
 
 
-def kick_sim_factory(level: float) -> Callable[..., Simulation] | None:
-    """The simulator factory of ``omnikick kick --perturb LEVEL``: None (plain simulator) for level 0."""
-    from omnikick.sim.perturbations import Perturbations, sim_factory
-
-    if not (math.isfinite(level) and level >= 0.0):
-        raise ParameterError(f"perturbation level must be a finite number >= 0, got {level!r}", field="level")
-    return None if level == 0.0 else sim_factory(Perturbations().scaled(level))
-
-
 def replay_kick(direction_deg: float, ball_xy_m: tuple[float, float] | None, seed: int, level: float = 1.0,
                 params: KickParameters | None = None, record: bool = False) -> EpisodeResult:
     """One kick with the perturbations at ``level`` × the defaults, seeded by ``seed``: a stress kick replayed."""
     from omnikick.kick.planner import KickRequest
-    from omnikick.sim.episode import run_kick
+    from omnikick.runs.episode import run_kick
 
     request = KickRequest(direction_deg, ball_xy_m)
     return run_kick(request, params, seed=seed, record=record, sim_factory=kick_sim_factory(level))
@@ -249,7 +236,7 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
     """
     from tqdm import tqdm
 
-    from omnikick.atomic import write_json_atomic
+    from omnikick.report.atomic import write_json_atomic
     from omnikick.sim.perturbations import Perturbations
 
     if kicks < 1:
@@ -286,46 +273,10 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
     return payload(complete=True)
 
 
-# -- plot ---------------------------------------------------------------------------------------------
-def plot_stress(records: Sequence[Mapping[str, Any]], path: str | Path | None = None) -> Figure:
-    """Histograms of direction error [deg], ball distance [m] and maximal ZMP error [m]; fallen kicks in red."""
-    from omnikick._optional import require
-
-    require("matplotlib", "plot", "plotting (--plot)")
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    rows = [dict(r) for r in records if "error" not in r]
-    fig = Figure(figsize=(11.0, 3.4), layout="constrained")
-    FigureCanvasAgg(fig)
-    panels = (("direction_error_deg", "direction error [deg]"), ("ball_distance_m", "ball distance [m]"),
-              ("zmp_error_max_m", "max ZMP error, single support [m]"))
-    for ax, (key, label) in zip(fig.subplots(1, 3), panels, strict=True):
-        stood, fell = _finite([r for r in rows if not r.get("fell")], key), _finite([r for r in rows if r.get("fell")], key)
-        both = np.concatenate([stood, fell])
-        bins = np.histogram_bin_edges(both, bins=20) if both.size else 10
-        ax.hist([stood, fell], bins=bins, stacked=True, color=["tab:blue", "tab:red"], label=["stood", "fell"])
-        if key == "direction_error_deg":
-            ax.axvline(DIRECTION_TOLERANCE_DEG, color="k", linestyle="--", linewidth=1)
-        ax.set_xlabel(label)
-        ax.set_ylabel("kicks")
-    fig.axes[0].legend()
-    fig.suptitle(f"stress: {len(rows)} kicks, {sum(bool(r.get('fell')) for r in rows)} falls")
-    if path is not None:
-        from omnikick.atomic import write_bytes_atomic
-        from omnikick.plots import check_plot_path
-
-        file = check_plot_path(path)
-        buffer = BytesIO()
-        fig.savefig(buffer, format=file.suffix.lstrip(".").lower(), dpi=120)
-        write_bytes_atomic(file, buffer.getvalue())
-    return fig
-
-
 # -- command line ------------------------------------------------------------------------------------
 def format_stress(result: Mapping[str, Any]) -> str:
     """The summary table and the worst cases with their replay commands."""
-    from omnikick.cli import format_table, format_value
+    from omnikick.report.output import format_table, format_value
 
     lines = [f"stress: {result['kicks_requested']} kicks, seed {result['seed']}, perturbation level {result['level']}",
              format_table(result["summary"]), "", "worst cases"]
@@ -339,48 +290,3 @@ def format_stress(result: Mapping[str, Any]) -> str:
         if "replay" in w:
             lines.append(f"    {w['replay']}")
     return "\n".join(lines)
-
-
-def _cmd_stress(args: argparse.Namespace, out: IO[str]) -> int:
-    """The ``stress`` subcommand: 0, or a KeyboardInterrupt after saving (exit 130 in the CLI)."""
-    from omnikick.cli import dumps_json
-    from omnikick.kick.parameters import load_parameters
-
-    params = load_parameters(args.params) if args.params else None
-    if args.plot:
-        from omnikick.plots import check_plot_path
-
-        check_plot_path(args.plot)
-    result = run_stress(args.kicks, seed=args.seed, level=args.level, params=params, params_path=args.params,
-                        workers=args.workers, out=args.out)
-    if args.plot:
-        plot_stress(result["kicks"], args.plot)
-    if args.json:
-        print(dumps_json({k: result[k] for k in ("seed", "level", "summary", "worst", "kicks")}), file=out)
-    else:
-        print(format_stress(result), file=out)
-    return 0
-
-
-def add_stress_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add the ``stress`` subcommand to ``subparsers`` (of ``argparse``); its handler is set as ``handler``."""
-    stress = subparsers.add_parser(
-        "stress", help="many kicks with random directions, ball positions and perturbations",
-        description="Kick N times towards random directions (uniform in [-180, 180) deg) with the ball "
-        "within a few cm of the planner's natural spot, the simulator's perturbations (sensor noise, "
-        "latency, model error, ball placement) at LEVEL x their defaults; print the fall rate, the "
-        "distributions of direction error, distance and ZMP error, and the worst kicks with the command "
-        "that replays each one.")
-    stress.add_argument("--kicks", type=positive_int, required=True, metavar="N", help="number of kicks")
-    stress.add_argument("--seed", type=int_at_least(0), default=0, help="run seed, >= 0 (default 0)")
-    stress.add_argument("--level", type=non_negative_float, default=1.0, metavar="X",
-                        help="perturbation level, a multiple of the defaults (default 1; 0 = none)")
-    stress.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the package defaults")
-    stress.add_argument("--workers", type=positive_int, default=None, metavar="W",
-                        help="worker processes (default: all cores)")
-    stress.add_argument("--json", action="store_true", help="print one JSON object {seed, level, summary, worst, kicks}")
-    stress.add_argument("--plot", metavar="FILE", help="write histograms (.png, .pdf or .svg; needs omnikick[plot])")
-    stress.add_argument("--out", metavar="FILE",
-                        help="write the results to this JSON file, rewritten atomically after every finished kick")
-    stress.set_defaults(handler=_cmd_stress)
-    return stress  # type: ignore[no-any-return]

@@ -167,12 +167,12 @@ def render_kick_video(request: KickRequest, params: KickParameters | None, path:
         fps: frame rate [1/s].
         width: frame width [pixels].
         height: frame height [pixels].
-        record: also keep the episode's trace (for :func:`omnikick.plots.plot_kick`).
-        sim_factory: builds a perturbed simulator (see :func:`omnikick.stress.kick_sim_factory`); None = plain.
+        record: also keep the episode's trace (for :func:`omnikick.report.plots.plot_kick`).
+        sim_factory: builds a perturbed simulator (see :func:`omnikick.runs.stress.kick_sim_factory`); None = plain.
         control_dt_s: the control period [s] (0.012: the NAO V6's LoLA cycle).
 
     Returns:
-        The :class:`omnikick.sim.episode.EpisodeResult` of the rendered episode.
+        The :class:`omnikick.runs.episode.EpisodeResult` of the rendered episode.
 
     """
     file = Path(path)
@@ -186,7 +186,7 @@ def render_kick_video(request: KickRequest, params: KickParameters | None, path:
     select_gl_backend()
     import mujoco
 
-    from omnikick.sim.episode import run_kick
+    from omnikick.runs.episode import run_kick
     from omnikick.sim.simulation import Simulation
 
     renderer: mujoco.Renderer | None = None

@@ -17,13 +17,11 @@ can be seen. For scale: an impulse ``J`` changes the whole robot's momentum by
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
-from typing import IO, TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
-from omnikick.argtypes import finite_float, non_negative_float, positive_float, positive_int
 from omnikick.errors import ParameterError
 
 if TYPE_CHECKING:
@@ -61,7 +59,7 @@ def push_survived(impulse_n_s: float, heading_deg: float, phase: str = "kick", d
     ``level`` adds the other perturbations at that multiple of their defaults (0: none).
     """
     from omnikick.kick.planner import KickRequest
-    from omnikick.sim.episode import run_kick
+    from omnikick.runs.episode import run_kick
     from omnikick.sim.perturbations import Perturbations, Push, sim_factory
 
     push = Push(impulse_n_s, heading_deg, phase, delay_s, duration_s)
@@ -126,7 +124,7 @@ def push_recovery_all(directions: Sequence[str] = tuple(PUSH_DIRECTIONS_DEG), wo
     """:func:`push_recovery` for each of ``directions`` (in parallel processes), in the order given."""
     import os
 
-    from omnikick.parallel import map_unordered
+    from omnikick.runs.parallel import map_unordered
 
     workers = workers or os.cpu_count() or 1
     results: dict[int, PushRecovery] = {}
@@ -137,56 +135,3 @@ def push_recovery_all(directions: Sequence[str] = tuple(PUSH_DIRECTIONS_DEG), wo
 
 def _recovery_job(direction: str, options: Mapping[str, Any]) -> PushRecovery:
     return push_recovery(direction, **options)
-
-
-# -- command line ------------------------------------------------------------------------------------
-def _cmd_push(args: argparse.Namespace, out: IO[str]) -> int:
-    from omnikick.cli import dumps_json, format_value
-    from omnikick.kick.parameters import load_parameters
-
-    params = load_parameters(args.params) if args.params else None
-    options = {"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
-               "kick_direction_deg": args.kick_direction, "params": params, "seed": args.seed, "level": args.level,
-               "max_n_s": args.max_impulse, "tolerance_n_s": args.tolerance}
-    results = push_recovery_all(workers=args.workers, **options)
-    if args.json:
-        print(dumps_json({"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
-                          "kick_direction_deg": args.kick_direction, "level": args.level,
-                          "pushes": [asdict(r) for r in results]}), file=out)
-        return 0
-    print(f"largest torso push survived: kick {args.kick_direction:g} deg, push at the start of '{args.phase}' "
-          f"+ {args.delay:g} s over {args.duration:g} s, bracket {args.tolerance:g} N·s", file=out)
-    for r in results:
-        fallen = "none up to the cap" if r.min_fallen_n_s is None else f"{r.min_fallen_n_s:.3f}"
-        print(f"  {r.direction:<8} ({r.heading_deg:+6.1f} deg)  survived {format_value(r.max_survived_n_s):>7} N·s"
-              f"  fell at {fallen} N·s  ({len(r.evaluations)} kicks)", file=out)
-    return 0
-
-
-def add_push_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add the ``push`` subcommand to ``subparsers`` (of ``argparse``); its handler is set as ``handler``."""
-    from omnikick.kick.phases import Phase
-
-    phases = [p.value for p in Phase if p.single_support]
-    push = subparsers.add_parser(
-        "push", help="largest torso push a forward kick survives, in 4 directions",
-        description="Bisect the impulse of a horizontal push on the torso, applied in single support, that a "
-        "kick survives, for pushes forward, backward, left and right (ground frame).")
-    push.add_argument("--phase", choices=phases, default="kick", help="kick phase the push starts in (default kick)")
-    push.add_argument("--delay", type=non_negative_float, default=0.0, metavar="S",
-                      help="delay from the start of the phase [s] (default 0)")
-    push.add_argument("--duration", type=positive_float, default=0.05, metavar="S",
-                      help="push duration [s], whole control cycles (default 0.05)")
-    push.add_argument("--kick-direction", type=finite_float, default=0.0, metavar="DEG",
-                      help="kick direction [deg] (default 0, a forward kick)")
-    push.add_argument("--max-impulse", type=positive_float, default=16.0, metavar="NS", help="search cap [N·s]")
-    push.add_argument("--tolerance", type=positive_float, default=0.05, metavar="NS",
-                      help="width of the final bracket [N·s] (default 0.05)")
-    push.add_argument("--level", type=non_negative_float, default=0.0, metavar="X",
-                      help="other perturbations at X times their defaults (default 0: none)")
-    push.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the package defaults")
-    push.add_argument("--seed", type=int, default=0, help="simulator seed, >= 0 (default 0)")
-    push.add_argument("--workers", type=positive_int, default=None, metavar="W", help="worker processes (default: all cores)")
-    push.add_argument("--json", action="store_true", help="print one JSON object")
-    push.set_defaults(handler=_cmd_push)
-    return push  # type: ignore[no-any-return]

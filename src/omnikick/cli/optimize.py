@@ -1,7 +1,6 @@
-"""``omnikick optimize`` and ``omnikick table1`` (DESIGN §7): parsers and handlers.
+"""``omnikick optimize``: a CMA-ES study of kick parameters (resumable, parallel).
 
-:func:`add_optimize_parsers` adds both subcommands to the CLI's subparsers; the
-handlers take ``(args, out)`` and return the exit code like the CLI's own.
+The handler takes ``(args, out)`` and return the exit code like the CLI's own.
 Errors are :class:`~omnikick.errors.OmnikickError` s, which the CLI prints as one
 line with exit code 2. Nothing heavy (optuna, the simulator) is imported until
 a handler runs.
@@ -13,10 +12,10 @@ import argparse
 from pathlib import Path
 from typing import IO, Any
 
-from omnikick.argtypes import finite_float, int_at_least
+from omnikick.cli.argtypes import finite_float, int_at_least
+from omnikick.cli.options import add_json, add_params, add_seed
 from omnikick.errors import ParameterError
 
-_DEFAULT_TABLE1_TRIALS = 100
 #: The names of :data:`~omnikick.optimize.spaces.SPACES` and of the command-line objectives of
 #: :data:`~omnikick.optimize.objectives.OBJECTIVES`, repeated here so that building the parser imports
 #: neither module (they pull in the kick engine); a test checks that they agree.
@@ -35,10 +34,10 @@ def _space(text: str) -> str:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
-def add_optimize_parsers(subparsers: Any) -> None:
-    """Add ``optimize`` and ``table1`` to ``subparsers`` (the result of ``add_subparsers``)."""
-    optimize = subparsers.add_parser(
-        "optimize", help="optimize kick parameters with CMA-ES (resumable, parallel)",
+def add_parser(sub: Any, name: str, help_text: str) -> None:
+    """Add ``optimize`` to the subcommands."""
+    optimize = sub.add_parser(
+        name, help=help_text,
         description="CMA-ES study (Optuna) over a parameter space, stored in the study folder; a study "
         "that was stopped resumes when run again with the same --study. Writes best_params.toml "
         "(for omnikick kick --params), summary.json and convergence.png into the study folder. "
@@ -57,7 +56,7 @@ def add_optimize_parsers(subparsers: Any) -> None:
                           help="evaluations in parallel: local processes (default: all cores) or Dask tasks")
     optimize.add_argument("--study", metavar="DIR", default=None,
                           help="study folder (default: studies/SPACE-OBJECTIVE)")
-    optimize.add_argument("--seed", type=int_at_least(0), default=0, help="sampler and simulator seed (default 0)")
+    add_seed(optimize, "sampler and simulator seed")
     optimize.add_argument("--objective", choices=OBJECTIVE_NAMES, default="distance",
                           help="distance (default): maximize the ball distance, falls and ground strikes "
                           "penalized; accuracy: minimize the direction error; fast: minimize the kick "
@@ -73,37 +72,22 @@ def add_optimize_parsers(subparsers: Any) -> None:
                           help="RDB storage URL (e.g. postgresql://user@host/db) instead of the journal file")
     optimize.add_argument("--dask", metavar="ADDRESS", default=None,
                           help="run evaluations on this existing Dask scheduler (e.g. tcp://10.0.0.1:8786)")
-    optimize.add_argument("--params", metavar="FILE", default=None,
-                          help="seed parameters: TOML file laid over the package defaults")
+    add_params(optimize, "seed parameters: TOML file laid over the package defaults")
     optimize.add_argument("--direction", type=finite_float, default=0.0, metavar="DEG",
                           help="kick direction [deg] (default 0 ahead); the ball is where the planner puts it")
     optimize.add_argument("--popsize", type=int_at_least(2), default=None, metavar="P",
                           help="CMA-ES population (NSGA-II generation) size (default: the sampler's)")
-    optimize.add_argument("--json", action="store_true", help="print one JSON object")
-    optimize.set_defaults(handler=cmd_optimize)
-
-    table = subparsers.add_parser(
-        "table1", help="reproduce the paper's Table 1 (three CMA-ES studies from its seed)",
-        description="Run the studies run1, run2 and run3 from the paper's seed (T = 1.18 s, percent 0.5, via "
-        "fractions 0.5) and write a markdown table next to the paper's numbers. Studies are kept in "
-        "--study-root and resume.")
-    table.add_argument("--trials", type=int_at_least(1), default=_DEFAULT_TABLE1_TRIALS, metavar="N",
-                       help=f"trials per run (default {_DEFAULT_TABLE1_TRIALS})")
-    table.add_argument("--out", metavar="FILE", default="table1.md", help="markdown file (default table1.md)")
-    table.add_argument("--workers", type=int_at_least(1), default=None, metavar="W",
-                       help="evaluation processes (default: all cores)")
-    table.add_argument("--study-root", metavar="DIR", default=None,
-                       help="folder of the three study folders (default: table1-studies beside --out)")
-    table.add_argument("--seed", type=int_at_least(0), default=0, help="sampler and simulator seed (default 0)")
-    table.add_argument("--json", action="store_true", help="print one JSON object {rows, paper, out}")
-    table.set_defaults(handler=cmd_table1)
+    add_json(optimize)
+    optimize.set_defaults(handler=run)
 
 
-def cmd_optimize(args: argparse.Namespace, out: IO[str]) -> int:
+def run(args: argparse.Namespace, out: IO[str]) -> int:
     """``omnikick optimize``: run or resume a study and print its summary."""
-    from omnikick.cli import dumps_json, format_table
     from omnikick.kick.parameters import load_parameters
-    from omnikick.optimize.study import SUMMARY_KEYS, StudyConfig, run_study
+    from omnikick.optimize.config import StudyConfig
+    from omnikick.optimize.study import run_study
+    from omnikick.optimize.summary import SUMMARY_KEYS
+    from omnikick.report.output import dumps_json, format_table
 
     params = load_parameters(args.params) if args.params else None
     study_dir = Path(args.study) if args.study else Path("studies") / f"{args.space}-{args.objective}"
@@ -126,18 +110,4 @@ def cmd_optimize(args: argparse.Namespace, out: IO[str]) -> int:
         print(f"pareto trial {row['trial']}: distance {row['ball_distance_m']:.3f} m, duration "
               f"{row['kick_duration_s']:.3f} s, energy {row['energy_j']:.1f} J", file=out)
     print(f"replay: {summary['replay']}", file=out)
-    return 0
-
-
-def cmd_table1(args: argparse.Namespace, out: IO[str]) -> int:
-    """``omnikick table1``: run the three studies and print the markdown table."""
-    from omnikick.cli import dumps_json
-    from omnikick.optimize.table1 import table1
-
-    result = table1(trials=args.trials, out=args.out, workers=args.workers, study_root=args.study_root,
-                    seed=args.seed, progress=not args.json)
-    if args.json:
-        print(dumps_json({key: result[key] for key in ("rows", "paper", "out")}), file=out)
-    else:
-        print(result["markdown"], file=out, end="")
     return 0

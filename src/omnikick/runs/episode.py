@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from omnikick.errors import SimulationError
+from omnikick.errors import ParameterError, SimulationError
 from omnikick.interface import JointCommand
 from omnikick.kick.engine import KickEngine, Telemetry
 from omnikick.kick.parameters import KickParameters
@@ -22,6 +22,11 @@ from omnikick.kick.planner import KickPlan, KickRequest
 from omnikick.robot.nao import RobotModel, Side, nao_h25
 from omnikick.sim.simulation import GroundTruth, Simulation
 
+#: The metrics of one episode, in the order they are printed.
+METRIC_KEYS: tuple[str, ...] = (
+    "ball_distance_m", "ball_direction_deg", "direction_error_deg", "fell", "zmp_error_max_m",
+    "zmp_error_rms_m", "com_error_max_m", "kick_duration_s", "foot_speed_at_contact_mps", "energy_j",
+)
 STAND_AFTER_S = 2.0  # the robot must still stand this long after the kick (DESIGN §3.5)
 SETTLE_S = 0.2  # stand still before the kick starts
 BALL_STOPPED_MPS = 0.01
@@ -225,3 +230,12 @@ def _record(trace: Trace, t: float, tel: Telemetry, truth: GroundTruth, kick: st
     trace.kick_sole_true.append(truth.sole_pos_m[kick].copy())
     trace.ball.append(np.zeros(3) if truth.ball_pos_m is None else truth.ball_pos_m.copy())
     trace.ball_touch.append(bool(truth.ball_foot_contact))
+
+
+def kick_sim_factory(level: float) -> Callable[..., Simulation] | None:
+    """The simulator factory of ``omnikick kick --perturb LEVEL``: None (plain simulator) for level 0."""
+    from omnikick.sim.perturbations import Perturbations, sim_factory
+
+    if not (math.isfinite(level) and level >= 0.0):
+        raise ParameterError(f"perturbation level must be a finite number >= 0, got {level!r}", field="level")
+    return None if level == 0.0 else sim_factory(Perturbations().scaled(level))

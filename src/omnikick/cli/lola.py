@@ -1,7 +1,7 @@
 """``omnikick lola serve | stand | kick``: the simulated LoLA robot and the client that runs the engine on LoLA.
 
 ``stand`` and ``kick`` import no simulator: they are what runs on a NAO. ``serve``
-imports :mod:`omnikick.sim.lola_robot` (MuJoCo) when it runs.
+imports :mod:`omnikick.runs.lola_serve` (MuJoCo) when it runs.
 """
 
 from __future__ import annotations
@@ -10,7 +10,9 @@ import argparse
 import sys
 from typing import IO, Any
 
-from omnikick.argtypes import finite_float, positive_float, positive_int
+from omnikick.cli.argtypes import finite_float, positive_float, positive_int
+from omnikick.cli.options import add_json, add_params, add_seed, add_servo, load_params
+from omnikick.lola.faults import FAULT_NAMES
 from omnikick.lola.protocol import DEFAULT_SOCKET
 
 #: The keys of ``lola stand`` / ``lola kick`` printed first.
@@ -18,10 +20,6 @@ CLIENT_KEYS = ("exit_reason", "cycles", "replies", "missed_deadlines", "skipped_
                "stiffness_ramp_s", "reply_latency_ms_p50", "reply_latency_ms_p99", "reply_latency_ms_max")
 SERVE_KEYS = ("end_reason", "ball_distance_m", "ball_direction_deg", "fell", "cycles", "replies", "missed_replies",
               "sensor_packet_bytes", "invalid_actuator_packets")
-#: The faults ``lola serve`` injects (:mod:`omnikick.sim.lola_robot` says what each does).
-FAULT_NAMES: tuple[str, ...] = ("split", "backlog", "close", "late", "alternate-imu", "hot")
-#: The simulator's servo models (one until servo profiles land: the present position servo of omnikick.sim.mjcf).
-SERVO_NAMES: tuple[str, ...] = ("legacy",)
 #: --seconds of serve and stand: at most a day.
 MAX_SECONDS = 86400.0
 
@@ -40,19 +38,13 @@ def _ball(text: str) -> float:
     return value
 
 
-def _emit(values: dict[str, Any], as_json: bool, out: IO[str], first: tuple[str, ...]) -> None:
-    from omnikick.cli import dumps_json, format_table
-
-    print(dumps_json(values) if as_json else format_table(values, first), file=out)
-
-
 def _client(args: argparse.Namespace, out: IO[str]) -> int:
-    from omnikick.kick.parameters import default_parameters, load_parameters
     from omnikick.kick.planner import KickRequest
     from omnikick.lola.runner import LolaRunner
     from omnikick.lola.stream import LolaConnection
+    from omnikick.report.output import emit
 
-    params = default_parameters() if getattr(args, "params", None) is None else load_parameters(args.params)
+    params = load_params(args.params)
     request = None
     if args.lola_command == "kick":
         ball = None if args.ball is None else (args.ball[0], args.ball[1])
@@ -70,7 +62,7 @@ def _client(args: argparse.Namespace, out: IO[str]) -> int:
     finally:
         runner.close()
     values = report.to_dict()
-    _emit(values, args.json, out, CLIENT_KEYS)
+    emit(values, args.json, out, CLIENT_KEYS)
     if report.exit_reason != "done":
         print(f"omnikick: lola: {report.exit_reason}; joints set soft", file=sys.stderr)
         return 1
@@ -78,7 +70,8 @@ def _client(args: argparse.Namespace, out: IO[str]) -> int:
 
 
 def _serve(args: argparse.Namespace, out: IO[str]) -> int:
-    from omnikick.sim.lola_robot import LolaRobot, ServeSettings
+    from omnikick.report.output import emit
+    from omnikick.runs.lola_serve import LolaRobot, ServeSettings
 
     ball: tuple[float, float] | None = None
     if args.no_ball:
@@ -99,13 +92,13 @@ def _serve(args: argparse.Namespace, out: IO[str]) -> int:
         print(f"omnikick: serving a simulated NAO on {args.socket} ({'real time' if args.realtime else 'lock-step'})",
               file=sys.stderr)
     report = LolaRobot(settings).serve()  # every packet's 896 bytes are checked as it is encoded
-    _emit(report.to_dict(), args.json, out, SERVE_KEYS)
+    emit(report.to_dict(), args.json, out, SERVE_KEYS)
     return 0
 
 
-def add_lola_parsers(sub: Any) -> None:
-    """``omnikick lola …`` on the main parser's subcommands."""
-    lola = sub.add_parser("lola", help="run the engine on a NAO through LoLA, or serve the simulator as one",
+def add_parser(sub: Any, name: str, help_text: str) -> None:
+    """Add ``lola serve | stand | kick`` to the subcommands."""
+    lola = sub.add_parser(name, help=help_text,
                           description="LoLA is the NAO V6's low-level interface: a Unix socket on which the robot "
                           "sends a sensor packet every 12 ms and takes one actuator packet back.")
     commands = lola.add_subparsers(dest="lola_command", metavar="LOLA_COMMAND", required=True)
@@ -124,12 +117,11 @@ def add_lola_parsers(sub: Any) -> None:
     ball.add_argument("--no-ball", action="store_true", help="no ball")
     serve.add_argument("--respawn-ball", action="store_true",
                        help="put the ball back on its spot once it stopped away from it (for repeated kicks)")
-    serve.add_argument("--servo", choices=SERVO_NAMES, default=SERVO_NAMES[0],
-                       help="the simulated servos (default %(default)s)")
+    add_servo(serve)
     serve.add_argument("--fault", choices=FAULT_NAMES, action="append", metavar="NAME",
                        help=f"inject a fault, repeatable: {', '.join(FAULT_NAMES)}")
-    serve.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
-    serve.add_argument("--json", action="store_true", help="print one JSON object")
+    add_seed(serve)
+    add_json(serve)
     serve.set_defaults(handler=_serve, needs_sim=True)
 
     for name in ("stand", "kick"):
@@ -156,7 +148,7 @@ def add_lola_parsers(sub: Any) -> None:
                                 help="kicks to make, one after the other (default 1)")
             client.add_argument("--every", type=_seconds, default=0.0, metavar="S",
                                 help="with --count: at least S seconds from one kick request to the next")
-        client.add_argument("--params", metavar="FILE", help="kick parameter TOML file laid over the defaults")
-        client.add_argument("--json", action="store_true", help="print one JSON object")
+        add_params(client)
+        add_json(client)
         client.set_defaults(handler=_client, needs_sim=False)
 

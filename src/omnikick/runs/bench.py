@@ -58,7 +58,7 @@ def time_engine_ticks(direction_deg: float = _FORWARD_KICK_DEG) -> np.ndarray:
     from omnikick.kick.engine import KickEngine
     from omnikick.kick.phases import Phase
     from omnikick.kick.planner import KickRequest
-    from omnikick.sim.episode import SETTLE_S
+    from omnikick.runs.episode import SETTLE_S
     from omnikick.sim.simulation import Simulation
 
     engine = KickEngine()
@@ -101,7 +101,7 @@ def episode_cost(repeats: int = 5) -> dict[str, float]:
     import mujoco
 
     from omnikick.kick.planner import KickRequest
-    from omnikick.sim.episode import run_kick
+    from omnikick.runs.episode import run_kick
     from omnikick.sim.simulation import Simulation
 
     sims: list[Simulation] = []
@@ -141,14 +141,14 @@ def episode_cost(repeats: int = 5) -> dict[str, float]:
 
 def _warm_worker(_index: int) -> int:
     """Import the simulator and the engine in a pool worker (so the timed tasks do not pay for it)."""
-    import omnikick.sim.episode  # noqa: F401
+    import omnikick.runs.episode  # noqa: F401
 
     return os.getpid()
 
 
 def _episode_worker(direction_deg: float) -> float:
     from omnikick.kick.planner import KickRequest
-    from omnikick.sim.episode import run_kick
+    from omnikick.runs.episode import run_kick
 
     return float(run_kick(KickRequest(direction_deg)).metrics["ball_distance_m"])
 

@@ -40,7 +40,7 @@ import numpy as np
 
 from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand
-from omnikick.lola.commands import FAULT_NAMES, SERVO_NAMES
+from omnikick.lola.faults import FAULT_NAMES
 from omnikick.lola.mapping import fsr_kg, lola_accelerometer, to_engine_joints, to_lola_joints
 from omnikick.lola.protocol import (
     LOLA_CYCLE_S,
@@ -54,12 +54,12 @@ from omnikick.lola.protocol import (
 from omnikick.lola.stream import PacketStream
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, nao_h25
 from omnikick.robot.posture import bent_knee_stand
+from omnikick.robot.servos import SERVO_PROFILES
 from omnikick.sim.simulation import Simulation
 
 FAULTS = FAULT_NAMES
 #: The IDs the simulated robot reports (20-character serials, NAOqi 2.8 versions).
 ROBOT_CONFIG: tuple[str, str, str, str] = ("P0000SIM0OMNIKICK001", "6.0.0", "P0000SIM0OMNIKICKH01", "6.0.0")
-SERVO_PROFILES = SERVO_NAMES
 START_STIFFNESS = 0.5
 BACKLOG_EVERY_S = 2.0
 BACKLOG_PACKETS = 6
@@ -204,16 +204,17 @@ class LolaRobot:
         return data
 
     def _write(self, conn: socket.socket, data: bytes) -> None:
+        stale = b""  # with "backlog": stale packets queued before the current one, in the same write
         if "backlog" in self.settings.faults and self._recent and self.report.cycles > 0 \
                 and self.report.cycles % int(round(BACKLOG_EVERY_S / LOLA_CYCLE_S)) == 0:
-            conn.sendall(b"".join(self._recent[-BACKLOG_PACKETS:]))  # stale packets queued before the current one
+            stale = b"".join(self._recent[-BACKLOG_PACKETS:])
         if "split" in self.settings.faults:
             cut = 1 + self.report.cycles * 97 % (len(data) - 1)
-            conn.sendall(data[:cut])
+            conn.sendall(stale + data[:cut])
             time.sleep(0.0005)
             conn.sendall(data[cut:])
         else:
-            conn.sendall(data)
+            conn.sendall(stale + data)
         self._recent = (self._recent + [data])[-BACKLOG_PACKETS:]
         self.report.cycles += 1
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from omnikick.errors import OmnikickError
+from omnikick.report.output import json_ready
 
 
 def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> Path:
@@ -68,7 +69,5 @@ def _fsync_directory(directory: Path) -> None:
 
 def write_json_atomic(path: str | os.PathLike[str], payload: Any, indent: int | None = 1) -> Path:
     """Write ``payload`` as strict JSON (NaN → null, never the non-standard ``NaN`` token) atomically."""
-    from omnikick.cli import json_ready  # the one place that maps NaN and numpy values to JSON
-
     text = json.dumps(json_ready(payload), indent=indent, allow_nan=False) + "\n"
     return write_text_atomic(path, text)

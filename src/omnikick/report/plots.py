@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from io import BytesIO
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -27,7 +28,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from omnikick.sim.episode import EpisodeResult
+    from omnikick.runs.episode import EpisodeResult
 
 PLOT_FORMATS = (".png", ".pdf", ".svg")
 _SEGMENT_SAMPLES = 60
@@ -222,7 +223,7 @@ def _circle(centre: np.ndarray, radius: float) -> Any:
 def plot_sweep(results: Sequence[Mapping[str, Any]], path: str | Path | None = None) -> Figure:
     """Polar kick map of a sweep: ball distance [m] and direction error [deg] by requested direction.
 
-    ``results`` are the metric dicts of :func:`omnikick.sim.episode.run_kick` (keys
+    ``results`` are the metric dicts of :func:`omnikick.runs.episode.run_kick` (keys
     ``direction_deg``, ``ball_distance_m``, ``direction_error_deg``, ``fell``);
     entries without a distance (failed episodes) are left out. Direction 0 (ahead)
     points up and +90 (left) to the left, as seen from above the robot.
@@ -252,4 +253,48 @@ def plot_sweep(results: Sequence[Mapping[str, Any]], path: str | Path | None = N
             ax.legend(loc="lower right", fontsize="small")
         ax.set_title(title)
     _save(fig, path)
+    return fig
+
+
+def _finite_values(records: Sequence[Mapping[str, Any]], key: str) -> np.ndarray:
+    """The finite values of ``key`` over ``records`` (missing, None and NaN left out)."""
+    values = [r.get(key) for r in records]
+    return np.array([float(v) for v in values if isinstance(v, int | float) and not isinstance(v, bool)
+                     and math.isfinite(v)])
+
+
+def plot_stress(records: Sequence[Mapping[str, Any]], path: str | Path | None = None,
+                tolerance_deg: float = 10.0) -> Figure:
+    """Histograms of direction error [deg], ball distance [m] and maximal ZMP error [m]; fallen kicks in red.
+
+    ``records`` are the kick records of :func:`omnikick.runs.stress.run_stress`; a dashed line marks
+    ``tolerance_deg`` on the direction errors.
+    """
+    require("matplotlib", "plot", "plotting (--plot)")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    rows = [dict(r) for r in records if "error" not in r]
+    fig = Figure(figsize=(11.0, 3.4), layout="constrained")
+    FigureCanvasAgg(fig)
+    panels = (("direction_error_deg", "direction error [deg]"), ("ball_distance_m", "ball distance [m]"),
+              ("zmp_error_max_m", "max ZMP error, single support [m]"))
+    for ax, (key, label) in zip(fig.subplots(1, 3), panels, strict=True):
+        stood, fell = _finite_values([r for r in rows if not r.get("fell")], key), _finite_values([r for r in rows if r.get("fell")], key)
+        both = np.concatenate([stood, fell])
+        bins = np.histogram_bin_edges(both, bins=20) if both.size else 10
+        ax.hist([stood, fell], bins=bins, stacked=True, color=["tab:blue", "tab:red"], label=["stood", "fell"])
+        if key == "direction_error_deg":
+            ax.axvline(tolerance_deg, color="k", linestyle="--", linewidth=1)
+        ax.set_xlabel(label)
+        ax.set_ylabel("kicks")
+    fig.axes[0].legend()
+    fig.suptitle(f"stress: {len(rows)} kicks, {sum(bool(r.get('fell')) for r in rows)} falls")
+    if path is not None:
+        from omnikick.report.atomic import write_bytes_atomic
+
+        file = check_plot_path(path)
+        buffer = BytesIO()
+        fig.savefig(buffer, format=file.suffix.lstrip(".").lower(), dpi=120)
+        write_bytes_atomic(file, buffer.getvalue())
     return fig

@@ -1,0 +1,69 @@
+"""``omnikick kick``: one kick episode in the simulator, its metrics, optionally its plots and video."""
+
+from __future__ import annotations
+
+import argparse
+from typing import IO, Any
+
+from omnikick.cli.argtypes import finite_float, non_negative_float, positive_float, positive_int
+from omnikick.cli.options import FRAME_HELP, add_json, add_params, add_seed, control_period, load_params
+
+
+def run(args: argparse.Namespace, out: IO[str]) -> int:
+    """Run the kick (rendered if ``--video``), plot it if ``--plot``, print its metrics."""
+    from omnikick.kick.planner import KickRequest
+    from omnikick.report.output import emit
+    from omnikick.runs.episode import METRIC_KEYS, kick_sim_factory
+
+    params = load_params(args.params)
+    request = KickRequest(args.direction, None if args.ball is None else (args.ball[0], args.ball[1]), args.foot)
+    if args.plot:  # fail on a bad file name or a missing matplotlib before the episode runs, not after
+        from omnikick.report.plots import check_plot_path
+
+        check_plot_path(args.plot)
+    factory = kick_sim_factory(args.perturb)
+    if args.video:
+        from omnikick.runs.video import render_kick_video
+
+        result = render_kick_video(request, params, args.video, seed=args.seed, fps=args.fps,
+                                   width=args.video_size[0], height=args.video_size[1], record=bool(args.plot),
+                                   sim_factory=factory, control_dt_s=args.control_dt)
+    else:
+        from omnikick.runs.episode import run_kick
+
+        result = run_kick(request, params, seed=args.seed, record=bool(args.plot), sim_factory=factory,
+                          control_dt_s=args.control_dt)
+    if args.plot:
+        from omnikick.report.plots import plot_kick
+
+        plot_kick(result, params, args.plot)
+    emit(result.metrics, args.json, out, METRIC_KEYS)
+    return 0
+
+
+def add_parser(sub: Any, name: str, help_text: str) -> None:
+    """Add ``kick`` to the subcommands."""
+    kick = sub.add_parser(name, help=help_text, description="Run one kick episode in the simulator and print "
+                          "its metrics (ball distance and direction, fall, ZMP and CoM errors, duration, foot "
+                          "speed, energy). " + FRAME_HELP)
+    kick.add_argument("--direction", type=finite_float, required=True, metavar="DEG",
+                      help="kick direction [deg]: 0 ahead, +90 left, ±180 backwards")
+    kick.add_argument("--ball", type=finite_float, nargs=2, metavar=("X", "Y"),
+                      help="ball position in the ground frame [m] (default: the planner's spot for the direction)")
+    kick.add_argument("--foot", choices=("left", "right", "auto"), default="auto",
+                      help="kick foot (default auto: the planner chooses)")
+    add_params(kick)
+    add_seed(kick)
+    kick.add_argument("--perturb", type=non_negative_float, default=0.0, metavar="LEVEL",
+                      help="simulator perturbations (sensor noise, latency, model error, ball placement) at LEVEL "
+                           "times their defaults; 0 (default) = none; replays a case of `omnikick stress`")
+    kick.add_argument("--control-dt", type=control_period, default=0.01, metavar="S",
+                      help="control period [s]: 0.01 (default) or 0.012, the NAO V6's LoLA cycle (a multiple of the "
+                           "simulator's 2 ms step)")
+    add_json(kick)
+    kick.add_argument("--plot", metavar="FILE", help="write the kick's plots (.png, .pdf or .svg; needs omnikick[plot])")
+    kick.add_argument("--video", metavar="FILE", help="write a video of the kick (.mp4 or .gif; needs omnikick[video])")
+    kick.add_argument("--fps", type=positive_float, default=30.0, help="video frame rate [1/s] (default 30)")
+    kick.add_argument("--video-size", type=positive_int, nargs=2, default=(640, 480), metavar=("W", "H"),
+                      help="video frame size [pixels] (default 640 480)")
+    kick.set_defaults(handler=run)

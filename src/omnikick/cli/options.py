@@ -1,0 +1,80 @@
+"""What every ``omnikick`` command shares: the parser class, the frame help, and the common options.
+
+``--params``, ``--seed``, ``--workers``, ``--servo`` and ``--json`` are defined once here
+and added to a command's parser by the ``add_*`` functions, so that their names,
+types and help read the same everywhere.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING, NoReturn
+
+from omnikick.cli.argtypes import int_at_least, positive_float, positive_int
+from omnikick.errors import OmnikickError
+
+if TYPE_CHECKING:
+    from omnikick.kick.parameters import KickParameters
+
+FRAME_HELP = ("Positions are in metres in the robot's ground frame: origin on the floor midway between the "
+              "soles, x forward, y left. Angles are in degrees: 0 = straight ahead, +90 = to the robot's "
+              "left, ±180 = backwards.")
+#: The simulator's integration step [s]; a control period is a whole number of them.
+SIM_STEP_S = 0.002
+
+
+class UsageError(OmnikickError):
+    """A command-line argument is invalid (raised by the parser instead of printing usage and exiting)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors become :class:`UsageError` (one line, exit code 2, via ``main``)."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message)
+
+
+def add_params(parser: argparse.ArgumentParser, what: str = "kick parameter TOML file laid over the package "
+               "defaults") -> None:
+    """``--params FILE``."""
+    parser.add_argument("--params", metavar="FILE", default=None, help=what)
+
+
+def add_seed(parser: argparse.ArgumentParser, what: str = "simulator seed") -> None:
+    """``--seed SEED``: an integer >= 0, default 0."""
+    parser.add_argument("--seed", type=int_at_least(0), default=0, metavar="SEED", help=f"{what}, >= 0 (default 0)")
+
+
+def add_workers(parser: argparse.ArgumentParser, what: str = "worker processes") -> None:
+    """``--workers W``: an integer >= 1, default all cores."""
+    parser.add_argument("--workers", type=positive_int, default=None, metavar="W", help=f"{what} (default: all cores)")
+
+
+def add_servo(parser: argparse.ArgumentParser) -> None:
+    """``--servo NAME``: one of the simulator's servo profiles."""
+    from omnikick.robot.servos import SERVO_PROFILES
+
+    parser.add_argument("--servo", choices=SERVO_PROFILES, default=SERVO_PROFILES[0],
+                        help="the simulated servos (default %(default)s)")
+
+
+def add_json(parser: argparse.ArgumentParser, keys: str = "") -> None:
+    """``--json``: print one JSON object (``keys`` names its top-level keys in the help)."""
+    parser.add_argument("--json", action="store_true",
+                        help=f"print one JSON object{' ' + keys if keys else ''} (NaN as null)")
+
+
+def load_params(path: str | None) -> KickParameters:
+    """The kick parameters of ``--params FILE`` laid over the package defaults (the defaults if None)."""
+    from omnikick.kick.parameters import default_parameters, load_parameters
+
+    return default_parameters() if path is None else load_parameters(path)
+
+
+def control_period(text: str) -> float:
+    """A control period [s]: a whole number of the simulator's 2 ms steps within the engine's [0.002, 0.05] s."""
+    value = positive_float(text)
+    steps = value / SIM_STEP_S
+    if not 1 <= round(steps) <= 25 or abs(steps - round(steps)) > 1e-6:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a multiple of 0.002 s between 0.002 and 0.05 s")
+    return value

@@ -1,0 +1,63 @@
+"""``omnikick push``: the largest torso push a forward kick survives, in 4 directions."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import asdict
+from typing import IO, Any
+
+from omnikick.cli.argtypes import finite_float, non_negative_float, positive_float
+from omnikick.cli.options import add_json, add_params, add_seed, add_workers
+
+#: The single-support phases a push can start in (the values of ``omnikick.kick.phases.Phase``; a test checks).
+PUSH_PHASES: tuple[str, ...] = ("lift", "retract", "kick", "return", "put_down")
+
+
+def run(args: argparse.Namespace, out: IO[str]) -> int:
+    """Bisect the survived impulse in the four directions and print it."""
+    from omnikick.kick.parameters import load_parameters
+    from omnikick.report.output import dumps_json, format_value
+    from omnikick.runs.push import push_recovery_all
+
+    params = load_parameters(args.params) if args.params else None
+    options = {"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
+               "kick_direction_deg": args.kick_direction, "params": params, "seed": args.seed, "level": args.level,
+               "max_n_s": args.max_impulse, "tolerance_n_s": args.tolerance}
+    results = push_recovery_all(workers=args.workers, **options)
+    if args.json:
+        print(dumps_json({"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
+                          "kick_direction_deg": args.kick_direction, "level": args.level,
+                          "pushes": [asdict(r) for r in results]}), file=out)
+        return 0
+    print(f"largest torso push survived: kick {args.kick_direction:g} deg, push at the start of '{args.phase}' "
+          f"+ {args.delay:g} s over {args.duration:g} s, bracket {args.tolerance:g} N·s", file=out)
+    for r in results:
+        fallen = "none up to the cap" if r.min_fallen_n_s is None else f"{r.min_fallen_n_s:.3f}"
+        print(f"  {r.direction:<8} ({r.heading_deg:+6.1f} deg)  survived {format_value(r.max_survived_n_s):>7} N·s"
+              f"  fell at {fallen} N·s  ({len(r.evaluations)} kicks)", file=out)
+    return 0
+
+
+def add_parser(sub: Any, name: str, help_text: str) -> None:
+    """Add ``push`` to the subcommands."""
+    push = sub.add_parser(
+        name, help=help_text,
+        description="Bisect the impulse of a horizontal push on the torso, applied in single support, that a "
+        "kick survives, for pushes forward, backward, left and right (ground frame).")
+    push.add_argument("--phase", choices=PUSH_PHASES, default="kick", help="kick phase the push starts in (default kick)")
+    push.add_argument("--delay", type=non_negative_float, default=0.0, metavar="S",
+                      help="delay from the start of the phase [s] (default 0)")
+    push.add_argument("--duration", type=positive_float, default=0.05, metavar="S",
+                      help="push duration [s], whole control cycles (default 0.05)")
+    push.add_argument("--kick-direction", type=finite_float, default=0.0, metavar="DEG",
+                      help="kick direction [deg] (default 0, a forward kick)")
+    push.add_argument("--max-impulse", type=positive_float, default=16.0, metavar="NS", help="search cap [N·s]")
+    push.add_argument("--tolerance", type=positive_float, default=0.05, metavar="NS",
+                      help="width of the final bracket [N·s] (default 0.05)")
+    push.add_argument("--level", type=non_negative_float, default=0.0, metavar="X",
+                      help="other perturbations at X times their defaults (default 0: none)")
+    add_params(push)
+    add_seed(push)
+    add_workers(push)
+    add_json(push)
+    push.set_defaults(handler=run)

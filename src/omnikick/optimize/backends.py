@@ -1,0 +1,190 @@
+"""Where a study's evaluations run: inline, in a local process pool, or on a Dask cluster.
+
+Each backend takes :class:`~omnikick.optimize.objectives.EvalTask` s and hands back
+their results as they finish; the ask/tell loop of :mod:`omnikick.optimize.study` is
+the only caller.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from collections.abc import Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor
+from concurrent.futures import wait as wait_futures
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol
+
+from omnikick._optional import require
+from omnikick.errors import OmnikickError
+from omnikick.optimize.config import StudyConfig
+from omnikick.optimize.objectives import (
+    EvalResult,
+    EvalTask,
+    evaluate,
+)
+
+if TYPE_CHECKING:
+    pass
+
+_MAX_POOL_RESTARTS = 3  # a worker process that dies breaks the pool; rebuild it at most this often
+
+@dataclass
+class Timing:
+    """Wall time spent in the study machinery (ask, tell, attributes, counting) and in evaluations [s]."""
+
+    machinery_s: float = 0.0
+    eval_s: list[float] = field(default_factory=list)
+    told: int = 0
+
+    @contextmanager
+    def machinery(self) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.machinery_s += time.perf_counter() - start
+
+
+# -- evaluation backends -------------------------------------------------------------------------
+
+class Backend(Protocol):
+    capacity: int
+    name: str
+
+    def submit(self, task: EvalTask) -> Any: ...
+
+    def wait(self, handles: Sequence[Any]) -> list[tuple[Any, EvalResult | BaseException]]: ...
+
+    def close(self) -> None: ...
+
+class InlineBackend:
+    """Evaluate in this process, one at a time."""
+
+    name = "inline"
+
+    def __init__(self) -> None:
+        self.capacity = 1
+        self._tasks: dict[int, EvalTask] = {}
+        self._next = 0
+
+    def submit(self, task: EvalTask) -> int:
+        self._next += 1
+        self._tasks[self._next] = task
+        return self._next
+
+    def wait(self, handles: Sequence[Any]) -> list[tuple[Any, EvalResult | BaseException]]:
+        handle = handles[0]
+        task = self._tasks.pop(handle)
+        try:
+            return [(handle, evaluate(task))]
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except Exception as error:  # reported as a failed trial, like a worker's exception
+            return [(handle, error)]
+
+    def close(self) -> None:
+        self._tasks.clear()
+
+_PARENT_POLL_S = 0.5  # how often a worker process checks that the study process is still alive [s]
+
+def _exit_with_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(_PARENT_POLL_S)
+    os._exit(1)  # the study process died (e.g. SIGKILL): its evaluations are of no use to anyone
+
+def _init_worker() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle, and the worker exits when its parent dies.
+
+    A pool worker holds both ends of the pool's task queue, so it would wait for
+    tasks forever after a killed parent; a daemon thread watches the parent instead.
+    """
+    import signal
+    import threading
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), name="omnikick-parent-watch",
+                     daemon=True).start()
+
+class PoolBackend:
+    """Evaluate in ``workers`` local processes (spawned: no state is shared with this process's threads)."""
+
+    name = "processes"
+
+    def __init__(self, workers: int) -> None:
+        self.capacity = workers
+        self._restarts = 0
+        self._pool = self._new_pool()
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=self.capacity, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_init_worker)
+
+    def submit(self, task: EvalTask) -> Future[EvalResult]:
+        return self._pool.submit(evaluate, task)
+
+    def wait(self, handles: Sequence[Any]) -> list[tuple[Any, EvalResult | BaseException]]:
+        done, _ = wait_futures(handles, return_when=FIRST_COMPLETED)
+        out: list[tuple[Any, EvalResult | BaseException]] = []
+        broken = False
+        for future in done:
+            error = future.exception()
+            out.append((future, error if error is not None else future.result()))
+            broken = broken or isinstance(error, BrokenProcessPool)
+        if broken:  # a worker died (e.g. killed): every pending evaluation is lost with the pool
+            self._restarts += 1
+            if self._restarts > _MAX_POOL_RESTARTS:
+                raise OmnikickError(f"the evaluation worker processes died {self._restarts} times; giving up")
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._new_pool()
+        return out
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+class DaskBackend:
+    """Evaluate on an existing Dask distributed cluster (``client.submit`` of the pure evaluation function)."""
+
+    name = "dask"
+
+    def __init__(self, address: str, workers: int | None) -> None:
+        distributed = require("distributed", "optimize", "--dask")
+        try:
+            self._client = distributed.Client(address, timeout="20s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as error:
+            raise OmnikickError(f"cannot connect to the Dask scheduler at {address}: {error}") from None
+        self._finished = distributed.as_completed(loop=self._client.loop)  # each submitted future once done
+        threads = sum(self._client.nthreads().values())
+        self.capacity = workers or max(threads, 1)
+
+    def submit(self, task: EvalTask) -> Any:
+        future = self._client.submit(evaluate, task, pure=False)
+        self._finished.add(future)
+        return future
+
+    def wait(self, handles: Sequence[Any]) -> list[tuple[Any, EvalResult | BaseException]]:
+        done = [next(self._finished)]
+        done += self._finished.next_batch(block=False) if not self._finished.is_empty() else []
+        out: list[tuple[Any, EvalResult | BaseException]] = []
+        for future in done:
+            if future.status == "finished":
+                out.append((future, future.result()))
+            else:
+                error = future.exception()
+                out.append((future, error if isinstance(error, BaseException) else OmnikickError(str(error))))
+        return out
+
+    def close(self) -> None:
+        self._client.close()
+
+def make_backend(config: StudyConfig) -> Backend:
+    if config.dask_address:
+        return DaskBackend(config.dask_address, config.workers)
+    workers = config.workers or os.cpu_count() or 1
+    return InlineBackend() if workers == 1 else PoolBackend(workers)
+
+
+# -- storage, lock, recovery ---------------------------------------------------------------------

@@ -1,0 +1,88 @@
+"""A study's configuration and the files of its folder."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from omnikick.errors import ParameterError
+from omnikick.kick.parameters import KickParameters
+from omnikick.optimize.objectives import (
+    get_objective,
+)
+from omnikick.optimize.spaces import get_space
+
+if TYPE_CHECKING:
+    pass
+
+JOURNAL_FILE = "journal.log"
+
+LOCK_FILE = "study.lock"
+
+BEST_PARAMS_FILE = "best_params.toml"
+
+SUMMARY_FILE = "summary.json"
+
+CONVERGENCE_PLOT = "convergence.png"
+
+STUDY_NAME = "omnikick"
+#: The keys DESIGN §7 fixes for ``omnikick optimize --json``, printed first.
+
+CONFIG_KEYS = ("space", "objective", "seed", "robust", "direction_deg", "base_params")
+
+@dataclass
+class StudyConfig:
+    """What to optimize and how; the defaults are the command line's.
+
+    Attributes:
+        space: Parameter space name (:data:`~omnikick.optimize.spaces.SPACES`).
+        trials: Total COMPLETE trials the study must hold at the end (the seed trial included).
+        study_dir: The study folder (storage, lock, outputs); created if missing.
+        objective: Objective name (:data:`~omnikick.optimize.objectives.OBJECTIVES`).
+        seed: Seed of the sampler and of the simulator.
+        robust: Episodes per candidate (K of ``--robust``), >= 1.
+        workers: Evaluations in flight: local processes (default: all cores), or
+            Dask tasks (default: the cluster's threads).
+        storage: An RDB URL; None for the journal file in ``study_dir``.
+        dask_address: Address of an existing Dask scheduler, or None for local evaluation.
+        params: The seed (starting) parameters; package defaults if None.
+        direction_deg: Kick direction [deg]; the ball is where the planner puts it.
+        popsize: CMA-ES population (NSGA-II: generation size); the sampler's default if None.
+        progress: Show a tqdm progress bar on stderr (when stderr is a terminal).
+        outputs: Write best parameters, summary and plot into ``study_dir``.
+
+    """
+
+    space: str
+    trials: int
+    study_dir: Path
+    objective: str = "distance"
+    seed: int = 0
+    robust: int = 1
+    workers: int | None = None
+    storage: str | None = None
+    dask_address: str | None = None
+    params: KickParameters | None = None
+    direction_deg: float = 0.0
+    popsize: int | None = None
+    progress: bool = True
+    outputs: bool = True
+
+    def __post_init__(self) -> None:
+        self.study_dir = Path(self.study_dir)
+        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
+            raise ParameterError(f"trials must be an integer >= 1, got {self.trials!r}", field="trials")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ParameterError(f"seed must be an integer >= 0, got {self.seed!r}", field="seed")
+        if self.robust < 1:
+            raise ParameterError(f"robust episodes must be >= 1, got {self.robust}", field="robust")
+        if self.workers is not None and self.workers < 1:
+            raise ParameterError(f"workers must be >= 1, got {self.workers}", field="workers")
+        if self.popsize is not None and self.popsize < 2:
+            raise ParameterError(f"population size must be >= 2, got {self.popsize}", field="popsize")
+        if not math.isfinite(self.direction_deg):
+            raise ParameterError(f"direction must be finite, got {self.direction_deg}", field="direction_deg")
+        get_space(self.space)
+        get_objective(self.objective)

@@ -1,0 +1,134 @@
+"""A study's storage: the folder lock, the journal file or an RDB, and the repair of trials a crash left behind."""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import socket
+from collections.abc import Iterator
+from contextlib import contextmanager
+from datetime import datetime, timedelta
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from omnikick._optional import require
+from omnikick.errors import OmnikickError
+from omnikick.optimize.config import CONFIG_KEYS, JOURNAL_FILE, LOCK_FILE, STUDY_NAME, StudyConfig
+
+if TYPE_CHECKING:
+    import optuna
+
+_ORPHAN_AGE = timedelta(minutes=10)  # an RDB trial RUNNING this long without a runner is taken as orphaned
+
+@contextmanager
+def folder_lock(study_dir: Path) -> Iterator[None]:
+    """Hold ``study_dir/study.lock`` exclusively, or raise :class:`OmnikickError` if another process does."""
+    path = study_dir / LOCK_FILE
+    descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(descriptor, 64, 0).decode(errors="replace").strip() or "unknown"
+            raise OmnikickError(f"study folder {study_dir} is in use by another omnikick process (pid {holder}); "
+                                "wait for it or choose another --study") from None
+        os.ftruncate(descriptor, 0)
+        os.pwrite(descriptor, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(descriptor)  # releases the lock
+
+def repair_journal(path: Path) -> int:
+    """Drop a last journal record cut short by a kill (no final newline); returns the bytes removed.
+
+    Optuna's journal reader skips such a line while it is last, but a record
+    appended after it would be glued onto it and make the whole file unreadable.
+    Only call this while holding the study folder's lock.
+    """
+    if not path.exists():
+        return 0
+    with open(path, "rb+") as stream:
+        size = stream.seek(0, os.SEEK_END)
+        if size == 0:
+            return 0
+        stream.seek(size - 1)
+        if stream.read(1) == b"\n":
+            return 0
+        block = min(size, 1 << 20)
+        while True:
+            stream.seek(size - block)
+            cut = stream.read(block).rfind(b"\n")
+            if cut >= 0 or block == size:
+                break
+            block = min(size, block * 2)
+        keep = size - block + cut + 1 if cut >= 0 else 0
+        stream.truncate(keep)
+        stream.flush()
+        os.fsync(stream.fileno())
+    return size - keep
+
+def open_storage(config: StudyConfig) -> Any:
+    optuna = require("optuna", "optimize", "omnikick optimize")
+    if config.storage:
+        try:
+            return optuna.storages.RDBStorage(config.storage)
+        except Exception as error:  # sqlalchemy raises many kinds for a bad URL or an unreachable server
+            raise OmnikickError(f"cannot open the study storage {config.storage}: "
+                                f"{type(error).__name__}: {error}") from None
+    journal = config.study_dir / JOURNAL_FILE
+    repair_journal(journal)
+    backend = optuna.storages.journal.JournalFileBackend(str(journal))
+    Path(str(journal) + ".lock").unlink(missing_ok=True)  # a writer killed inside append_logs left it
+    return optuna.storages.JournalStorage(backend)
+
+def study_name(config: StudyConfig) -> str:
+    """The Optuna study name: ``omnikick`` in the folder's own journal; ``omnikick-<folder name>`` in an RDB.
+
+    Machines that share one study through an RDB use study folders of the same name.
+    """
+    return STUDY_NAME if config.storage is None else f"{STUDY_NAME}-{config.study_dir.resolve().name}"
+
+def runner_id(study_dir: Path) -> str:
+    return f"{socket.gethostname()}:{study_dir.resolve()}"
+
+def recover_stale_trials(study: optuna.Study, runner: str, local_storage: bool) -> list[int]:
+    """Fail the RUNNING trials a dead process left and enqueue their parameters again; returns their numbers.
+
+    With the folder-local journal every RUNNING trial is stale (the caller holds
+    the folder lock). With a shared RDB only the trials of ``runner`` are, and
+    those older than ``_ORPHAN_AGE`` that no runner claimed.
+    """
+    from optuna.trial import TrialState
+
+    stale = []
+    now = datetime.now()
+    for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        owner = trial.user_attrs.get("runner")
+        orphan = owner is None and trial.datetime_start is not None and now - trial.datetime_start > _ORPHAN_AGE
+        if local_storage or owner == runner or orphan:
+            study.tell(trial.number, state=TrialState.FAIL)
+            attrs: dict[str, Any] = {"requeued_from": trial.number}
+            if trial.user_attrs.get("role") == "seed":
+                attrs["role"] = "seed"
+            study.enqueue_trial(trial.params, user_attrs=attrs, skip_if_exists=False)
+            stale.append(trial.number)
+    return stale
+
+
+# -- the study -----------------------------------------------------------------------------------
+
+def check_config(study: optuna.Study, expected: dict[str, Any], study_dir: Path) -> None:
+    stored = {key: study.user_attrs[key] for key in CONFIG_KEYS if key in study.user_attrs}
+    if not stored:
+        for key, value in expected.items():
+            study.set_user_attr(key, value)
+        return
+    for key, value in expected.items():
+        if json.dumps(stored.get(key), sort_keys=True) == json.dumps(value, sort_keys=True):
+            continue
+        if key == "base_params":
+            raise OmnikickError(f"study {study_dir} was started from other seed parameters (--params); "
+                                "resume with the same ones or choose another --study")
+        raise OmnikickError(f"study {study_dir} was started with {key} = {stored.get(key)!r}, not {value!r}; "
+                            "resume with the same options or choose another --study")
