@@ -1,4 +1,4 @@
-"""``omnikick bench``: the speed figures of DESIGN §8, measured with ``time.perf_counter``.
+"""``omnikick bench``: the speed figures, measured with ``time.perf_counter``.
 
 * ``tick_us_median``, ``tick_us_p99``: wall time of ``KickEngine.step`` [µs] over
   every tick of a whole forward kick, closed loop with the simulator; only the
@@ -9,6 +9,14 @@
   time with constant controls (the physics floor); the medians of 5 alternating
   timings of each (``episode_cost_ratio_min``/``_max``: the range of the 5 pairs).
   ``plan_wall_s`` is the part of it spent building the engine and planning.
+  The robot's simulated time (``simulated_s``) ends when it stands still after the kick;
+  a ball still rolling then is finished by a ball-only model, which the episode's wall
+  time includes.
+* ``episode_cost_physics_s``: the episode's wall time ÷ the wall time of bare ``mj_step``
+  for one simulated second (``physics_wall_per_sim_s``): how many seconds of bare physics
+  one episode costs.
+* ``physics_floor_evals_per_s``: the episodes per second that bare physics alone would
+  allow on ``eval_workers`` workers: workers ÷ (``simulated_s`` × ``physics_wall_per_sim_s``).
 * ``evals_per_s``: kick episodes per second with a process pool of
   ``os.cpu_count()`` workers running ``episodes`` episodes (default 2 × cores),
   after a warm-up task per worker that imports the simulator.
@@ -28,7 +36,8 @@ from typing import Any
 import numpy as np
 
 #: The keys DESIGN §7 fixes, printed first.
-BENCH_KEYS: tuple[str, ...] = ("tick_us_median", "tick_us_p99", "episode_cost_ratio", "evals_per_s")
+BENCH_KEYS: tuple[str, ...] = ("tick_us_median", "tick_us_p99", "episode_cost_ratio", "evals_per_s",
+                               "episode_cost_physics_s", "physics_floor_evals_per_s")
 _FORWARD_KICK_DEG = 0.0
 _MAX_KICK_TICKS = 100_000  # a guard against an engine that never reports done
 
@@ -132,8 +141,11 @@ def episode_cost(repeats: int = 5) -> dict[str, float]:
         sims.clear()
     episode_s, physics_s = statistics.median(episodes), statistics.median(physics)
     ratios = [e / p for e, p in zip(episodes, physics, strict=True) if p > 0]
+    per_sim_s = physics_s / simulated_s if simulated_s > 0 else float("nan")
     return {"episode_wall_s": episode_s, "physics_wall_s": physics_s, "simulated_s": simulated_s,
             "episode_cost_ratio": episode_s / physics_s if physics_s > 0 else float("inf"),
+            "physics_wall_per_sim_s": per_sim_s,
+            "episode_cost_physics_s": episode_s / per_sim_s if per_sim_s > 0 else float("inf"),
             "episode_cost_ratio_min": min(ratios, default=float("inf")),
             "episode_cost_ratio_max": max(ratios, default=float("inf")),
             "episode_cost_repeats": float(len(episodes))}
@@ -186,9 +198,11 @@ def run_bench(episodes: int | None = None, progress: bool = True) -> dict[str, A
         "tick_us_p99": float(np.percentile(ticks, 99)),
         "episode_cost_ratio": cost["episode_cost_ratio"],
         "evals_per_s": evals["evals_per_s"],
+        "episode_cost_physics_s": cost["episode_cost_physics_s"],
+        "physics_floor_evals_per_s": evals["eval_workers"] / (cost["simulated_s"] * cost["physics_wall_per_sim_s"]),
         "tick_us_max": float(ticks.max()),
         "ticks": int(ticks.size),
-        **{k: v for k, v in cost.items() if k != "episode_cost_ratio"},
+        **{k: v for k, v in cost.items() if k not in ("episode_cost_ratio", "episode_cost_physics_s")},
         "eval_workers": evals["eval_workers"],
         "eval_episodes": evals["eval_episodes"],
         **machine_info(),

@@ -20,6 +20,7 @@ from omnikick.kick.parameters import KickParameters
 from omnikick.kick.phases import Phase
 from omnikick.kick.planner import KickPlan, KickRequest
 from omnikick.robot.nao import RobotModel, Side, nao_h25
+from omnikick.sim.ball import BallRollout
 from omnikick.sim.simulation import GroundTruth, Simulation
 
 #: The metrics of one episode, in the order they are printed.
@@ -27,8 +28,17 @@ METRIC_KEYS: tuple[str, ...] = (
     "ball_distance_m", "ball_direction_deg", "direction_error_deg", "fell", "zmp_error_max_m",
     "zmp_error_rms_m", "com_error_max_m", "kick_duration_s", "foot_speed_at_contact_mps", "energy_j",
 )
-STAND_AFTER_S = 2.0  # the robot must still stand this long after the kick (DESIGN §3.5)
+STAND_AFTER_S = 2.0  # the ball is followed at least this long after the kick, the robot too if it fell
 SETTLE_S = 0.2  # stand still before the kick starts
+#: After the kick the robot is *still* once every speed of its free joint and joints stays under
+#: STILL_SPEED [m/s, rad/s] for STILL_TICKS control ticks, with its CoM's ground projection at least
+#: STILL_MARGIN_M inside the convex hull of its floor contacts: at rest in static equilibrium, it
+#: cannot fall any more, and the episode stops simulating it.
+STILL_SPEED = 0.01
+STILL_TICKS = 20
+STILL_MARGIN_M = 0.01
+#: A rolling ball is finished without the robot only this far [m] from both soles, rolling away from them.
+BALL_CLEAR_M = 0.3
 BALL_STOPPED_MPS = 0.01
 MAX_ROLL_S = 12.0  # cap on the time the ball may roll after the kick
 SINGLE_SUPPORT_N = 2.0  # the kick foot's FSRs read less than this in single support
@@ -160,8 +170,11 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
                 kick_end_s = sim.time_s - t0
             if trace is not None and truth is not None:
                 _record(trace, sim.time_s - t0, tel, truth, kick)
-    # the kick is over: the robot holds its stand pose while the ball rolls out
+    # the kick is over: the robot holds its last pose while the ball rolls out
     done_at = sim.time_s
+    still_ticks = 0  # control ticks in a row with the robot's speeds under STILL_SPEED
+    rollout: BallRollout | None = None
+    ball_end: np.ndarray | None
     while True:
         sim.step()
         if on_tick is not None:
@@ -172,9 +185,28 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
             contact_speed = 0.0
             sim.watch_ball_contact = False
         after = sim.time_s - done_at
-        if (after >= STAND_AFTER_S and (fell or sim.ball_speed_mps() < BALL_STOPPED_MPS)) or after >= MAX_ROLL_S:
+        if after >= MAX_ROLL_S or (fell and after >= STAND_AFTER_S):
             break
-    ball_end = sim.truth().ball_pos_m
+        if fell:
+            continue
+        still_ticks = still_ticks + 1 if sim.robot_speed_max() < STILL_SPEED else 0
+        if still_ticks < STILL_TICKS or sim.support_margin_m() < STILL_MARGIN_M:
+            continue
+        # the robot stands still, in static equilibrium: it will not fall any more
+        stopped = sim.ball_speed_mps() < BALL_STOPPED_MPS
+        if stopped and after >= STAND_AFTER_S:
+            break
+        if on_tick is None and (_ball_rolls_clear(sim) or (stopped and not sim.ball_foot_contact())):
+            rollout = BallRollout(sim.model, sim.data, sim.substeps)
+            break
+    hold_s = sim.time_s - done_at
+    if rollout is not None:  # the rest of the roll without the robot, to the same end as with it
+        while rollout.time_s - done_at < MAX_ROLL_S and not (
+                rollout.speed_mps() < BALL_STOPPED_MPS and rollout.time_s - done_at >= STAND_AFTER_S):
+            rollout.step()
+        ball_end = rollout.position_m()
+    else:
+        ball_end = sim.truth().ball_pos_m
     if ball_end is None:
         raise SimulationError("the kick episode's simulator has no ball")
     disp = ball_end[:2] - ball_start[:2]
@@ -196,6 +228,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         "kick_duration_s": kick_end_s if kick_end_s is not None else float("nan"),
         "foot_speed_at_contact_mps": contact_speed if contact_speed is not None else 0.0,
         "energy_j": energy,
+        "hold_s": hold_s,
         "ground_strike": bool(ground_strike),
         "recovery_step": engine.recovery.direction if engine.recovery is not None else "none",
         "kick_foot": plan.kick_side,
@@ -213,6 +246,21 @@ def _norm(v: np.ndarray) -> float:
     if v.ndim != 1 or v.dtype != np.float64:
         return float(np.linalg.norm(v))
     return math.sqrt(float(v.dot(v)))
+
+
+def _ball_rolls_clear(sim: Simulation) -> bool:
+    """The ball is more than BALL_CLEAR_M from both soles and moving away from each: it cannot meet the robot again.
+
+    On a flat floor a free ball rolls on a straight line and slows down, so once its velocity points away
+    from both feet its distance to them only grows.
+    """
+    ball = sim.ball_position()
+    velocity = sim.ball_velocity()
+    for side in ("left", "right"):
+        offset = ball[:2] - sim.sole_position(side)[:2]
+        if _norm(offset) < BALL_CLEAR_M or float(offset @ velocity[:2]) <= 0.0:
+            return False
+    return True
 
 
 def _foot_on_floor(sim: Simulation, side: Side) -> bool:

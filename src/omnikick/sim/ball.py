@@ -127,3 +127,77 @@ def calibrate_rolling_friction(target_mps2: float = TARGET_ROLLING_DECELERATION_
             break
         mu0, mu1, a0 = mu1, mu1 - a1 * (mu1 - mu0) / (a1 - a0), a1
     return mu1
+
+
+class BallRollout:
+    """The ball alone on the floor, handed the state of a simulator's ball: the end of a roll without the robot.
+
+    Once the robot stands still and the ball has rolled clear of it, the rest of the
+    roll involves only the ball and the floor. This model holds just those two, with the
+    ball–floor contact pair, the ball's mass and inertia and the solver options copied
+    from the full model, and starts from the full model's ball position, orientation,
+    velocity and solver warm start. Stepping it costs a small fraction of stepping the
+    robot too; the ball's path is the same as in the full model (the tests measure it).
+
+    Args:
+        model: the full MuJoCo model (robot, floor, ball).
+        data: its state at the hand-over.
+        substeps: physics steps per :meth:`step` (the control period ÷ the physics step).
+
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, substeps: int) -> None:
+        from omnikick.sim.mjcf import build_model  # mjcf imports this module's constants
+
+        ball = model.body("ball").id
+        q0, v0 = int(model.jnt_qposadr[model.body_jntadr[ball]]), int(model.jnt_dofadr[model.body_jntadr[ball]])
+        self.model = build_model(None, ball_xy=(0.0, 0.0), physics_dt_s=float(model.opt.timestep))
+        m = self.model
+        own = m.body("ball").id
+        m.body_mass[own] = model.body_mass[ball]
+        m.body_inertia[own] = model.body_inertia[ball]
+        m.body_ipos[own] = model.body_ipos[ball]
+        theirs, mine = _ball_floor_pair(model), _ball_floor_pair(m)
+        for name in ("pair_friction", "pair_solref", "pair_solreffriction", "pair_solimp", "pair_margin", "pair_gap"):
+            getattr(m, name)[mine] = getattr(model, name)[theirs]
+        for name in ("timestep", "impratio", "tolerance", "iterations", "ls_iterations", "noslip_iterations",
+                     "cone", "solver", "integrator", "gravity", "disableflags", "enableflags"):
+            setattr(m.opt, name, getattr(model.opt, name))
+        self.data = mujoco.MjData(m)
+        self._body = own
+        self._q0, self._v0 = int(m.jnt_qposadr[m.body_jntadr[own]]), int(m.jnt_dofadr[m.body_jntadr[own]])
+        d = self.data
+        d.time = data.time
+        d.qpos[self._q0:self._q0 + 7] = data.qpos[q0:q0 + 7]
+        d.qvel[self._v0:self._v0 + 6] = data.qvel[v0:v0 + 6]
+        d.qacc_warmstart[self._v0:self._v0 + 6] = data.qacc_warmstart[v0:v0 + 6]
+        self.substeps = substeps
+        mujoco.mj_forward(m, d)
+
+    def step(self) -> None:
+        """Advance one control period (``substeps`` physics steps)."""
+        m, d = self.model, self.data
+        for _ in range(self.substeps):
+            mujoco.mj_step(m, d)
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def speed_mps(self) -> float:
+        """Horizontal speed of the ball [m/s]."""
+        v = self.data.qvel
+        return float(np.hypot(v[self._v0], v[self._v0 + 1]))
+
+    def position_m(self) -> np.ndarray:
+        """Position of the ball's centre (3,) [m], as the full simulator reports it (``xpos``: of the last step's start)."""
+        return self.data.xpos[self._body].copy()
+
+
+def _ball_floor_pair(model: mujoco.MjModel) -> int:
+    """Index of the ball–floor contact pair of ``model``."""
+    ball, floor = model.geom("ball").id, model.geom("floor").id
+    for i in range(model.npair):
+        if {int(model.pair_geom1[i]), int(model.pair_geom2[i])} == {ball, floor}:
+            return i
+    raise ParameterError("the model has no ball–floor contact pair")

@@ -627,6 +627,34 @@ class Simulation:
         """The ground truth's ``com_m`` alone (3,) [m]."""
         return self.data.subtree_com[self._torso].copy()
 
+    def robot_speed_max(self) -> float:
+        """The largest speed of the robot's free joint and its joints now: max |q̇| [m/s, rad/s]."""
+        v = self.data.qvel
+        return max(float(np.abs(v[self._root_v:self._root_v + 6]).max()), float(np.abs(v[self._dadr]).max()))
+
+    def support_margin_m(self) -> float:
+        """How far the CoM's ground projection lies inside the convex hull of the robot's floor contacts [m].
+
+        Negative outside the hull; −inf with fewer than three contact points not on one line
+        (no support area). A robot at rest with a positive margin is in static equilibrium.
+        """
+        from scipy.spatial import ConvexHull, QhullError
+
+        d = self.data
+        con = d.contact
+        points = [con.pos[i, :2] for i in range(d.ncon)
+                  if self._floor in (con.geom1[i], con.geom2[i])
+                  and (self._is_robot_geom[con.geom1[i]] or self._is_robot_geom[con.geom2[i]])]
+        if len(points) < 3:
+            return float("-inf")
+        try:
+            hull = ConvexHull(np.array(points))
+        except QhullError:  # all points on a line
+            return float("-inf")
+        com = d.subtree_com[self._torso, :2]
+        # hull.equations: outward unit normal n and offset c with n·p + c <= 0 inside
+        return float(-(hull.equations[:, :2] @ com + hull.equations[:, 2]).max())
+
     def ball_foot_contact(self) -> bool:
         """The ground truth's ``ball_foot_contact`` alone."""
         return self._ball_foot_latched or self._ball_foot_now()
@@ -643,6 +671,18 @@ class Simulation:
         if self._ball_body is None:
             return 0.0
         return float(np.hypot(self.data.qvel[self._ball_v], self.data.qvel[self._ball_v + 1]))
+
+    def ball_position(self) -> np.ndarray:
+        """Position of the ball's centre (3,) [m] (the ground truth's ``ball_pos_m``); NaN without a ball."""
+        if self._ball_body is None:
+            return np.full(3, np.nan)
+        return self.data.xpos[self._ball_body].copy()
+
+    def ball_velocity(self) -> np.ndarray:
+        """Linear velocity of the ball (3,) [m/s] (the ground truth's ``ball_vel_mps``); zeros without a ball."""
+        if self._ball_body is None:
+            return np.zeros(3)
+        return self.data.qvel[self._ball_v:self._ball_v + 3].copy()
 
     def torso_tilt_rad(self) -> float:
         """Angle between the torso's z axis and the vertical [rad]."""
