@@ -8,8 +8,8 @@ ball stops and at least ``STAND_AFTER_S`` after the kick (or a time cap).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -63,11 +63,81 @@ class Trace:
     ball_touch: list[bool] = field(default_factory=list)  # a foot touched the ball in the period before
 
 
+@dataclass(frozen=True)
+class EpisodeMetrics(Mapping[str, float | bool | str]):
+    """What one kick episode measured; also a read-only mapping of these names (for JSON and tables).
+
+    Attributes:
+        ball_distance_m: how far the ball's centre moved on the floor, from before the kick to where it stopped [m].
+        ball_direction_deg: the direction of that displacement in the ground frame [deg] (NaN if it did not move).
+        direction_error_deg: |ball direction − requested direction|, wrapped to [0, 180] [deg] (180 if it did not move).
+        fell: the torso tilted more than 45° or came below 0.20 m at any time of the episode.
+        zmp_error_max_m: largest |ZMP from the foot sensors − ZMP reference| in single support [m].
+        zmp_error_rms_m: RMS of the same [m].
+        cop_error_max_m: largest |true centre of pressure − ZMP reference| in single support [m].
+        cop_error_rms_m: RMS of the same [m].
+        zmp_error_max_outside_impact_m: ``zmp_error_max_m`` without the sensor reads of the ball's impact [m].
+        cop_error_max_outside_impact_m: ``cop_error_max_m`` without the same reads [m].
+        com_error_max_m: largest horizontal |true CoM − the engine's CoM target| until the engine is done [m].
+        kick_duration_s: from the start of the kick to the start of the shift back onto both feet [s].
+        foot_speed_at_contact_mps: the kick sole's speed at its first touch of the ball [m/s] (0: no touch in the kick).
+        energy_j: Σ |τ · q̇| dt over the servos, from the kick's start to the episode's end [J].
+        hold_s: how long the robot was simulated after the engine said done, until it stood still [s].
+        ground_strike: the kick foot pressed on the floor (more than 2 N) during the retract, strike or return phase,
+            where it should be in the air.
+        recovery_step: the direction of the step the engine took to catch a push (``"none"``: the kick went on).
+        kick_foot: ``"left"`` or ``"right"``.
+        surface: the part of the foot that struck (``"front"``, ``"inner"``, ``"outer"``, ``"heel"``).
+        ball_x_m: the planned ball position's x in the ground frame [m].
+        ball_y_m: its y [m].
+        direction_deg: the requested kick direction [deg].
+
+    """
+
+    ball_distance_m: float
+    ball_direction_deg: float
+    direction_error_deg: float
+    fell: bool
+    zmp_error_max_m: float
+    zmp_error_rms_m: float
+    cop_error_max_m: float
+    cop_error_rms_m: float
+    zmp_error_max_outside_impact_m: float
+    cop_error_max_outside_impact_m: float
+    com_error_max_m: float
+    kick_duration_s: float
+    foot_speed_at_contact_mps: float
+    energy_j: float
+    hold_s: float
+    ground_strike: bool
+    recovery_step: str
+    kick_foot: str
+    surface: str
+    ball_x_m: float
+    ball_y_m: float
+    direction_deg: float
+
+    def __getitem__(self, key: str) -> float | bool | str:
+        if key not in _METRIC_FIELDS:
+            raise KeyError(key)
+        value: float | bool | str = getattr(self, key)
+        return value
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_METRIC_FIELDS)
+
+    def __len__(self) -> int:
+        return len(_METRIC_FIELDS)
+
+
+_METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(EpisodeMetrics))
+
+
 @dataclass
 class EpisodeResult:
-    """Metrics of §5 (``metrics``, JSON-ready), the plan, and the trace when recorded."""
+    """One episode: its :class:`EpisodeMetrics`, the plan, and the per-tick trace when recorded."""
 
-    metrics: dict[str, float | bool | str]
+    metrics: EpisodeMetrics
     plan: KickPlan
     trace: Trace | None
 
@@ -213,30 +283,30 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     distance = float(np.linalg.norm(disp))
     direction = math.degrees(math.atan2(disp[1], disp[0])) if distance > 1e-6 else float("nan")
     error = abs(wrap_deg(direction - request.direction_deg)) if distance > 1e-6 else 180.0
-    metrics: dict[str, float | bool | str] = {
-        "ball_distance_m": distance,
-        "ball_direction_deg": direction,
-        "direction_error_deg": error,
-        "fell": bool(fell),
-        "zmp_error_max_m": max(zmp_err) if zmp_err else float("nan"),
-        "zmp_error_rms_m": float(np.sqrt(np.mean(np.square(zmp_err)))) if zmp_err else float("nan"),
-        "cop_error_max_m": max(cop_err) if cop_err else float("nan"),
-        "cop_error_rms_m": float(np.sqrt(np.mean(np.square(cop_err)))) if cop_err else float("nan"),
-        "zmp_error_max_outside_impact_m": max(zmp_steady) if zmp_steady else float("nan"),
-        "cop_error_max_outside_impact_m": max(cop_steady) if cop_steady else float("nan"),
-        "com_error_max_m": max(com_err) if com_err else float("nan"),
-        "kick_duration_s": kick_end_s if kick_end_s is not None else float("nan"),
-        "foot_speed_at_contact_mps": contact_speed if contact_speed is not None else 0.0,
-        "energy_j": energy,
-        "hold_s": hold_s,
-        "ground_strike": bool(ground_strike),
-        "recovery_step": engine.recovery.direction if engine.recovery is not None else "none",
-        "kick_foot": plan.kick_side,
-        "surface": plan.surface,
-        "ball_x_m": float(plan.ball_xy_m[0]),
-        "ball_y_m": float(plan.ball_xy_m[1]),
-        "direction_deg": float(request.direction_deg),
-    }
+    metrics = EpisodeMetrics(
+        ball_distance_m=distance,
+        ball_direction_deg=direction,
+        direction_error_deg=error,
+        fell=bool(fell),
+        zmp_error_max_m=max(zmp_err) if zmp_err else float("nan"),
+        zmp_error_rms_m=float(np.sqrt(np.mean(np.square(zmp_err)))) if zmp_err else float("nan"),
+        cop_error_max_m=max(cop_err) if cop_err else float("nan"),
+        cop_error_rms_m=float(np.sqrt(np.mean(np.square(cop_err)))) if cop_err else float("nan"),
+        zmp_error_max_outside_impact_m=max(zmp_steady) if zmp_steady else float("nan"),
+        cop_error_max_outside_impact_m=max(cop_steady) if cop_steady else float("nan"),
+        com_error_max_m=max(com_err) if com_err else float("nan"),
+        kick_duration_s=kick_end_s if kick_end_s is not None else float("nan"),
+        foot_speed_at_contact_mps=contact_speed if contact_speed is not None else 0.0,
+        energy_j=energy,
+        hold_s=hold_s,
+        ground_strike=bool(ground_strike),
+        recovery_step=engine.recovery.direction if engine.recovery is not None else "none",
+        kick_foot=plan.kick_side,
+        surface=plan.surface,
+        ball_x_m=float(plan.ball_xy_m[0]),
+        ball_y_m=float(plan.ball_xy_m[1]),
+        direction_deg=float(request.direction_deg),
+    )
     return EpisodeResult(metrics, plan, trace)
 
 

@@ -1,0 +1,42 @@
+"""``EpisodeMetrics``: a typed record that reads as a mapping, every field documented with its unit."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import pytest
+
+from omnikick.report.output import dumps_json
+from omnikick.runs.episode import METRIC_KEYS, EpisodeMetrics
+
+UNITS = ("_m", "_deg", "_s", "_mps", "_j")
+
+
+def _example() -> EpisodeMetrics:
+    values: dict[str, object] = {}
+    for f in dataclasses.fields(EpisodeMetrics):
+        values[f.name] = {"bool": True, "str": "none", "float": 1.5}[str(f.type)]
+    values["zmp_error_rms_m"] = math.nan
+    return EpisodeMetrics(**values)  # type: ignore[arg-type]
+
+
+def test_metrics_read_as_a_mapping_in_field_order() -> None:
+    metrics = _example()
+    names = [f.name for f in dataclasses.fields(EpisodeMetrics)]
+    assert list(metrics) == names and len(metrics) == len(names)
+    assert metrics["ball_distance_m"] == metrics.ball_distance_m == 1.5
+    assert dict(metrics)["fell"] is True and metrics.get("missing") is None
+    with pytest.raises(KeyError):
+        metrics["missing"]
+    assert set(METRIC_KEYS) <= set(names)
+    assert json.loads(dumps_json(metrics))["zmp_error_rms_m"] is None  # NaN → null
+
+
+def test_every_field_is_documented_and_floats_name_their_unit() -> None:
+    doc = EpisodeMetrics.__doc__ or ""
+    for f in dataclasses.fields(EpisodeMetrics):
+        assert f"{f.name}:" in doc, f.name
+        if str(f.type) == "float":
+            assert f.name.endswith(UNITS), f.name
