@@ -33,6 +33,7 @@ __all__ = ["COMMANDS", "EXIT_INTERRUPTED", "EXIT_USAGE", "UsageError", "build_pa
 
 EXIT_USAGE = 2  # a user error: bad option, bad file, ball out of reach
 EXIT_INTERRUPTED = 130  # Ctrl-C (128 + SIGINT)
+EXIT_BROKEN_PIPE = 141  # the output's reader closed the pipe (128 + SIGPIPE), as a shell reports it
 
 #: command → (the module whose ``add_parser(subparsers, name)`` builds it, its one-line help).
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -109,3 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("omnikick: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader went away (`omnikick … | head`): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # Python's final flush of stdout must not fail again
+        return EXIT_BROKEN_PIPE

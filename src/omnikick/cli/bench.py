@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import IO, Any
 
-from omnikick.cli.argtypes import positive_int
+from omnikick.cli.argtypes import int_within
 from omnikick.cli.options import add_json
 
 
@@ -22,7 +22,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
     """Add ``bench`` to the subcommands."""
     bench = sub.add_parser(name, help=help_text, description="Benchmarks: engine tick time, episode cost over "
                            "bare physics, and kick episodes per second with all cores busy.")
-    bench.add_argument("--episodes", type=positive_int, default=None, metavar="N",
-                       help="episodes for evals_per_s (default: 2 x cores)")
+    bench.add_argument("--episodes", type=int_within(1, 10_000), default=None, metavar="N",
+                       help="episodes for evals_per_s, 1 to 10000 (default: 2 x cores)")
     add_json(bench)
     bench.set_defaults(handler=run)

@@ -5,8 +5,17 @@ from __future__ import annotations
 import argparse
 from typing import IO, Any
 
-from omnikick.cli.argtypes import finite_float, non_negative_float, positive_float, positive_int
-from omnikick.cli.options import FRAME_HELP, add_json, add_params, add_seed, control_period, load_params
+from omnikick.cli.argtypes import finite_float, float_within, int_within
+from omnikick.cli.options import (
+    FRAME_HELP,
+    MAX_BALL_M,
+    MAX_PERTURB_LEVEL,
+    add_json,
+    add_params,
+    add_seed,
+    control_period,
+    load_params,
+)
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
@@ -48,22 +57,24 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                           "speed, energy). " + FRAME_HELP)
     kick.add_argument("--direction", type=finite_float, required=True, metavar="DEG",
                       help="kick direction [deg]: 0 ahead, +90 left, ±180 backwards")
-    kick.add_argument("--ball", type=finite_float, nargs=2, metavar=("X", "Y"),
-                      help="ball position in the ground frame [m] (default: the planner's spot for the direction)")
+    kick.add_argument("--ball", type=float_within(-MAX_BALL_M, MAX_BALL_M, "m"), nargs=2, metavar=("X", "Y"),
+                      help="ball position in the ground frame [m], each within ±1 (default: the planner's spot for the "
+                      "direction)")
     kick.add_argument("--foot", choices=("left", "right", "auto"), default="auto",
                       help="kick foot (default auto: the planner chooses)")
     add_params(kick)
     add_seed(kick)
-    kick.add_argument("--perturb", type=non_negative_float, default=0.0, metavar="LEVEL",
+    kick.add_argument("--perturb", type=float_within(0.0, MAX_PERTURB_LEVEL), default=0.0, metavar="LEVEL",
                       help="simulator perturbations (sensor noise, latency, model error, ball placement) at LEVEL "
-                           "times their defaults; 0 (default) = none; replays a case of `omnikick stress`")
+                           "times their defaults, 0 to 10; 0 (default) = none; replays a case of `omnikick stress`")
     kick.add_argument("--control-dt", type=control_period, default=0.01, metavar="S",
                       help="control period [s]: 0.01 (default) or 0.012, the NAO V6's LoLA cycle (a multiple of the "
                            "simulator's 2 ms step)")
     add_json(kick)
     kick.add_argument("--plot", metavar="FILE", help="write the kick's plots (.png, .pdf or .svg; needs omnikick[plot])")
     kick.add_argument("--video", metavar="FILE", help="write a video of the kick (.mp4 or .gif; needs omnikick[video])")
-    kick.add_argument("--fps", type=positive_float, default=30.0, help="video frame rate [1/s] (default 30)")
-    kick.add_argument("--video-size", type=positive_int, nargs=2, default=(640, 480), metavar=("W", "H"),
-                      help="video frame size [pixels] (default 640 480)")
+    kick.add_argument("--fps", type=float_within(1.0, 240.0, "1/s"), default=30.0,
+                      help="video frame rate [1/s], 1 to 240 (default 30)")
+    kick.add_argument("--video-size", type=int_within(16, 4096), nargs=2, default=(640, 480), metavar=("W", "H"),
+                      help="video frame size [pixels], 16 to 4096 each (default 640 480)")
     kick.set_defaults(handler=run)

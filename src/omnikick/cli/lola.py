@@ -10,7 +10,7 @@ import argparse
 import sys
 from typing import IO, Any
 
-from omnikick.cli.argtypes import finite_float, positive_float, positive_int
+from omnikick.cli.argtypes import finite_float, int_within, positive_float, positive_int
 from omnikick.cli.options import add_json, add_params, add_seed, add_servo, load_params
 from omnikick.lola.faults import FAULT_NAMES
 from omnikick.lola.protocol import DEFAULT_SOCKET
@@ -132,7 +132,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                                      "Imports no simulator.")
         client.add_argument("--socket", default=DEFAULT_SOCKET, metavar="PATH",
                             help=f"LoLA's socket (default {DEFAULT_SOCKET})")
-        client.add_argument("--retries", type=int, default=50, metavar="N",
+        client.add_argument("--retries", type=int_within(0, 100_000), default=50, metavar="N",
                             help="connection attempts, 0.1 s apart (default 50)")
         if name == "stand":
             client.add_argument("--seconds", type=_seconds, required=True, metavar="S",

@@ -12,8 +12,8 @@ import argparse
 from pathlib import Path
 from typing import IO, Any
 
-from omnikick.cli.argtypes import finite_float, int_at_least
-from omnikick.cli.options import add_json, add_params, add_seed
+from omnikick.cli.argtypes import finite_float, int_within
+from omnikick.cli.options import MAX_WORKERS, add_json, add_params, add_seed
 from omnikick.errors import ParameterError
 
 #: The names of :data:`~omnikick.optimize.spaces.SPACES` and of the command-line objectives of
@@ -50,10 +50,11 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
         "damping and the kick foot's unloading before the lift.")
     optimize.add_argument("--space", type=_space, required=True, metavar="NAME",
                           help=f"parameter space: {', '.join(SPACE_NAMES)}")
-    optimize.add_argument("--trials", type=int_at_least(1), required=True, metavar="N",
-                          help="COMPLETE trials the study holds at the end, the seed trial included")
-    optimize.add_argument("--workers", type=int_at_least(1), default=None, metavar="W",
-                          help="evaluations in parallel: local processes (default: all cores) or Dask tasks")
+    optimize.add_argument("--trials", type=int_within(1, 1_000_000), required=True, metavar="N",
+                          help="COMPLETE trials the study holds at the end, the seed trial included, 1 to 1000000")
+    optimize.add_argument("--workers", type=int_within(1, MAX_WORKERS), default=None, metavar="W",
+                          help="evaluations in parallel: local processes (default: all cores) or Dask tasks, up to "
+                          f"{MAX_WORKERS}")
     optimize.add_argument("--study", metavar="DIR", default=None,
                           help="study folder (default: studies/SPACE-OBJECTIVE)")
     add_seed(optimize, "sampler and simulator seed")
@@ -65,7 +66,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                           "pressure (the ball must move >= 2 m); steady-balance: balance without the two sensor "
                           "reads after the foot meets the ball (the strike's impact); "
                           "pareto: Pareto front of distance against duration and energy (NSGA-II)")
-    optimize.add_argument("--robust", type=int_at_least(1), default=1, metavar="K",
+    optimize.add_argument("--robust", type=int_within(1, 1000), default=1, metavar="K",
                           help="score each candidate by the mean of K episodes (ball moved by up to 1 cm, "
                           "sensor noise and model error in episodes 2..K; default 1)")
     optimize.add_argument("--storage", metavar="URL", default=None,
@@ -75,7 +76,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
     add_params(optimize, "seed parameters: TOML file laid over the package defaults")
     optimize.add_argument("--direction", type=finite_float, default=0.0, metavar="DEG",
                           help="kick direction [deg] (default 0 ahead); the ball is where the planner puts it")
-    optimize.add_argument("--popsize", type=int_at_least(2), default=None, metavar="P",
+    optimize.add_argument("--popsize", type=int_within(2, 10_000), default=None, metavar="P",
                           help="CMA-ES population (NSGA-II generation) size (default: the sampler's)")
     add_json(optimize)
     optimize.set_defaults(handler=run)

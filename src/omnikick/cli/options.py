@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING, NoReturn
 
-from omnikick.cli.argtypes import int_at_least, positive_float, positive_int
+from omnikick.cli.argtypes import int_within, params_file, positive_float
 from omnikick.errors import OmnikickError
 
 if TYPE_CHECKING:
@@ -19,6 +19,13 @@ if TYPE_CHECKING:
 FRAME_HELP = ("Positions are in metres in the robot's ground frame: origin on the floor midway between the "
               "soles, x forward, y left. Angles are in degrees: 0 = straight ahead, +90 = to the robot's "
               "left, ±180 = backwards.")
+#: Bounds of the shared options: seeds are NumPy's 32-bit seed words; more workers than this is a typo.
+MAX_SEED = 2**32 - 1
+MAX_WORKERS = 256
+#: Bounds of the simulated quantities a user types [m], [s].
+MAX_BALL_M = 1.0  # a ball coordinate: the ball is within reach of the robot's feet
+MAX_SIM_SECONDS = 3600.0  # an hour of simulated time
+MAX_PERTURB_LEVEL = 10.0  # ten times the default perturbations
 #: The simulator's integration step [s]; a control period is a whole number of them.
 SIM_STEP_S = 0.002
 
@@ -37,17 +44,19 @@ class Parser(argparse.ArgumentParser):
 def add_params(parser: argparse.ArgumentParser, what: str = "kick parameter TOML file laid over the package "
                "defaults") -> None:
     """``--params FILE``."""
-    parser.add_argument("--params", metavar="FILE", default=None, help=what)
+    parser.add_argument("--params", type=params_file, metavar="FILE", default=None, help=what)
 
 
 def add_seed(parser: argparse.ArgumentParser, what: str = "simulator seed") -> None:
     """``--seed SEED``: an integer >= 0, default 0."""
-    parser.add_argument("--seed", type=int_at_least(0), default=0, metavar="SEED", help=f"{what}, >= 0 (default 0)")
+    parser.add_argument("--seed", type=int_within(0, MAX_SEED), default=0, metavar="SEED",
+                        help=f"{what}, 0 to 2**32 - 1 (default 0)")
 
 
 def add_workers(parser: argparse.ArgumentParser, what: str = "worker processes") -> None:
     """``--workers W``: an integer >= 1, default all cores."""
-    parser.add_argument("--workers", type=positive_int, default=None, metavar="W", help=f"{what} (default: all cores)")
+    parser.add_argument("--workers", type=int_within(1, MAX_WORKERS), default=None, metavar="W",
+                        help=f"{what}, 1 to {MAX_WORKERS} (default: all cores)")
 
 
 def add_servo(parser: argparse.ArgumentParser) -> None:

@@ -6,8 +6,8 @@ import argparse
 from dataclasses import asdict
 from typing import IO, Any
 
-from omnikick.cli.argtypes import finite_float, non_negative_float, positive_float
-from omnikick.cli.options import add_json, add_params, add_seed, add_workers
+from omnikick.cli.argtypes import finite_float, float_within
+from omnikick.cli.options import MAX_PERTURB_LEVEL, add_json, add_params, add_seed, add_workers
 
 #: The single-support phases a push can start in (the values of ``omnikick.kick.phases.Phase``; a test checks).
 PUSH_PHASES: tuple[str, ...] = ("lift", "retract", "kick", "return", "put_down")
@@ -45,17 +45,19 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
         description="Bisect the impulse of a horizontal push on the torso, applied in single support, that a "
         "kick survives, for pushes forward, backward, left and right (ground frame).")
     push.add_argument("--phase", choices=PUSH_PHASES, default="kick", help="kick phase the push starts in (default kick)")
-    push.add_argument("--delay", type=non_negative_float, default=0.0, metavar="S",
-                      help="delay from the start of the phase [s] (default 0)")
-    push.add_argument("--duration", type=positive_float, default=0.05, metavar="S",
-                      help="push duration [s], whole control cycles (default 0.05)")
+    push.add_argument("--delay", type=float_within(0.0, 5.0, "s"), default=0.0, metavar="S",
+                      help="delay from the start of the phase [s], 0 to 5; the push must start before the kick ends "
+                      "(default 0)")
+    push.add_argument("--duration", type=float_within(0.0, 1.0, "s", low_open=True), default=0.05, metavar="S",
+                      help="push duration [s], whole control cycles, up to 1 (default 0.05)")
     push.add_argument("--kick-direction", type=finite_float, default=0.0, metavar="DEG",
                       help="kick direction [deg] (default 0, a forward kick)")
-    push.add_argument("--max-impulse", type=positive_float, default=16.0, metavar="NS", help="search cap [N·s]")
-    push.add_argument("--tolerance", type=positive_float, default=0.05, metavar="NS",
-                      help="width of the final bracket [N·s] (default 0.05)")
-    push.add_argument("--level", type=non_negative_float, default=0.0, metavar="X",
-                      help="other perturbations at X times their defaults (default 0: none)")
+    push.add_argument("--max-impulse", type=float_within(0.0, 100.0, "N·s", low_open=True), default=16.0, metavar="NS",
+                      help="search cap [N·s], up to 100 (default 16)")
+    push.add_argument("--tolerance", type=float_within(0.001, 10.0, "N·s"), default=0.05, metavar="NS",
+                      help="width of the final bracket [N·s], 0.001 to 10 (default 0.05)")
+    push.add_argument("--level", type=float_within(0.0, MAX_PERTURB_LEVEL), default=0.0, metavar="X",
+                      help="other perturbations at X times their defaults, 0 to 10 (default 0: none)")
     add_params(push)
     add_seed(push)
     add_workers(push)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import IO, Any
 
-from omnikick.cli.argtypes import non_negative_float
-from omnikick.cli.options import FRAME_HELP, add_json, add_seed
+from omnikick.cli.argtypes import float_within
+from omnikick.cli.options import FRAME_HELP, MAX_SIM_SECONDS, add_json, add_seed
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
@@ -24,8 +24,8 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
     """Add ``stand`` to the subcommands."""
     stand = sub.add_parser(name, help=help_text,
                            description="Hold the stand pose in the simulator for S seconds. " + FRAME_HELP)
-    stand.add_argument("--seconds", type=non_negative_float, required=True, metavar="S",
-                       help="simulated time to stand [s]")
+    stand.add_argument("--seconds", type=float_within(0.0, MAX_SIM_SECONDS, "s"), required=True, metavar="S",
+                       help="simulated time to stand [s], 0 to 3600")
     add_seed(stand)
     add_json(stand)
     stand.set_defaults(handler=run)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import IO, Any
 
-from omnikick.cli.argtypes import non_negative_float, positive_int
-from omnikick.cli.options import add_json, add_params, add_seed, add_workers
+from omnikick.cli.argtypes import float_within, int_within
+from omnikick.cli.options import MAX_PERTURB_LEVEL, add_json, add_params, add_seed, add_workers
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
@@ -42,10 +42,11 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
         "latency, model error, ball placement) at LEVEL x their defaults; print the fall rate, the "
         "distributions of direction error, distance and ZMP error, and the worst kicks with the command "
         "that replays each one.")
-    stress.add_argument("--kicks", type=positive_int, required=True, metavar="N", help="number of kicks")
+    stress.add_argument("--kicks", type=int_within(1, 1_000_000), required=True, metavar="N",
+                        help="number of kicks, 1 to 1000000")
     add_seed(stress, "run seed")
-    stress.add_argument("--level", type=non_negative_float, default=1.0, metavar="X",
-                        help="perturbation level, a multiple of the defaults (default 1; 0 = none)")
+    stress.add_argument("--level", type=float_within(0.0, MAX_PERTURB_LEVEL), default=1.0, metavar="X",
+                        help="perturbation level, a multiple of the defaults, 0 to 10 (default 1; 0 = none)")
     add_params(stress)
     add_workers(stress)
     add_json(stress, "{seed, level, summary, worst, kicks}")

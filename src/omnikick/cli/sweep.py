@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import IO, Any
 
-from omnikick.cli.argtypes import positive_float
+from omnikick.cli.argtypes import float_within
 from omnikick.cli.options import FRAME_HELP, add_json, add_params, add_seed, add_workers
 
 
@@ -37,7 +37,8 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
     """Add ``sweep`` to the subcommands."""
     sweep = sub.add_parser(name, help=help_text, description="Kick in the directions -180, -180+STEP, ... < 180 "
                            "[deg], one episode each, in parallel worker processes. " + FRAME_HELP)
-    sweep.add_argument("--step", type=positive_float, required=True, metavar="DEG", help="spacing of the directions [deg]")
+    sweep.add_argument("--step", type=float_within(0.1, 360.0, "deg"), required=True, metavar="DEG",
+                       help="spacing of the directions [deg], 0.1 to 360")
     add_params(sweep)
     add_seed(sweep)
     add_workers(sweep)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import IO, Any
 
-from omnikick.cli.argtypes import int_at_least
-from omnikick.cli.options import add_json, add_seed
+from omnikick.cli.argtypes import int_within
+from omnikick.cli.options import add_json, add_seed, add_workers
 
 _DEFAULT_TABLE1_TRIALS = 100
 
@@ -32,11 +32,10 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
         description="Run the studies run1, run2 and run3 from the paper's seed (T = 1.18 s, percent 0.5, via "
         "fractions 0.5) and write a markdown table next to the paper's numbers. Studies are kept in "
         "--study-root and resume.")
-    table.add_argument("--trials", type=int_at_least(1), default=_DEFAULT_TABLE1_TRIALS, metavar="N",
+    table.add_argument("--trials", type=int_within(1, 1_000_000), default=_DEFAULT_TABLE1_TRIALS, metavar="N",
                        help=f"trials per run (default {_DEFAULT_TABLE1_TRIALS})")
     table.add_argument("--out", metavar="FILE", default="table1.md", help="markdown file (default table1.md)")
-    table.add_argument("--workers", type=int_at_least(1), default=None, metavar="W",
-                       help="evaluation processes (default: all cores)")
+    add_workers(table, "evaluation processes")
     table.add_argument("--study-root", metavar="DIR", default=None,
                        help="folder of the three study folders (default: table1-studies beside --out)")
     add_seed(table, "sampler and simulator seed")

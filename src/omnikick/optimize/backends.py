@@ -16,7 +16,7 @@ from concurrent.futures import wait as wait_futures
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 from omnikick._optional import require
 from omnikick.errors import OmnikickError
@@ -26,11 +26,10 @@ from omnikick.optimize.objectives import (
     EvalTask,
     evaluate,
 )
-
-if TYPE_CHECKING:
-    pass
+from omnikick.runs.parallel import worker_init
 
 _MAX_POOL_RESTARTS = 3  # a worker process that dies breaks the pool; rebuild it at most this often
+
 
 @dataclass
 class Timing:
@@ -51,6 +50,7 @@ class Timing:
 
 # -- evaluation backends -------------------------------------------------------------------------
 
+
 class Backend(Protocol):
     capacity: int
     name: str
@@ -60,6 +60,7 @@ class Backend(Protocol):
     def wait(self, handles: Sequence[Any]) -> list[tuple[Any, EvalResult | BaseException]]: ...
 
     def close(self) -> None: ...
+
 
 class InlineBackend:
     """Evaluate in this process, one at a time."""
@@ -89,25 +90,6 @@ class InlineBackend:
     def close(self) -> None:
         self._tasks.clear()
 
-_PARENT_POLL_S = 0.5  # how often a worker process checks that the study process is still alive [s]
-
-def _exit_with_parent(parent: int) -> None:
-    while os.getppid() == parent:
-        time.sleep(_PARENT_POLL_S)
-    os._exit(1)  # the study process died (e.g. SIGKILL): its evaluations are of no use to anyone
-
-def _init_worker() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle, and the worker exits when its parent dies.
-
-    A pool worker holds both ends of the pool's task queue, so it would wait for
-    tasks forever after a killed parent; a daemon thread watches the parent instead.
-    """
-    import signal
-    import threading
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), name="omnikick-parent-watch",
-                     daemon=True).start()
 
 class PoolBackend:
     """Evaluate in ``workers`` local processes (spawned: no state is shared with this process's threads)."""
@@ -121,7 +103,8 @@ class PoolBackend:
 
     def _new_pool(self) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(max_workers=self.capacity, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_init_worker)
+                                   initializer=worker_init,
+                                   initargs=(os.getpid(),))
 
     def submit(self, task: EvalTask) -> Future[EvalResult]:
         return self._pool.submit(evaluate, task)
@@ -144,6 +127,7 @@ class PoolBackend:
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
+
 
 class DaskBackend:
     """Evaluate on an existing Dask distributed cluster (``client.submit`` of the pure evaluation function)."""
@@ -179,6 +163,7 @@ class DaskBackend:
 
     def close(self) -> None:
         self._client.close()
+
 
 def make_backend(config: StudyConfig) -> Backend:
     if config.dask_address:

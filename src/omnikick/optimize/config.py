@@ -5,32 +5,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from omnikick.errors import ParameterError
 from omnikick.kick.parameters import KickParameters
-from omnikick.optimize.objectives import (
-    get_objective,
-)
+from omnikick.optimize.objectives import get_objective
 from omnikick.optimize.spaces import get_space
 
-if TYPE_CHECKING:
-    pass
-
 JOURNAL_FILE = "journal.log"
-
 LOCK_FILE = "study.lock"
-
 BEST_PARAMS_FILE = "best_params.toml"
-
 SUMMARY_FILE = "summary.json"
-
 CONVERGENCE_PLOT = "convergence.png"
-
 STUDY_NAME = "omnikick"
-#: The keys DESIGN §7 fixes for ``omnikick optimize --json``, printed first.
-
+#: The options a study folder is bound to: resuming it with others is refused.
 CONFIG_KEYS = ("space", "objective", "seed", "robust", "direction_deg", "base_params")
+
 
 @dataclass
 class StudyConfig:

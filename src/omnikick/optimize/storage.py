@@ -19,7 +19,9 @@ from omnikick.optimize.config import CONFIG_KEYS, JOURNAL_FILE, LOCK_FILE, STUDY
 if TYPE_CHECKING:
     import optuna
 
+
 _ORPHAN_AGE = timedelta(minutes=10)  # an RDB trial RUNNING this long without a runner is taken as orphaned
+
 
 @contextmanager
 def folder_lock(study_dir: Path) -> Iterator[None]:
@@ -38,6 +40,7 @@ def folder_lock(study_dir: Path) -> Iterator[None]:
         yield
     finally:
         os.close(descriptor)  # releases the lock
+
 
 def repair_journal(path: Path) -> int:
     """Drop a last journal record cut short by a kill (no final newline); returns the bytes removed.
@@ -68,6 +71,7 @@ def repair_journal(path: Path) -> int:
         os.fsync(stream.fileno())
     return size - keep
 
+
 def open_storage(config: StudyConfig) -> Any:
     optuna = require("optuna", "optimize", "omnikick optimize")
     if config.storage:
@@ -82,6 +86,7 @@ def open_storage(config: StudyConfig) -> Any:
     Path(str(journal) + ".lock").unlink(missing_ok=True)  # a writer killed inside append_logs left it
     return optuna.storages.JournalStorage(backend)
 
+
 def study_name(config: StudyConfig) -> str:
     """The Optuna study name: ``omnikick`` in the folder's own journal; ``omnikick-<folder name>`` in an RDB.
 
@@ -89,8 +94,10 @@ def study_name(config: StudyConfig) -> str:
     """
     return STUDY_NAME if config.storage is None else f"{STUDY_NAME}-{config.study_dir.resolve().name}"
 
+
 def runner_id(study_dir: Path) -> str:
     return f"{socket.gethostname()}:{study_dir.resolve()}"
+
 
 def recover_stale_trials(study: optuna.Study, runner: str, local_storage: bool) -> list[int]:
     """Fail the RUNNING trials a dead process left and enqueue their parameters again; returns their numbers.
@@ -117,6 +124,7 @@ def recover_stale_trials(study: optuna.Study, runner: str, local_storage: bool) 
 
 
 # -- the study -----------------------------------------------------------------------------------
+
 
 def check_config(study: optuna.Study, expected: dict[str, Any], study_dir: Path) -> None:
     stored = {key: study.user_attrs[key] for key in CONFIG_KEYS if key in study.user_attrs}

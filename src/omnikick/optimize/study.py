@@ -70,6 +70,7 @@ if TYPE_CHECKING:
 
 _MAX_CONSECUTIVE_ERRORS = 5  # evaluations that raise unexpectedly in a row before the study gives up
 
+
 def _sampler(config: StudyConfig, objective: Objective, space: ParameterSpace, base: KickParameters) -> Any:
     import optuna
 
@@ -86,16 +87,19 @@ def _sampler(config: StudyConfig, objective: Objective, space: ParameterSpace, b
         return optuna.samplers.CmaEsSampler(x0=space.from_parameters(base), seed=config.seed, popsize=config.popsize,
                                             n_startup_trials=1, warn_independent_sampling=False)
 
+
 def _progress_bar(config: StudyConfig, initial: int) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=config.trials, initial=min(initial, config.trials), unit="trial", file=sys.stderr,
                 desc=f"optimize {config.space}", disable=None if config.progress else True, dynamic_ncols=True)
 
+
 def _n_complete(study: optuna.Study) -> int:
     from optuna.trial import TrialState
 
     return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+
 
 def run_study(config: StudyConfig) -> dict[str, Any]:
     """Run (or resume) the study of ``config`` until it holds ``config.trials`` COMPLETE trials; the summary.
@@ -140,6 +144,7 @@ def run_study(config: StudyConfig) -> dict[str, Any]:
     finally:
         optuna.logging.set_verbosity(verbosity)
     return summary
+
 
 def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, objective: Objective,
               base: KickParameters, distributions: dict[str, Any], runner: str, timing: Timing) -> None:
@@ -207,6 +212,7 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
 
 
 # -- summary -------------------------------------------------------------------------------------
+
 
 def measure_study_overhead(null_trials: int = 40, real_trials: int = 8, workers: int = 2,
                            folder: Path | None = None,

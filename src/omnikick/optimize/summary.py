@@ -22,9 +22,11 @@ from omnikick.optimize.spaces import ParameterSpace
 if TYPE_CHECKING:
     import optuna
 
-SUMMARY_KEYS: tuple[str, ...] = ("seed_distance_m", "best_distance_m", "trials_completed", "best_params_file")
 
+#: The summary keys `omnikick optimize` prints first.
+SUMMARY_KEYS: tuple[str, ...] = ("seed_distance_m", "best_distance_m", "trials_completed", "best_params_file")
 _CONVERGED_FRACTION = 0.95  # "evaluations to reach 95 % of the final best"
+
 
 def plain_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     """Metrics as JSON-safe user attributes: non-finite floats become None."""
@@ -36,10 +38,12 @@ def plain_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
             out[key] = value
     return out
 
+
 def trial_metrics(trial: Any) -> dict[str, Any]:
     """The metrics a trial's evaluation stored (empty for a trial not evaluated)."""
     value = trial.user_attrs.get("metrics")
     return value if isinstance(value, dict) else {}
+
 
 def evals_to_fraction(scores: Sequence[float], maximize: bool, fraction: float = _CONVERGED_FRACTION) -> int | None:
     """Evaluations (1-based) until the best-so-far first comes within ``1 - fraction`` of the final best.
@@ -57,6 +61,7 @@ def evals_to_fraction(scores: Sequence[float], maximize: bool, fraction: float =
             return index
     return len(scores)
 
+
 def pareto_front(points: Sequence[Sequence[float]], directions: Sequence[str]) -> list[int]:
     """Indices of the non-dominated ``points`` (each (m,)) for the given "maximize"/"minimize" directions."""
     signs = [-1.0 if d == "maximize" else 1.0 for d in directions]
@@ -69,11 +74,13 @@ def pareto_front(points: Sequence[Sequence[float]], directions: Sequence[str]) -
             front.append(i)
     return front
 
+
 def params_of(trial: Any, space: ParameterSpace, base: KickParameters) -> KickParameters:
     """The parameters a trial evaluated: the seed trial's are the seed parameters exactly."""
     if trial.user_attrs.get("role") == "seed":
         return base
     return space.to_parameters({name: trial.params[name] for name in space.names}, base)
+
 
 def summarize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, objective: Objective,
                base: KickParameters, timing: Timing, wall_s: float, requeued: list[int]) -> dict[str, Any]:
@@ -152,6 +159,7 @@ def summarize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
         except OSError as error:
             raise OmnikickError(f"cannot write {config.study_dir / SUMMARY_FILE}: {error}") from None
     return summary
+
 
 def plot_convergence(path: Path, scores: Sequence[float], maximize: bool, objective: Objective,
                       seed_value: float | None, evals95: int | None) -> str | None:

@@ -13,11 +13,14 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import threading
 from pathlib import Path
 from typing import Any
 
 from omnikick.errors import OmnikickError
 from omnikick.report.output import json_ready
+
+_UMASK_LOCK = threading.Lock()
 
 
 def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> Path:
@@ -34,6 +37,7 @@ def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> Path:
     except OSError as error:
         raise OmnikickError(f"cannot write {file}: {error.strerror or error}") from None
     try:
+        os.fchmod(descriptor, 0o666 & ~_umask())  # mkstemp's 0600 → what open() would give the file
         with os.fdopen(descriptor, "wb") as stream:
             stream.write(data)
             stream.flush()
@@ -46,6 +50,14 @@ def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> Path:
         raise
     _fsync_directory(directory)
     return file
+
+
+def _umask() -> int:
+    """The process's file-creation mask (read by setting it and putting it back, under a lock)."""
+    with _UMASK_LOCK:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return mask
 
 
 def write_text_atomic(path: str | os.PathLike[str], text: str, encoding: str = "utf-8") -> Path:

@@ -1,8 +1,18 @@
-"""Running independent jobs (kick episodes) in worker processes, results as they finish."""
+"""Running independent jobs (kick episodes) in worker processes, results as they finish.
+
+Worker processes never outlive the process that started them, however it dies (Ctrl-C,
+SIGTERM, SIGKILL): a pool worker holds both ends of the pool's task queue and would
+otherwise wait for tasks for good. :func:`worker_init` is every pool's initializer.
+"""
 
 from __future__ import annotations
 
+import ctypes
+import os
 import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
@@ -10,9 +20,33 @@ from typing import Any, TypeVar
 R = TypeVar("R")
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle."""
+#: How often a worker checks that its parent is still alive [s].
+PARENT_POLL_S = 0.5
+_PR_SET_PDEATHSIG = 1  # prctl(2): the signal the kernel sends this process when its parent thread dies
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)  # the parent is gone: nobody will read this worker's results
+
+
+def worker_init(parent: int) -> None:
+    """Pool-worker initializer: ignore Ctrl-C (the parent's to handle) and exit when process ``parent`` dies.
+
+    ``parent`` is the pid the pool's creator passes (``initargs=(os.getpid(),)``), so a parent that
+    died before this worker got here is noticed too. On Linux the kernel also kills the worker
+    at once (``PR_SET_PDEATHSIG``); elsewhere a daemon thread polls every :data:`PARENT_POLL_S`.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # no prctl: the thread below still does it
+    if os.getppid() != parent:
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="omnikick-parent-watch", daemon=True).start()
 
 
 def map_unordered(fn: Callable[..., R], arguments: Sequence[tuple[Any, ...]], workers: int) -> Iterator[tuple[int, R]]:
@@ -24,7 +58,8 @@ def map_unordered(fn: Callable[..., R], arguments: Sequence[tuple[Any, ...]], wo
         for i, args in enumerate(arguments):
             yield i, fn(*args)
         return
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(arguments)), initializer=_ignore_sigint)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(arguments)), initializer=worker_init,
+                               initargs=(os.getpid(),))
     try:
         futures: dict[Future[R], int] = {pool.submit(fn, *args): i for i, args in enumerate(arguments)}
         pending = set(futures)

@@ -60,12 +60,22 @@ def push_survived(impulse_n_s: float, heading_deg: float, phase: str = "kick", d
     """
     from omnikick.kick.planner import KickRequest
     from omnikick.runs.episode import run_kick
-    from omnikick.sim.perturbations import Perturbations, Push, sim_factory
+    from omnikick.sim.perturbations import Perturbations, PerturbedSimulation, Push
 
     push = Push(impulse_n_s, heading_deg, phase, delay_s, duration_s)
     perturbations = Perturbations().scaled(level).with_push(push)
-    result = run_kick(KickRequest(kick_direction_deg), params, seed=seed, sim_factory=sim_factory(perturbations))
-    return not bool(result.metrics["fell"])
+    sims: list[PerturbedSimulation] = []
+
+    def factory(*args: Any, **kwargs: Any) -> PerturbedSimulation:
+        sims.append(PerturbedSimulation(*args, **{**kwargs, "perturbations": perturbations}))
+        return sims[-1]
+
+    result = run_kick(KickRequest(kick_direction_deg), params, seed=seed, sim_factory=factory)
+    fell = bool(result.metrics["fell"])
+    if not fell and sims[-1].push_started_s is None:  # a robot that fell first may never have met its push
+        raise ParameterError(f"the push {delay_s:g} s after the start of the '{phase}' phase never came: the "
+                             "episode ended first; choose a shorter --delay", field="delay_s")
+    return not fell
 
 
 def push_recovery(direction: str, phase: str = "kick", delay_s: float = 0.0, duration_s: float = 0.05,

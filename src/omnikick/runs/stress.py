@@ -36,6 +36,7 @@ import numpy as np
 from omnikick.errors import OmnikickError, OutOfReachError, ParameterError
 from omnikick.runs.episode import kick_sim_factory
 from omnikick.runs.parallel import map_unordered
+from omnikick.runs.records import params_digest, read_record
 
 if TYPE_CHECKING:
 
@@ -228,7 +229,9 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
         params: kick parameters (package defaults if None).
         params_path: the file ``params`` came from, for the replay commands.
         workers: worker processes (default ``os.cpu_count()``).
-        out: JSON file rewritten atomically after every finished kick.
+        out: JSON file rewritten atomically after every finished kick; an existing one made with the same seed,
+            level and parameters is resumed (its kicks are kept and not run again; ``kicks`` may be more than
+            before), one made with other options refused (:mod:`omnikick.runs.records`).
         progress: a tqdm progress bar on stderr (shown only on a terminal).
 
     A KeyboardInterrupt propagates once ``out`` holds every finished kick.
@@ -247,11 +250,17 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
     workers = workers or os.cpu_count() or 1
     if workers < 1:
         raise ParameterError(f"workers must be >= 1, got {workers}", field="workers")
+    options = {"seed": seed, "level": level, "params_digest": params_digest(params)}
     finished: dict[int, Record] = {}
+    if out is not None:  # resume: keep the kicks a previous run with the same options finished
+        record = read_record(out, "stress", options)
+        finished = {int(row["index"]): row for row in (record or {}).get("kicks", [])
+                    if isinstance(row, dict) and isinstance(row.get("index"), int) and 0 <= row["index"] < kicks}
 
     def payload(complete: bool) -> dict[str, Any]:
         rows = [finished[i] for i in sorted(finished)]
-        return {"seed": seed, "level": level, "kicks_requested": kicks, "complete": complete,
+        return {"kind": "stress", "options": options, "seed": seed, "level": level, "kicks_requested": kicks,
+                "complete": complete,
                 "params": params_path, "perturbations": dataclasses.asdict(perturbations),
                 "summary": summarize(rows), "worst": worst_cases(rows, level, params_path), "kicks": rows}
 
@@ -259,10 +268,12 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
         if out is not None:
             write_json_atomic(out, payload(complete))
 
-    save(complete=False)  # an unwritable --out fails now, not after the first kick
-    bar = tqdm(total=kicks, unit="kick", desc="stress", disable=None if progress else True)
+    save(complete=len(finished) == kicks)  # an unwritable --out fails now, not after the first kick
+    bar = tqdm(total=kicks, initial=len(finished), unit="kick", desc="stress", disable=None if progress else True)
+    todo = [i for i in range(kicks) if i not in finished]
     try:
-        for index, record in map_unordered(_stress_one, [(i, seed, level, params) for i in range(kicks)], workers):
+        for k, record in map_unordered(_stress_one, [(i, seed, level, params) for i in todo], workers):
+            index = todo[k]
             finished[index] = record
             save(complete=len(finished) == kicks)
             bar.update(1)

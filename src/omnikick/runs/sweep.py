@@ -20,6 +20,7 @@ from omnikick.errors import OmnikickError, ParameterError
 from omnikick.kick.parameters import KickParameters
 from omnikick.report.atomic import write_json_atomic
 from omnikick.runs.parallel import map_unordered
+from omnikick.runs.records import params_digest, read_record
 
 Metrics = dict[str, Any]
 #: Columns of the per-direction table: (metric key, header, decimals or None for text).
@@ -85,7 +86,9 @@ def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int =
         params: kick parameters (package defaults if None).
         seed: simulator seed, the same for every direction.
         workers: worker processes (default ``os.cpu_count()``); 1 runs in this process.
-        out: JSON file rewritten after every finished kick: ``{"step_deg", "complete", "directions", "summary"}``.
+        out: JSON file rewritten after every finished kick: ``{"kind", "options", "step_deg", "complete",
+            "directions", "summary"}``; an existing one made with the same options is resumed (its kicks are
+            kept and not run again), one made with other options refused (:mod:`omnikick.runs.records`).
         progress: show a tqdm progress bar on stderr (only when stderr is a terminal).
         on_result: called with the finished results (direction order) after each kick.
 
@@ -99,7 +102,13 @@ def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int =
     if workers < 1:
         raise ParameterError(f"workers must be >= 1, got {workers}", field="workers")
     file = Path(out) if out is not None else None
+    options = {"step_deg": step_deg, "seed": seed, "params_digest": params_digest(params)}
     finished: dict[int, Metrics] = {}
+    if file is not None:  # resume: keep the kicks a previous run with the same options finished
+        record = read_record(file, "sweep", options)
+        done = {float(row["direction_deg"]): row for row in (record or {}).get("directions", [])
+                if isinstance(row, dict) and "direction_deg" in row}
+        finished = {i: done[d] for i, d in enumerate(directions) if d in done}
 
     def ordered() -> list[Metrics]:
         return [finished[i] for i in sorted(finished)]
@@ -107,12 +116,15 @@ def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int =
     def save(complete: bool) -> None:
         if file is not None:
             rows = ordered()
-            write_json_atomic(file, {"step_deg": step_deg, "complete": complete, "directions": rows,
-                                     "summary": summarize(rows)})
+            write_json_atomic(file, {"kind": "sweep", "options": options, "step_deg": step_deg,
+                                     "complete": complete, "directions": rows, "summary": summarize(rows)})
 
-    save(complete=False)  # an unwritable --out fails now, not after the first kick
-    results = map_unordered(kick_one, [(d, params, seed) for d in directions], workers)
-    bar = tqdm(total=len(directions), unit="kick", desc="sweep", disable=None if progress else True)
+    save(complete=len(finished) == len(directions))  # an unwritable --out fails now, not after the first kick
+    todo = [i for i in range(len(directions)) if i not in finished]
+    results = ((todo[k], metrics) for k, metrics in
+               map_unordered(kick_one, [(directions[i], params, seed) for i in todo], workers))
+    bar = tqdm(total=len(directions), initial=len(finished), unit="kick", desc="sweep",
+               disable=None if progress else True)
     try:
         for index, metrics in results:
             finished[index] = metrics

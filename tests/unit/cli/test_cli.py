@@ -111,10 +111,23 @@ def test_plot_writes_png_with_the_six_panels_of_fig6(kick_run: dict[str, Any]) -
         (["kick", "--direction", "0", "--foot", "middle"], "middle"),
         (["kick", "--direction", "0", "--plot", "{tmp}/plot.jpg"], ".png"),
         (["stand", "--seconds", "-1"], "-1"),
-        (["sweep", "--step", "0"], "> 0"),
+        (["sweep", "--step", "0"], "outside [0.1, 360] deg"),
+        (["kick", "--direction", "0", "--seed", "-1"], ">= 0"),
+        (["stand", "--seconds", "1", "--seed", "-3"], "-3"),
+        (["sweep", "--step", "30", "--seed", "-1"], "-1"),
+        (["kick", "--direction", "0", "--ball", "1e308", "0"], "outside [-1, 1] m"),
+        (["stand", "--seconds", "1e308"], "outside [0, 3600] s"),
+        (["stand", "--seconds", "1e9"], "outside [0, 3600] s"),
+        (["sweep", "--step", "1e-12"], "outside [0.1, 360] deg"),
+        (["kick", "--direction", "0", "--params", "/dev/zero"], "not a regular file"),
+        (["push", "--tolerance", "1e-300"], "outside [0.001, 10]"),
+        (["push", "--delay", "1e9"], "outside [0, 5] s"),
+        (["stress", "--kicks", "10", "--workers", "0"], ">= 1"),
     ],
     ids=["missing-params", "unknown-key", "nan-direction", "inf-direction", "ball-out-of-reach", "unknown-foot",
-         "plot-format", "negative-seconds", "zero-step"],
+         "plot-format", "negative-seconds", "zero-step", "kick-negative-seed", "stand-negative-seed",
+         "sweep-negative-seed", "huge-ball", "huge-seconds", "stand-1e9", "tiny-step", "params-dev-zero",
+         "tiny-tolerance", "huge-delay", "zero-workers"],
 )
 def test_user_errors_are_one_line_with_exit_code_2(argv: list[str], expected: str, tmp_path: Path) -> None:
     (tmp_path / "unknown_key.toml").write_text("[kick]\nbogus = 1.0\n", encoding="utf-8")
@@ -182,6 +195,43 @@ def test_interrupted_sweep_keeps_finished_kicks(monkeypatch: pytest.MonkeyPatch,
     assert saved["complete"] is False
     assert [row["direction_deg"] for row in saved["directions"]] == [-180.0]
     assert list(tmp_path.iterdir()) == [out_file], "no temporary file is left behind"
+
+
+def test_sweep_resumes_its_out_and_refuses_another_step(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """Rerun with the same --out: the finished directions are kept and not kicked again; another --step is refused."""
+    kicked: list[float] = []
+    budget = [2]  # kicks the fake makes before it plays Ctrl-C
+
+    def fake_kick(direction_deg: float, params: Any, seed: int) -> dict[str, Any]:
+        if budget[0] == 0:
+            raise KeyboardInterrupt
+        budget[0] -= 1
+        kicked.append(direction_deg)
+        return {"direction_deg": direction_deg, "ball_distance_m": 1.0, "direction_error_deg": 2.0, "fell": False}
+
+    monkeypatch.setattr(sweep, "kick_one", fake_kick)
+    out_file = tmp_path / "sweep.json"
+    assert run_cli(["sweep", "--step", "90", "--workers", "1", "--out", str(out_file)])[0] == 130
+    budget[0] = 2
+    code, _, err = run_cli(["sweep", "--step", "90", "--workers", "1", "--out", str(out_file)])
+    assert code == 0, err
+    saved = strict_json(out_file.read_text(encoding="utf-8"))
+    assert kicked == [-180.0, -90.0, 0.0, 90.0] and len(saved["directions"]) == 4
+    before = out_file.read_bytes()
+    code, _, err = run_cli(["sweep", "--step", "45", "--workers", "1", "--out", str(out_file)])
+    assert code == 2 and "step_deg 90.0 (now 45.0)" in err and err.count("\n") == 1
+    assert out_file.read_bytes() == before
+
+
+def test_output_piped_into_head_is_quiet() -> None:
+    """`omnikick … | head -1`: the closed pipe ends the command without a traceback."""
+    import subprocess
+    import sys
+
+    script = ("import sys; from omnikick.cli import main; sys.exit(main(['lola', 'serve', '--help']))")
+    result = subprocess.run(f"{sys.executable} -c \"{script}\" | head -c 10", shell=True, capture_output=True,
+                            text=True, timeout=60)
+    assert result.stdout == "usage: omn" and result.stderr == ""
 
 
 def test_closed_loop_example_runs_and_kicks() -> None:

@@ -111,3 +111,55 @@ def test_atomic_write_keeps_the_old_file_when_the_write_fails(tmp_path: Path,
         write_text_atomic(target, "half")
     assert strict_load(target) == {"kicks": [1, 2], "error": None}
     assert [p.name for p in tmp_path.iterdir()] == ["results.json"]
+
+
+def test_rerun_with_the_same_out_resumes_and_never_wipes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C after 2 kicks, then the same command again: the 2 are kept, only the 3 others run."""
+    monkeypatch.setattr(stress, "_stress_one", fake_kick)
+    out = tmp_path / "stress.json"
+    with pytest.raises(KeyboardInterrupt):
+        stress.run_stress(5, seed=1, workers=1, out=out, progress=False)
+    ran: list[int] = []
+
+    def counting(index: int, *args: object) -> dict:
+        ran.append(index)
+        return {"index": index, "seed": stress.kick_seed(1, index), "fell": False, "direction_error_deg": 1.0,
+                "ball_distance_m": 2.0}
+    monkeypatch.setattr(stress, "_stress_one", counting)
+    result = stress.run_stress(5, seed=1, workers=1, out=out, progress=False)
+    assert ran == [2, 3, 4]
+    saved = strict_load(out)
+    assert saved["complete"] is True and [k["index"] for k in saved["kicks"]] == [0, 1, 2, 3, 4]
+    assert saved["kicks"][1]["fell"] is True  # the first run's kick, kept as it was
+    assert result["kicks"] == saved["kicks"]
+
+
+@pytest.mark.parametrize(("change", "named"), [({"seed": 2}, "seed"), ({"level": 2.0}, "level")])
+def test_an_out_made_with_other_options_is_refused_untouched(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                            change: dict, named: str) -> None:
+    monkeypatch.setattr(stress, "_stress_one", fake_kick)
+    out = tmp_path / "stress.json"
+    with pytest.raises(KeyboardInterrupt):
+        stress.run_stress(5, seed=1, workers=1, out=out, progress=False)
+    before = out.read_bytes()
+    options = {"seed": 1, "level": 1.0, **change}
+    with pytest.raises(OmnikickError, match=named):
+        stress.run_stress(5, workers=1, out=out, progress=False, **options)
+    assert out.read_bytes() == before
+
+
+def test_a_file_that_is_not_a_record_is_refused_untouched(tmp_path: Path) -> None:
+    out = tmp_path / "notes.json"
+    out.write_text("my notes, not a stress record\n", encoding="utf-8")
+    with pytest.raises(OmnikickError, match="not a readable stress record"):
+        stress.run_stress(2, workers=1, out=out, progress=False)
+    assert out.read_text(encoding="utf-8") == "my notes, not a stress record\n"
+
+
+def test_output_files_follow_the_umask(tmp_path: Path) -> None:
+    old = os.umask(0o027)
+    try:
+        write_json_atomic(tmp_path / "a.json", {"x": 1})
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o640
