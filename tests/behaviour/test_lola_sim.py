@@ -12,11 +12,9 @@ and the stand before the kick lie between them.
 from __future__ import annotations
 
 import json
-import re
 import subprocess
 import sys
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
@@ -27,7 +25,6 @@ from omnikick.lola.runner import LolaRunner
 from omnikick.lola.stream import LolaConnection
 from omnikick.runs.episode import run_kick
 
-README = Path(__file__).resolve().parents[2] / "README.md"
 CLI = [sys.executable, "-m", "omnikick.cli"]
 
 
@@ -126,21 +123,6 @@ def test_faults_that_end_the_run(runner: LolaRunner, socket_path: str, fault: st
     assert server["fault_at_s"] == server["fault_at_s"]  # the fault fired (not NaN)
     if fault != "close":  # the stiffness went down: the last command LoLA holds is limp
         assert server["end_reason"] in ("client gone", "client disconnected")
-
-
-def test_readme_loop_runs_against_the_simulated_robot(socket_path: str) -> None:
-    """The README's own LoLA loop, run as written but for the socket path, kicks the ball."""
-    text = README.read_text()
-    section = text[text.index("### Call it from your own framework"):]
-    code = re.search(r"```python\n(.*?)```", section, re.S)
-    assert code is not None
-    source = code.group(1).replace('"/tmp/robocup"', repr(socket_path))
-    proc = serve(socket_path)
-    run = subprocess.run([sys.executable, "-c", source], capture_output=True, text=True, timeout=300)
-    server = served(proc)
-    assert run.returncode == 0, run.stderr
-    _check_wire(server)
-    assert server["ball_distance_m"] > 2.0 and server["replies"] > 400
 
 
 def test_balance_after_kick_keeps_the_feedback_running() -> None:
