@@ -118,23 +118,23 @@ def test_kick_limits_come_from_the_kinematics(engine: KickEngine) -> None:
 @pytest.mark.parametrize("direction", [0.0, 45.0, 90.0, -90.0, 135.0, 180.0])
 def test_planned_foot_never_goes_below_the_floor(engine: KickEngine, direction: float) -> None:
     engine.start(KickRequest(direction))
-    assert engine.timeline is not None and engine._spline is not None
+    assert engine.timeline is not None and engine.motion is not None
     times = np.arange(0.0, engine.timeline.total_s, 0.005)
     heights = [engine.kick_sole_target(t)[1][2] for t in times]
     assert min(heights) >= -1e-12
-    assert engine._spline.min_height_m() >= 0.0
+    assert engine.motion.spline.min_height_m() >= 0.0
 
 
 @pytest.mark.parametrize("direction", [0.0, 90.0, 180.0])
 def test_the_return_continues_the_kick_with_its_acceleration(engine: KickEngine, direction: float) -> None:
     """The foot's path is C² at the end point: the return starts with the acceleration the kick ends with."""
     plan = engine.start(KickRequest(direction))
-    assert engine.timeline is not None and engine._spline is not None
+    assert engine.timeline is not None and engine.motion is not None
     t_end, h = engine.timeline.end_of(Phase.KICK), 1e-4
     p = np.array([engine.kick_sole_target(t_end + i * h)[1] for i in range(-2, 3)])
     before = (p[0] - 2.0 * p[1] + p[2]) / h**2  # acceleration at t_end − h (the kick)
     after = (p[2] - 2.0 * p[3] + p[4]) / h**2  # ... at t_end + h (the return)
-    a_end = engine._spline.acceleration(plan.duration_s)
+    a_end = engine.motion.spline.acceleration(plan.duration_s)
     assert np.linalg.norm(a_end) > 1.0  # the cubic ends decelerating hard: there is something to continue
     np.testing.assert_allclose(before, a_end, rtol=0.02, atol=0.05)
     np.testing.assert_allclose(after, a_end, rtol=0.02, atol=0.05)
@@ -158,10 +158,10 @@ def test_the_return_path_is_the_quintic_of_its_boundary_conditions(engine: KickE
     """
     engine = KickEngine(params=with_overrides(default_parameters(), {"foot.return_blend_s": 5.0}))
     plan = engine.start(KickRequest(0.0))
-    assert engine.timeline is not None and engine._spline is not None
-    assert engine.params.foot.return_blend_s >= engine.timeline.durations_s[4]
-    duration, t0 = engine.timeline.durations_s[4], engine.timeline.start_of(Phase.RETURN)
-    a_end = engine._spline.acceleration(plan.duration_s)
+    assert engine.timeline is not None and engine.motion is not None
+    assert engine.params.foot.return_blend_s >= engine.timeline.duration_of(Phase.RETURN)
+    duration, t0 = engine.timeline.duration_of(Phase.RETURN), engine.timeline.start_of(Phase.RETURN)
+    a_end = engine.motion.spline.acceleration(plan.duration_s)
     for axis in range(3):
         for tau in np.linspace(0.0, duration, 7):
             expected = _quintic(plan.end_m[axis], a_end[axis], plan.lifted_m[axis], duration, tau)
@@ -180,9 +180,9 @@ def test_the_return_fades_the_kicks_deceleration_out_and_then_is_the_rest_to_res
     engine = KickEngine(params=with_overrides(default_parameters(), {"phases.return_s": return_s,
                                                                      "foot.return_blend_s": blend_s}))
     plan = engine.start(KickRequest(0.0))
-    assert engine.timeline is not None and engine._spline is not None
-    duration, t0 = engine.timeline.durations_s[4], engine.timeline.start_of(Phase.RETURN)
-    a_end = engine._spline.acceleration(plan.duration_s)
+    assert engine.timeline is not None and engine.motion is not None
+    duration, t0 = engine.timeline.duration_of(Phase.RETURN), engine.timeline.start_of(Phase.RETURN)
+    a_end = engine.motion.spline.acceleration(plan.duration_s)
     bound = 0.0173 * np.abs(a_end) * blend_s**2
     for tau in np.linspace(0.0, duration, 41):
         got = engine.kick_sole_target(t0 + tau)[1]

@@ -57,7 +57,7 @@ def test_the_sole_rises_with_the_load_it_bears_as_the_reference_moves_over_and_t
     engine, z, phases = _sole_heights({"foot.unload_gain": gain, "foot.unload_max_m": bound_m}, load)
     _, z0, _ = _sole_heights({"foot.unload_gain": 0.0}, load)
     assert engine.timeline is not None
-    shift_s, lift_s = engine.timeline.durations_s[:2]
+    shift_s, lift_s = engine.timeline.duration_of(Phase.SHIFT), engine.timeline.duration_of(Phase.LIFT)
     t = np.arange(len(z)) * engine.dt
     # independent reference: the rise integrates gain × progress of the shift × load, tick by tick, then is bounded
     progress = _smoothstep((t - 0.1 * shift_s) / (0.5 * shift_s))

@@ -43,11 +43,13 @@ from omnikick.balance.observer import ComKalmanFilter
 from omnikick.balance.preview import PreviewController, preview_gains
 from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand, SensorReadings
-from omnikick.kick import recovery
+from omnikick.kick import recovery as push_recovery
 from omnikick.kick.control import COM_MEASURED, COMMANDED, POSTURE_CHANGED, REACHABLE, ZMP_MEASURED, control_tick
 from omnikick.kick.dry_run import dry_run_loop
 from omnikick.kick.parameters import KickParameters, default_parameters
-from omnikick.kick.phases import Phase, PhaseTimeline
+from omnikick.kick.phases import Clock, KickMotion, KickPhase, Phase, PhaseTimeline, PlannedPhase, Shift, smoothstep
+from omnikick.kick.phases.motion import PLANNED, Done
+from omnikick.kick.phases.recover import Recover
 from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest, torso_yaw
 from omnikick.kick.sensor_guard import SensorGuard
 from omnikick.kinematics import tick
@@ -95,27 +97,6 @@ def _finite_reference(zref: np.ndarray) -> bool:
 
 
 
-def _return_path(p0: np.ndarray, a0: np.ndarray, p1: np.ndarray, duration_s: float, blend_s: float,
-                 tau: float) -> np.ndarray:
-    """The return from the end point ``p0`` to the lifted pose ``p1`` (3,) at ``tau`` [s] into it.
-
-    A rest-to-rest quintic smoothstep from ``p0`` to ``p1``, plus a blend that starts with the
-    acceleration ``a0`` the kick ends with and fades out within ``blend_s`` (``foot.return_blend_s``;
-    the whole return, if shorter): ``½ a0 τ² (1 − τ/τ_b)³``, whose value, velocity and acceleration
-    vanish at ``τ_b``. The foot's path is C² at the end point, and the kick's deceleration, which can
-    be tens of m/s², moves the foot by at most ``0.0173 |a0| τ_b²`` off the rest-to-rest quintic.
-    With ``τ_b`` the whole return this is the quintic of the six boundary conditions (rest at
-    ``p0`` with ``a0``, rest at ``p1``); carried over a long return, ``a0`` would throw the foot
-    far behind ``p1``.
-    """
-    s = min(1.0, max(0.0, tau / duration_s))
-    blend_s = min(blend_s, duration_s)
-    out = p0 + _smooth(s) * (p1 - p0)
-    if 0.0 <= tau < blend_s:
-        out = out + (0.5 * tau * tau * (1.0 - tau / blend_s) ** 3) * a0
-    return out
-
-
 @functools.lru_cache(maxsize=16)
 def _servo_filter(omega: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The servo lag's discrete filter (``b``, ``a``) and its unit-step initial state (see ``_servo_lag``)."""
@@ -123,15 +104,9 @@ def _servo_filter(omega: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.n
     return b, a, lfilter_zi(b, a)
 
 
-def _smooth(s: float) -> float:
-    """Quintic smoothstep on [0, 1]: zero velocity and acceleration at both ends."""
-    s = min(1.0, max(0.0, s))
-    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
-
-
 def _shift_progress(t: float, duration_s: float) -> float:
     """How far a weight shift of ``duration_s`` has moved the ZMP reference at ``t`` [0..1]."""
-    return _smooth((t - 0.1 * duration_s) / (0.5 * duration_s))
+    return smoothstep((t - 0.1 * duration_s) / (0.5 * duration_s))
 
 
 class KickEngine:
@@ -196,8 +171,9 @@ class KickEngine:
                                         b.kalman_jerk_noise_mps3, initial_com_xy=self.stand_com_g[:2])
         self.plan: KickPlan | None = None
         self.timeline: PhaseTimeline | None = None
-        self._spline: ViaPointTrajectory | None = None
-        self._end_acc = np.zeros(3)  # the kick foot's acceleration at the end point [m/s²]
+        self.motion: KickMotion | None = None  # the plan's phases' kick-foot motion
+        self._phase: KickPhase | None = None  # the phase running
+        self._planned: dict[Phase, KickPhase] = {}  # one of each planned phase, for kick_sole_target
         self._zref = np.zeros((0, 2))
         self._zdesired = np.zeros((0, 2))
         self._psi = np.zeros(1)
@@ -217,14 +193,11 @@ class KickEngine:
         self._ankles = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
                         for side in ("left", "right")}
         self._hip_pitch = {side: JOINT_INDEX[f"{side[0].upper()}HipPitch"] for side in ("left", "right")}
-        self.recovery: recovery.RecoveryStep | None = None  # the step that gave the kick up, if any
-        self._seek_m, self._seek_done = 0.0, False  # how far the stepping foot went below the model's floor
         self._unload_m = 0.0  # how far the kick sole's target rose to free the kick foot (_unloaded) [m]
         self._landing: np.ndarray | None = None  # where the kick foot landed less its planned spot (_landed) [m]
-        self._push_watch = recovery.PushWatch(self.dt, math.sqrt(g / b.com_height_m))
+        self._push_watch = push_recovery.PushWatch(self.dt, math.sqrt(g / b.com_height_m))
         self.last: Telemetry | None = None
         self.balance_after_kick = False
-        self._balancing = False
 
     # -- planning --------------------------------------------------------------
     def natural_ball(self, direction_deg: float, foot: str = "auto") -> np.ndarray:
@@ -253,9 +226,11 @@ class KickEngine:
         p = self.params
         self.plan = plan
         self.timeline = PhaseTimeline.from_parameters(p, plan.duration_s)
-        self._spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s,
-                                                         p.kick.percent, p.via_fractions)
-        self._end_acc = self._spline.acceleration(plan.duration_s)  # where the return starts from
+        spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s,
+                                                   p.kick.percent, p.via_fractions)
+        self.motion = motion = KickMotion(plan, self.timeline, spline, p.foot.return_blend_s)
+        self._planned = {kind: cls(motion) for kind, cls in PLANNED.items()}
+        self._phase = Shift(motion)
         n = int(math.ceil(self.timeline.total_s / self.dt)) + 1
         n_prev = self.gains.n_preview
         times = np.arange(n + n_prev) * self.dt
@@ -281,8 +256,7 @@ class KickEngine:
         self._set_command(self.stand_q.copy())
         self._out = self._cmd.copy()
         self._ankle = (0.0, 0.0)
-        self.recovery = None
-        self._seek_m, self._seek_done = 0.0, False
+        self._phase = Shift(motion)
         self._unload_m = 0.0
         self._landing = None
         self._push_watch.reset()
@@ -466,43 +440,32 @@ class KickEngine:
             raise ParameterError("no kick timeline: call start() first")
         home = self.stand_com_g[:2]
         support = plan.zmp_support_m
-        shift, back = tl.durations_s[0], tl.durations_s[6]
+        shift, back = tl.duration_of(Phase.SHIFT), tl.duration_of(Phase.SHIFT_BACK)
         t_back = tl.start_of(Phase.SHIFT_BACK)
         s = np.array([_shift_progress(t, shift) if t < t_back else 1.0 - _shift_progress(t - t_back, back)
                       for t in times.tolist()])
         return np.asarray(home + s[:, None] * (support - home))
 
     # -- targets ------------------------------------------------------------------
+    @property
+    def recovery(self) -> push_recovery.RecoveryStep | None:
+        """The push-recovery step that gave the kick up (:class:`omnikick.kick.phases.recover.Recover`), if any."""
+        return None if self._phase is None else self._phase.recovery
+
+    @property
+    def phase(self) -> KickPhase | None:
+        """The phase running (None before :meth:`start`)."""
+        return self._phase
+
     def kick_sole_target(self, t: float) -> tuple[Phase, np.ndarray, float]:
         """Phase, kick-sole position (3,) in G and its yaw [rad] at kick time ``t``."""
-        if self.plan is None or self.timeline is None or self._spline is None:
+        if self.motion is None or self._phase is None:
             return Phase.IDLE, np.zeros(3), 0.0
-        plan = self.plan
-        if self.recovery is not None:
-            r = self.recovery
-            s = _smooth((round(t / self.dt) - r.tick0) / r.land_ticks)
-            sole = r.start + s * (r.land - r.start)
-            sole[2] -= self._seek_m
-            return Phase.RECOVER, sole, (1.0 - s) * r.start_yaw
-        phase, tau = self.timeline.at(t)
-        d = self.timeline.durations_s
-        yaw = plan.foot_yaw_rad
-        if phase is Phase.LIFT:
-            s = _smooth(tau / d[1])
-            return phase, plan.kick_start_m + s * (plan.lifted_m - plan.kick_start_m), 0.0
-        if phase is Phase.RETRACT:
-            s = _smooth(tau / d[2])
-            return phase, plan.lifted_m + s * (plan.retraction_m - plan.lifted_m), s * yaw
-        if phase is Phase.KICK:
-            return phase, self._spline.position(tau), yaw
-        if phase is Phase.RETURN:
-            s = _smooth(tau / d[4])
-            return phase, _return_path(plan.end_m, self._end_acc, plan.lifted_m, d[4],
-                                       self.params.foot.return_blend_s, tau), (1.0 - s) * yaw
-        if phase is Phase.PUT_DOWN:
-            s = _smooth(tau / d[5])
-            return phase, plan.lifted_m + s * (plan.kick_start_m - plan.lifted_m), 0.0
-        return phase, plan.kick_start_m.copy(), 0.0
+        if self._phase.recovery is not None:  # the kick was given up: the step's target
+            return (Phase.RECOVER, *self._phase.target(t))
+        kind, _ = self.motion.timeline.at(t)
+        phase = self._planned.get(kind) or Done(self.motion)
+        return (kind, *phase.target(t))
 
     # -- the tick -------------------------------------------------------------------
     def step(self, sensors: SensorReadings) -> JointCommand:
@@ -511,12 +474,11 @@ class KickEngine:
         Implausible readings (outside the sensors' ranges, not finite, wrong shapes) are
         dropped first (:mod:`omnikick.kick.sensor_guard`); the engine then runs on the model.
         """
-        if self.plan is None or self.timeline is None:
+        if self.plan is None or self._phase is None:
             return JointCommand(self._cmd.copy(), np.ones_like(self._cmd), Phase.IDLE.value, done=False)
-        over = self._tick * self.dt >= self.timeline.total_s if self.recovery is None \
-            else self._tick >= self.recovery.end_tick
-        balancing = self._balancing = over and self.balance_after_kick and self.recovery is None
-        if over and not balancing:  # the kick is over: hold the last pose
+        clock = Clock(self._tick, self._tick * self.dt, self.balance_after_kick)
+        phase = self._phase = self._phase.advanced(clock)
+        if phase.holds:  # the kick is over: hold the last pose
             self._tick += 1
             out = self._cmd.copy()
             tick.limit(out, self._out, self._max_step, self._lower, self._upper, _HYP_L, _HYP_R)
@@ -525,28 +487,25 @@ class KickEngine:
         plan = self.plan
         sensors = self._guard(sensors)
         k = min(self._tick, len(self._zref) - 1)
-        t = self._tick * self.dt
-        if balancing:  # the kick's stand phase carried on: both feet where they stand, the feedback running
-            phase, kick_sole, kick_yaw = Phase.STAND, plan.kick_start_m.copy(), 0.0
-        elif self.recovery is None and self._tick < len(self._targets):  # the dry run's, for this very t
-            phase, kick_sole, kick_yaw = self._targets[self._tick]
+        t = clock.t_s
+        phase.sense(clock, sensors)  # the recovery step's floor seek
+        if isinstance(phase, PlannedPhase) and self._tick < len(self._targets):  # the dry run's, for this very t
+            _, kick_sole, kick_yaw = self._targets[self._tick]
         else:
-            phase, kick_sole, kick_yaw = self.kick_sole_target(t)
-        if self.recovery is None and phase in recovery.STEP_PHASES:
+            kick_sole, kick_yaw = phase.target(t)
+        if phase.kind in push_recovery.STEP_PHASES:
             direction = self._push_direction(plan, sensors, kick_sole)
             if direction is not None:
-                self._start_recovery(plan, k, direction, kick_sole, kick_yaw)
-                phase, kick_sole, kick_yaw = self.kick_sole_target(t)
-        elif self.recovery is not None:
-            self._seek_floor(sensors, plan)
-            phase, kick_sole, kick_yaw = self.kick_sole_target(t)
-        if self.recovery is None:
-            kick_sole = self._landed(plan, phase, t, self._unloaded(plan, phase, t, kick_sole, sensors), sensors)
+                phase = self._start_recovery(plan, k, direction, kick_sole, kick_yaw)
+                kick_sole, kick_yaw = phase.target(t)
+        if phase.recovery is None:
+            kick_sole = self._landed(plan, phase.kind, t, self._unloaded(plan, phase.kind, t, kick_sole, sensors),
+                                     sensors)
         zref = self._zref[k]
         zdesired = self._zdesired[k]
 
         psi = float(self._psi[min(k, len(self._psi) - 1)])
-        if self._fused and self._tick_fused(k, t, phase, kick_sole, kick_yaw, sensors):
+        if self._fused and self._tick_fused(k, t, phase.kind, kick_sole, kick_yaw, sensors):
             assert self.last is not None
             return self._send(phase, self.last.zmp_measured, zdesired, sensors, plan.support_side, psi)
 
@@ -576,7 +535,7 @@ class KickEngine:
             self._set_command(q)
         com_cmd = tick.com_in_ground(self._torso, psi, self._com_cmd_in_torso)
         self._tick += 1
-        self.last = Telemetry(t, phase, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
+        self.last = Telemetry(t, phase.kind, zdesired.copy(), zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(),
                               self.observer.com_xy.copy(), com_cmd, kick_sole, reachable)
         return self._send(phase, zmp_meas, zdesired, sensors, plan.support_side, psi)
 
@@ -600,11 +559,11 @@ class KickEngine:
         if phase is Phase.SHIFT and f.unload_gain > 0.0:
             load = float(np.sum(sensors.fsr_left_n if plan.kick_side == "left" else sensors.fsr_right_n))
             if math.isfinite(load):
-                rise = self.dt * f.unload_gain * _shift_progress(t, tl.durations_s[0]) * load
+                rise = self.dt * f.unload_gain * _shift_progress(t, tl.duration_of(Phase.SHIFT)) * load
                 self._unload_m = min(f.unload_max_m, self._unload_m + rise)
             lift = self._unload_m
         elif phase is Phase.LIFT:
-            lift = self._unload_m * (1.0 - _smooth((t - tl.start_of(Phase.LIFT)) / tl.durations_s[1]))
+            lift = self._unload_m * (1.0 - smoothstep((t - tl.start_of(Phase.LIFT)) / tl.duration_of(Phase.LIFT)))
         else:
             return kick_sole
         out = kick_sole.copy()
@@ -626,8 +585,8 @@ class KickEngine:
             return kick_sole
         if self._landing is None:
             self._landing = self._measured_landing(plan, sensors)
-        blend = min(LANDING_BLEND_S, tl.durations_s[6])
-        s = _smooth((t - tl.start_of(Phase.SHIFT_BACK)) / blend) if phase is Phase.SHIFT_BACK and blend > 0.0 else 1.0
+        blend = min(LANDING_BLEND_S, tl.duration_of(Phase.SHIFT_BACK))
+        s = smoothstep((t - tl.start_of(Phase.SHIFT_BACK)) / blend) if phase is Phase.SHIFT_BACK and blend > 0.0 else 1.0
         out = kick_sole.copy()
         out[:2] += s * self._landing
         return out
@@ -644,14 +603,12 @@ class KickEngine:
         size = float(np.linalg.norm(offset))
         return offset if size <= MAX_LANDING_OFFSET_M else offset * (MAX_LANDING_OFFSET_M / size)
 
-    def _send(self, phase: Phase, zmp_meas: np.ndarray | None, zmp_desired: np.ndarray, sensors: SensorReadings,
+    def _send(self, phase: KickPhase, zmp_meas: np.ndarray | None, zmp_desired: np.ndarray, sensors: SensorReadings,
               support: Side, psi: float) -> JointCommand:
         """Step 6 of the tick: the ankle ZMP control, the gyro damping, and the command sent."""
-        self._ankle_zmp_control(phase, zmp_meas, zmp_desired)
+        self._ankle_zmp_control(phase.kind, zmp_meas, zmp_desired)
         self._out = self._damped(self._cmd, sensors, support, psi)
-        if self._balancing:  # done, and still balancing (balance_after_kick)
-            return JointCommand(self._out.copy(), np.ones_like(self._cmd), Phase.DONE.value, done=True)
-        return JointCommand(self._out.copy(), np.ones_like(self._cmd), phase.value, done=phase is Phase.DONE)
+        return JointCommand(self._out.copy(), np.ones_like(self._cmd), phase.reported.value, done=phase.done)
 
     def _damped(self, q: np.ndarray, sensors: SensorReadings, support: Side, psi: float) -> np.ndarray:
         """The command sent: ``q`` with the gyro damping offsets on the support ankle.
@@ -687,41 +644,41 @@ class KickEngine:
 
     # -- stepping out of a push (omnikick.kick.recovery) ---------------------------------
     def _push_direction(self, plan: KickPlan, sensors: SensorReadings,
-                        kick_sole: np.ndarray) -> recovery.StepDirection | None:
-        """Where a push sends the robot beyond the support foot's reach (:func:`recovery.push_direction`), or None."""
+                        kick_sole: np.ndarray) -> push_recovery.StepDirection | None:
+        """Where a push sends the robot beyond the support foot's reach (:func:`push_recovery.push_direction`), or None."""
         if self.params.recovery.step != "on":
             return None
         error = self._push_watch.capture_point_error(self.observer.kernel_state()[3][0], self.preview.kernel_state()[4][0])
         if error is None:
             return None
         towards_kick = 1.0 if plan.kick_side == "left" else -1.0
-        behind = float(kick_sole[0]) <= float(plan.kick_start_m[0]) - recovery.BEHIND_M
-        if not recovery.beyond_capture(error, towards_kick, behind, self.params.recovery):
+        behind = float(kick_sole[0]) <= float(plan.kick_start_m[0]) - push_recovery.BEHIND_M
+        if not push_recovery.beyond_capture(error, towards_kick, behind, self.params.recovery):
             return None  # the usual tick: no need for the sole's tilt
-        return recovery.push_direction(error, self._support_tilt(sensors, plan.support_side), towards_kick, behind,
+        return push_recovery.push_direction(error, self._support_tilt(sensors, plan.support_side), towards_kick, behind,
                                        self.params.recovery)
 
     def _support_tilt(self, sensors: SensorReadings, support: Side) -> tuple[float, float] | None:
-        """:func:`recovery.sole_tilt` of the support sole from the encoders and the inertial unit; None if unusable."""
+        """:func:`push_recovery.sole_tilt` of the support sole from the encoders and the inertial unit; None if unusable."""
         q, tilt = self._measure_inputs(sensors)
         if q is None or not (np.all(np.isfinite(q)) and np.all(np.isfinite(tilt))):
             return None
         tick.legs_fk(q, self._leg_idx, self._leg_offsets, self._leg_k, self._leg_k2, self._pos, self._rot)
-        return recovery.sole_tilt(self._rot[_SIDE_CODE[support], 5], float(tilt[0]), float(tilt[1]))
+        return push_recovery.sole_tilt(self._rot[_SIDE_CODE[support], 5], float(tilt[0]), float(tilt[1]))
 
-    def _start_recovery(self, plan: KickPlan, k: int, direction: recovery.StepDirection, sole: np.ndarray,
-                        yaw: float) -> None:
-        """Give the kick up: the kick foot steps from ``sole`` to :func:`recovery.landing_spot`, then both feet hold.
+    def _start_recovery(self, plan: KickPlan, k: int, direction: push_recovery.StepDirection, sole: np.ndarray,
+                        yaw: float) -> Recover:
+        """Give the kick up: the kick foot steps from ``sole`` to :func:`push_recovery.landing_spot`, then both feet hold.
 
         The ZMP reference holds while the foot steps, then moves to the middle of the two
-        soles in :data:`recovery.SHIFT_S` and stays there; the plan's whole-body correction ends.
+        soles in :data:`push_recovery.SHIFT_S` and stays there; the plan's whole-body correction ends.
         """
         dt = self.dt
         towards_kick = 1.0 if plan.kick_side == "left" else -1.0
         start = np.asarray(sole, dtype=float).copy()
-        land = recovery.landing_spot(plan.kick_start_m, direction, towards_kick, self.params.recovery)
-        land_ticks = recovery.landing_ticks(start, land, dt)
-        end_tick = self._tick + land_ticks + int(round((recovery.SHIFT_S + recovery.HOLD_S) / dt))
+        land = push_recovery.landing_spot(plan.kick_start_m, direction, towards_kick, self.params.recovery)
+        land_ticks = push_recovery.landing_ticks(start, land, dt)
+        end_tick = self._tick + land_ticks + int(round((push_recovery.SHIFT_S + push_recovery.HOLD_S) / dt))
         n_total = max(len(self._zref), end_tick + self.gains.n_preview + 2)
         if n_total > len(self._zref):
             pad = n_total - len(self._zref)
@@ -731,29 +688,15 @@ class KickEngine:
             self._psi = np.concatenate([self._psi, np.repeat(self._psi[-1:], n_total - len(self._psi))])
         now = self._zref[k].copy()
         middle = 0.5 * (self.stand.sole_xyz[plan.support_side][:2] + land[:2])
-        s = np.array([_smooth(((j - k) * dt - land_ticks * dt) / recovery.SHIFT_S) for j in range(k, n_total)])
+        s = np.array([smoothstep(((j - k) * dt - land_ticks * dt) / push_recovery.SHIFT_S) for j in range(k, n_total)])
         self._zref[k:] = self._zdesired[k:] = now + s[:, None] * (middle - now)
         self._psi[k:] = self._psi[min(k, len(self._psi) - 1)]
         self._const = self._constant_runs(self._zref)
         self._zref_finite = _finite_reference(self._zref)
-        self.recovery = recovery.RecoveryStep(direction, self._tick, start, float(yaw), land, land_ticks, end_tick)
-
-    def _seek_floor(self, sensors: SensorReadings, plan: KickPlan) -> None:
-        """Once the stepping foot should be down, lower it further until its FSRs feel the floor.
-
-        A pushed robot is tilted, so the model's floor may lie above the real one; the foot
-        goes on down at :data:`recovery.SEEK_MPS` (at most :data:`recovery.SEEK_DEPTH_M`) while
-        its FSRs read less than :data:`recovery.CONTACT_N` in all, and stays where it met the floor.
-        """
-        r = self.recovery
-        if r is None or self._tick < r.tick0 + r.land_ticks or self._seek_done:
-            return
-        forces = np.asarray(sensors.fsr_left_n if plan.kick_side == "left" else sensors.fsr_right_n, dtype=float)
-        load = float(np.nansum(forces)) if forces.shape == (4,) else 0.0
-        if load >= recovery.CONTACT_N:
-            self._seek_done = True
-            return
-        self._seek_m = min(self._seek_m + recovery.SEEK_MPS * self.dt, recovery.SEEK_DEPTH_M)
+        assert self.motion is not None
+        step = push_recovery.RecoveryStep(direction, self._tick, start, float(yaw), land, land_ticks, end_tick)
+        self._phase = Recover(self.motion, step, dt)
+        return self._phase
 
     def _ankle_zmp_control(self, phase: Phase, zmp_meas: np.ndarray | None, zmp_desired: np.ndarray) -> None:
         """Update the support ankle's pitch and roll offsets [rad] that steer the measured ZMP to the desired one.

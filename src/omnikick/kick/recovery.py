@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from omnikick.kick.phases import Phase
+from omnikick.kick.phases.base import Phase
 
 if TYPE_CHECKING:
     from omnikick.kick.parameters import RecoveryParams
