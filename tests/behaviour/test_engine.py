@@ -15,6 +15,7 @@ from omnikick.interface import SensorReadings
 from omnikick.kick import KickEngine, KickRequest, Phase, default_parameters
 from omnikick.kick.parameters import load_parameters, with_overrides
 from omnikick.kick.planner import BALL_RADIUS_M
+from omnikick.kick.stages.placement import PlacementInputs
 from omnikick.kinematics.transforms import rot_z
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
@@ -236,10 +237,12 @@ def test_torso_yaw_lets_both_legs_share_hip_yaw_pitch(engine: KickEngine) -> Non
     t = engine.timeline.start_of(Phase.KICK) + engine.params.kick.via_time_s  # type: ignore[union-attr]
     _, sole, yaw = engine.kick_sole_target(t)
     com = plan.zmp_support_m  # the CoM over the support foot, as in single support
-    _, torso, _ = engine._whole_body(plan, com, sole, yaw, engine.stand_q, engine.stand.com_in_torso, yaw / 2)
-    psi = engine._torso_yaw_for(plan, torso, sole, yaw, yaw / 2)
+    _, torso, _ = engine.placement.step(PlacementInputs(com, sole, yaw, engine.stand_q, engine.stand.com_in_torso,
+                                                        yaw / 2))
+    psi = engine.placement.torso_yaw(torso, sole, yaw, yaw / 2)
     assert 0.3 * yaw < psi < 0.7 * yaw  # about half the foot's yaw
-    q, torso2, reachable = engine._whole_body(plan, com, sole, yaw, engine.stand_q, engine.stand.com_in_torso, psi)
+    q, torso2, reachable = engine.placement.step(PlacementInputs(com, sole, yaw, engine.stand_q,
+                                                                 engine.stand.com_in_torso, psi))
     assert np.linalg.norm(torso2 - torso) < 3e-3  # the torso barely moves with its yaw
     from omnikick.kinematics import leg_angles
 
@@ -403,7 +406,7 @@ def test_com_placement_exact_beats_the_two_link_approximation() -> None:
         worst = 0.0
         for dx, dy in [(0.0, 0.0), (0.01, 0.0), (-0.01, 0.005), (0.0, -0.01)]:
             target = plan.zmp_support_m + np.array([dx, dy])
-            q, torso, _ = eng._whole_body(plan, target, sole, yaw, eng.stand_q, eng.stand.com_in_torso, 0.0)
+            q, torso, _ = eng.placement.step(PlacementInputs(target, sole, yaw, eng.stand_q, eng.stand.com_in_torso, 0.0))
             worst = max(worst, float(np.linalg.norm(torso[:2] + eng.kin.com_in_torso(q)[:2] - target)))
         errors[method] = worst
     assert errors["exact"] < 1e-3

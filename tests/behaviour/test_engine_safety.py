@@ -318,23 +318,14 @@ def test_capture_point_feedback_moves_the_com_target_back_from_a_push() -> None:
     e.start(KickRequest(0.0))
     planned = e.preview.state
     e.observer.reset(planned[0])
-    assert np.allclose(e._dcm_feedback(planned, sensors_usable=True), 0.0)
+    assert np.allclose(e.capture_point.step(planned, e.observer.state, sensors_usable=True), 0.0)
     pushed = planned.copy()
     pushed[1] += np.array([0.2, -0.1])  # the estimate runs ahead and to the right of the plan
-    e.observer._x[...] = pushed  # type: ignore[attr-defined]
+    e.observer.set_state(pushed)
     omega = math.sqrt(e.robot.gravity_mps2 / params.balance.com_height_m)
-    offset = e._dcm_feedback(planned, sensors_usable=True)
+    offset = e.capture_point.step(planned, e.observer.state, sensors_usable=True)
     np.testing.assert_allclose(offset, [-0.5 * 0.2 / omega, 0.25 * 0.1 / omega])
-    assert np.allclose(e._dcm_feedback(planned, sensors_usable=False), 0.0)
-
-
-class _StepwiseEngine(KickEngine):
-    """The engine with its fused tick (omnikick.kick.control) switched off: every tick step by step."""
-
-    def start(self, request: KickRequest):  # type: ignore[no-untyped-def]
-        plan = super().start(request)
-        self._fused = False
-        return plan
+    assert np.allclose(e.capture_point.step(planned, e.observer.state, sensors_usable=False), 0.0)
 
 
 @pytest.mark.parametrize("overrides", [{}, {"balance.zmp_feedback_x_fraction": 0.5, "balance.com_feedback_x_fraction": 0.3,
@@ -351,7 +342,7 @@ def test_fused_tick_gives_the_same_commands_as_the_step_by_step_code(overrides: 
         return reading
 
     fused = run_kick_open(KickEngine(None, params), 30.0, [], feed=noisy)
-    stepwise = run_kick_open(_StepwiseEngine(None, params), 30.0, [], feed=noisy)
+    stepwise = run_kick_open(KickEngine(None, params, fused=False), 30.0, [], feed=noisy)  # stage by stage
     assert len(fused) == len(stepwise)
     for a, b in zip(fused, stepwise, strict=True):
         np.testing.assert_array_equal(a.positions_rad, b.positions_rad)

@@ -57,11 +57,11 @@ def held() -> dict[str, object]:
 
 def test_the_measured_landing_matches_the_simulators_foot_places(held: dict[str, object]) -> None:
     engine, plan = held["engine"], held["plan"]
-    assert isinstance(engine, KickEngine) and engine._landing is not None
+    assert isinstance(engine, KickEngine) and engine.landing.offset_m is not None
     planned_gap = plan.kick_start_m - plan.support_sole_m  # type: ignore[attr-defined]
     true_offset = np.asarray(held["landed_true"])[:2] - planned_gap[:2]
     assert np.linalg.norm(true_offset) > 0.003  # the foot does land off the plan (6 mm in, measured)
-    np.testing.assert_allclose(engine._landing, true_offset, atol=0.0005)
+    np.testing.assert_allclose(engine.landing.offset_m, true_offset, atol=0.0005)
 
 
 def test_the_final_command_puts_the_kick_foot_where_it_landed(held: dict[str, object]) -> None:

@@ -145,7 +145,8 @@ def _measured_zmp(contact_n: float, kick_reading_n: float) -> np.ndarray:
     plan = engine.start(KickRequest(0.0))
     support, kick = np.full(4, 12.0), np.full(4, kick_reading_n)
     left, right = (kick, support) if plan.kick_side == "left" else (support, kick)
-    _, zmp = engine._measure(SensorReadings(0.0, engine.stand_q.copy(), left, right), plan.support_side)
+    _, zmp = engine.measurement.step(SensorReadings(0.0, engine.stand_q.copy(), left, right),
+                                     engine.posture.upper_moment)
     assert zmp is not None
     return zmp
 

@@ -130,6 +130,19 @@ class ComKalmanFilter:
         self._x[0] = com
         self._p = self._p0.copy()
 
+    def set_state(self, x: npt.ArrayLike) -> None:
+        """Replace the estimate ``[c, ċ, c̈]`` per axis, shape (3, 2) (the covariance stays)."""
+        state = np.asarray(x, dtype=float)
+        if state.shape != (3, 2) or not np.all(np.isfinite(state)):
+            raise ParameterError(f"state must be a finite (3, 2) array, got shape {state.shape}", field="x")
+        self._x[...] = state
+
+    def step(self, jerk_xy: npt.ArrayLike, com_xy: npt.ArrayLike | None, zmp_xy: npt.ArrayLike | None) -> FloatArray:
+        """One tick: :meth:`predict` with the jerk the controller applied, then :meth:`update`; the new ``state``."""
+        self.predict(jerk_xy)
+        self.update(com_xy, zmp_xy)
+        return self.state
+
     def predict(self, jerk_xy: npt.ArrayLike) -> None:
         """Time update ``x ← A x + b u``, ``P ← A P Aᵀ + Q_proc``; ``jerk_xy`` [m/s³] has shape (2,)."""
         u = np.asarray(jerk_xy, dtype=float)

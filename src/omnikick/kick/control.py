@@ -1,25 +1,35 @@
 """Steps 2–5 of the engine's tick, from the measurement on, fused into one compiled kernel.
 
-:meth:`omnikick.kick.engine.KickEngine.step` calls, per tick, the measurement, the observer's predict and
+:meth:`omnikick.kick.engine.KickEngine.step` runs, per tick, the measurement, the observer's predict and
 update, the preview controller's advance, the balance feedback, the CoM placement with
-both legs' IK, the joint and speed limits and the command's CoM. Each is a small kernel
-or a few scalar operations; :func:`control_tick` runs them all in one call with the same
-arithmetic in the same order (the same kernels where there are), so the results are the
-same bit for bit and only the per-call overhead goes.
+both legs' IK, the joint and speed limits and the command's CoM, each a stage of
+:mod:`omnikick.kick.stages`. Each is a small kernel or a few scalar operations;
+:func:`control_tick` runs them all in one call with the same arithmetic in the same order
+(the same kernels where there are), so only the per-call overhead goes. The stages are its
+readable version and its test oracle (``tests/behaviour/test_engine_safety.py``).
 
-The engine takes this path in the usual case (exact CoM method, a finite reference and
-jerk); anything else goes step by step.
+The engine takes this path (:class:`FusedTick`) in the usual case (exact CoM method, no
+capture-point feedback, a finite reference and jerk); anything else goes stage by stage.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from omnikick._jit import jit
-from omnikick.balance.observer import predict_state, scalar_update
-from omnikick.balance.preview import advance_state
+from omnikick.balance.observer import ComKalmanFilter, predict_state, scalar_update
+from omnikick.balance.preview import PreviewController, advance_state
+from omnikick.interface import SensorReadings
+from omnikick.kick.model import HYP_LEFT, HYP_RIGHT, LegModel
+from omnikick.kick.parameters import BalanceParams
+from omnikick.kick.planner import KickPlan, StandGeometry
+from omnikick.kick.references import ZmpReferences
+from omnikick.kick.stages.feedback import MAX_OFFSET_M, ComZmpFeedback
+from omnikick.kick.stages.measurement import SIDE_CODE, Measurement
+from omnikick.kick.stages.placement import ComPlacement, Posture
 from omnikick.kinematics import tick
 from omnikick.kinematics.kernels import np_clip
 
@@ -122,3 +132,103 @@ def control_tick(q_meas: np.ndarray, measurable: bool, tilt: np.ndarray, forces:
     for a in range(3):
         com_cmd[a] = g[a]
     return status | COMMANDED
+
+
+class FusedResult(NamedTuple):
+    """What a fused tick computed for the telemetry: G [m]."""
+
+    zmp_measured: np.ndarray | None  # (2,)
+    zmp_model: np.ndarray  # (2,)
+    com_target: np.ndarray  # (2,)
+    com_commanded: np.ndarray  # (3,)
+    com_measured: np.ndarray | None  # (2,)
+    planned_com: np.ndarray  # (2,): the preview's CoM before this tick's advance
+    torso: np.ndarray  # (3,)
+    reachable: bool
+
+
+class BalanceStages(NamedTuple):
+    """The stages :class:`FusedTick` runs in one call, whose state it updates in place."""
+
+    measurement: Measurement
+    observer: ComKalmanFilter
+    preview: PreviewController
+    feedback: ComZmpFeedback
+    placement: ComPlacement
+
+
+class FusedTick:
+    """Steps 2–5 of the tick in one call of :func:`control_tick`, on the stages' own state.
+
+    Args:
+        stages: the stages it stands in for.
+        model: the legs' tables.
+        stand: the stand pose in G.
+        balance: the ``balance`` parameters of the plan.
+        dt: control period [s].
+
+    """
+
+    def __init__(self, stages: BalanceStages, model: LegModel, stand: StandGeometry, balance: BalanceParams,
+                 dt: float) -> None:
+        self.stages = stages
+        self.model = model
+        self.stand = stand
+        self.balance = balance
+        self.dt = dt
+        self.constants: tuple[object, ...] = ()
+
+    def configure(self, plan: KickPlan) -> None:
+        """Gather the arguments of :func:`control_tick` that stay fixed during ``plan``."""
+        st, m, b = self.stages, self.model, self.balance
+        obs_a, obs_b, obs_q, _, _, h_com, r_com, h_zmp, r_zmp = st.observer.kernel_state()
+        pre_a, pre_b, pre_k, pre_c = st.preview.kernel_state()[:4]
+        fb = st.feedback
+        self.constants = (SIDE_CODE[plan.support_side], m.fsr, obs_a, obs_b, obs_q, h_com, r_com, h_zmp, r_zmp,
+                          pre_a, pre_b, pre_k, pre_c, b.zmp_feedback_gain, fb.com_gain, fb.zmp_gain,
+                          b.com_feedback_x_fraction, b.zmp_feedback_x_fraction, b.feedback_leak_s, self.dt,
+                          MAX_OFFSET_M, self.stand.sole_xyz[plan.support_side], float(self.stand.torso_xyz[2]),
+                          st.placement.com_iterations, SIDE_CODE[plan.kick_side], m.upper_joints, m.joints, m.hips,
+                          m.l1, m.l2, m.min_reach_m, m.max_reach_m, m.leg_lower, m.leg_upper, m.foot_height_m,
+                          m.offsets, m.k, m.k2, m.mass, m.com, m.total_mass_kg, m.max_step, m.lower, m.upper,
+                          HYP_LEFT, HYP_RIGHT, m.pos, m.rot)
+
+    def step(self, k: int, refs: ZmpReferences, target: tuple[np.ndarray, float], sensors: SensorReadings,
+             posture: Posture) -> FusedResult | None:
+        """One tick at reference row ``k`` for the kick-sole ``target`` (position (3,), yaw); updates ``posture``.
+
+        None (nothing done) where the stages would do something else than the kernel: a jerk
+        that is not finite (the observer raises) or an empty reference slice (the preview raises).
+        """
+        st = self.stages
+        pre_x, pre_u = st.preview.kernel_state()[4:]
+        if not (math.isfinite(pre_u[0]) and math.isfinite(pre_u[1])):
+            return None
+        feedforward = refs.feedforward(st.preview, k)
+        if feedforward is None:
+            return None
+        obs_x, obs_p = st.observer.kernel_state()[3:5]
+        psi = refs.yaw_at(k)
+        kick_sole, kick_yaw = target
+        delta, com_target, q = np.empty(2), np.empty(2), np.empty_like(posture.q)
+        torso, com_in_torso, com_cmd, zmp_model = np.empty(3), np.empty(3), np.empty(3), np.empty(2)
+        q_meas, tilt = st.measurement.readings(sensors)
+        measured = np.empty(4)
+        planned_com = st.preview.com_xy
+        status = control_tick(
+            posture.q if q_meas is None else q_meas, q_meas is not None, tilt, st.measurement.forces, measured,
+            obs_x, obs_p, pre_x, pre_u, feedforward,
+            st.feedback.offset, refs.desired[k], psi, float(kick_yaw), np.asarray(kick_sole, dtype=float), posture.q,
+            posture.com_in_torso, posture.upper_moment, delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model,
+            *self.constants)
+        st.feedback.offset = delta
+        if status & COMMANDED:
+            posture.q = q
+            posture.com_in_torso = com_in_torso  # the arms held their posture: the upper moment stays
+        else:
+            if status & POSTURE_CHANGED:
+                posture.set(q)
+            com_cmd = tick.com_in_ground(torso, psi, posture.com_in_torso)
+        return FusedResult(measured[2:].copy() if status & ZMP_MEASURED else None, zmp_model, com_target, com_cmd,
+                           measured[:2] if status & COM_MEASURED else None, planned_com, torso,
+                           bool(status & REACHABLE))

@@ -1,30 +1,188 @@
-"""The planning dry run's tick loop as one compiled kernel (see :meth:`KickEngine._dry_run`).
+"""The planning dry run: the plan executed open loop on the model, tick by tick (DESIGN §3.2, §3.3).
 
-:meth:`omnikick.kick.engine.KickEngine._dry_run` executes the plan open loop on the
-model, tick by tick: preview controller, torso yaw (secant on the legs' HipYawPitch
-mismatch), CoM placement, leg IK, limits and the link CoMs in G. :func:`dry_run_loop`
-runs that loop with the same kernels and the same arithmetic, so its results are the
-same bit for bit; the inputs that do not depend on the loop's state (kick-foot targets,
+Per tick: the preview controller on the reference, the torso yaw that lets both legs share
+one HipYawPitch angle (:meth:`omnikick.kick.stages.placement.ComPlacement.torso_yaw`), CoM
+placement and IK, the limits, and the link CoMs in G. From the links' motion the dry run
+predicts the whole-body ZMP's deviation from the cart-table ZMP, which the plan's reference
+is corrected by (``balance.multibody_compensation``), and the torso yaw of every tick.
+
+:func:`dry_run_loop` runs the tick loop as one compiled kernel with the same kernels and the
+same arithmetic as :meth:`DryRun.stepwise`, which stays as its readable version (and runs where the
+kernel does not apply: the two-link CoM method, a reference that is not finite, arms or head
+that leave their posture). The inputs that do not depend on the loop's state (kick-foot targets,
 the preview's feedforward terms) are computed before, by the same Python code.
-
-It covers the exact CoM method with the arms and head holding their posture (their
-moment is then one constant); the engine runs its step-by-step loop otherwise.
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
+from scipy.signal import bilinear, lfilter, lfilter_zi, medfilt
 
 from omnikick._jit import jit
-from omnikick.balance.preview import advance_state
+from omnikick.balance.preview import PreviewController, PreviewGains, advance_state
+from omnikick.kick.model import HYP_LEFT, HYP_RIGHT, LegModel
+from omnikick.kick.parameters import BalanceParams
+from omnikick.kick.phases import Phase
+from omnikick.kick.planner import KickPlan, StandGeometry, torso_yaw
+from omnikick.kick.references import finite_reference
+from omnikick.kick.stages.feedback import MAX_OFFSET_M
+from omnikick.kick.stages.limits import JointLimits
+from omnikick.kick.stages.measurement import SIDE_CODE
+from omnikick.kick.stages.placement import ComPlacement, PlacementInputs
 from omnikick.kinematics import tick
+from omnikick.kinematics.forward import Kinematics
+
+Targets = list[tuple[Phase, np.ndarray, float]]  # per tick: phase, kick-sole position (3,) in G [m], its yaw [rad]
+
+
+@functools.lru_cache(maxsize=16)
+def _servo_filter(omega: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The servo lag's discrete filter (``b``, ``a``) and its unit-step initial state (see :meth:`DryRun.servo_lag`)."""
+    b, a = bilinear([omega * omega], [1.0, 2.0 * omega, omega * omega], fs=1.0 / dt)
+    return b, a, lfilter_zi(b, a)
+
+
+class DryRun:
+    """The dry run of a plan on the model.
+
+    Args:
+        kin: forward kinematics of the controller's model.
+        model: the legs' tables.
+        placement: the CoM placement stage, configured for the plan.
+        limits: the joint limits.
+        gains: the preview's gains.
+        balance: the ``balance`` parameters (CoM height, servo bandwidth).
+        stand: the stand pose in G and its joints ``stand_q`` (26,).
+
+    """
+
+    def __init__(self, kin: Kinematics, model: LegModel, placement: ComPlacement, limits: JointLimits,
+                 gains: PreviewGains, balance: BalanceParams, stand: tuple[StandGeometry, np.ndarray]) -> None:
+        self.kin = kin
+        self.model = model
+        self.placement = placement
+        self.limits = limits
+        self.gains = gains
+        self.balance = balance
+        self.stand, self.stand_q = stand
+
+    def run(self, plan: KickPlan, zref: np.ndarray, targets: Targets, dt: float,
+            gravity_mps2: float) -> tuple[np.ndarray, np.ndarray]:
+        """Whole-body ZMP deviation (n, 2) [m] and torso yaw (n,) [rad] of the n = ``len(targets)`` ticks.
+
+        The deviation is the whole-body ZMP minus the cart-table ZMP; the whole-body ZMP of the
+        link CoMs is ``p = Σ m_i (x_i (z̈_i + g) − z_i ẍ_i) / Σ m_i (z̈_i + g)`` (rotational
+        inertia neglected), accelerations by central differences.
+        """
+        g, n = gravity_mps2, len(targets)
+        # point masses: each leg link, and the torso with head and arms as one rigid body
+        leg_links = np.concatenate([self.kin.leg_indices("left"), self.kin.leg_indices("right")]) + 1
+        m_legs = self.kin.mass[leg_links]
+        m_upper = self.kin.total_mass_kg - float(m_legs.sum())
+        links = np.zeros((n, len(leg_links) + 1, 3))
+        psi = np.zeros(n)
+        if not self.compiled(plan, zref, targets, m_upper, (links, psi)):
+            self.stepwise(zref, targets, m_upper, (links, psi))
+        links = self.servo_lag(links, dt)
+        acc = np.zeros_like(links)
+        acc[1:-1] = (links[2:] - 2.0 * links[1:-1] + links[:-2]) / (dt * dt)
+        m = np.append(m_legs, m_upper)
+        weight = m[None, :] * (acc[:, :, 2] + g)  # (n, links)
+        p = np.einsum("nl,nld->nd", weight, links[:, :, :2]) - np.einsum(
+            "nl,nl,nld->nd", m[None, :] * np.ones_like(weight), links[:, :, 2], acc[:, :, :2])
+        p /= weight.sum(axis=1)[:, None]
+        com = np.einsum("l,nld->nd", m, links) / m.sum()
+        com_acc = np.einsum("l,nld->nd", m, acc) / m.sum()
+        cart = com[:, :2] - (self.balance.com_height_m / g) * com_acc[:, :2]
+        deviation = p - cart
+        deviation[0] = deviation[-1] = 0.0
+        # Single-tick spikes (an IK branch or a clamp switching) are no motion the servos
+        # could follow: a running median removes them, a Hann window smooths over ~50 ms,
+        # and the correction is bounded so that a bad prediction cannot throw the CoM.
+        despiked = medfilt(deviation, kernel_size=(7, 1))
+        kernel = np.hanning(7)
+        kernel /= kernel.sum()
+        smooth = np.column_stack([np.convolve(despiked[:, i], kernel, mode="same") for i in range(2)])
+        return np.clip(smooth, -MAX_OFFSET_M, MAX_OFFSET_M), psi
+
+    def servo_lag(self, links: np.ndarray, dt: float) -> np.ndarray:
+        """Link positions (n, links, 3) as the servos would follow them: a critically damped lag.
+
+        Position servos follow their commands through a second-order response of natural
+        frequency ω = ``balance.servo_bandwidth_radps`` (0 = no lag): ``ẍ = ω² (u − x) − 2 ω ẋ``,
+        discretized with the bilinear transform and run forwards in time from rest at the
+        first sample. The whole-body ZMP of the followed motion is smoother and later than
+        that of the commands, which jump wherever a speed limit starts or stops clamping.
+        """
+        omega = self.balance.servo_bandwidth_radps
+        if omega <= 0.0 or len(links) < 3:
+            return links
+        b, a, zi0 = _servo_filter(float(omega), float(dt))
+        flat = links.reshape(len(links), -1)
+        zi = zi0[:, None] * flat[0][None, :]
+        out, _ = lfilter(b, a, flat, axis=0, zi=zi)
+        return np.asarray(out).reshape(links.shape)
+
+    def compiled(self, plan: KickPlan, zref: np.ndarray, targets: Targets, upper_mass: float,
+                 out: tuple[np.ndarray, np.ndarray]) -> bool:
+        """The tick loop in one kernel (:func:`dry_run_loop`) into ``out`` (links, psi); False if it cannot.
+
+        It covers a finite reference with the exact CoM method while the arms and head hold
+        their posture; otherwise :meth:`stepwise` runs (the same arithmetic).
+        """
+        if not finite_reference(zref) or not self.placement.exact:
+            return False
+        links, psi = out
+        n = len(targets)
+        m = self.model
+        preview = PreviewController(self.gains, (self.stand.torso_xyz + self.stand.com_in_torso)[:2])
+        n_prev = self.gains.n_preview
+        advances = np.array([k + 1 < len(zref) for k in range(n)])
+        feedforward = np.zeros((n, 2))
+        for k in np.flatnonzero(advances):
+            feedforward[k] = preview.feedforward(zref[k + 1: k + 1 + n_prev])
+        soles = np.array([np.asarray(target[1], dtype=float) for target in targets]).reshape(n, 3)
+        yaws = np.array([float(target[2]) for target in targets])
+        q = self.stand_q.copy()
+        x = preview.state
+        gains = self.gains
+        return bool(dry_run_loop(feedforward, advances, gains.A, gains.b, gains.K, x, soles, yaws,
+                                 self.stand.sole_xyz[plan.support_side], float(self.stand.torso_xyz[2]),
+                                 self.placement.com_iterations, SIDE_CODE[plan.kick_side], q,
+                                 np.asarray(self.stand.com_in_torso, dtype=float), self.stand.torso_xyz.copy(),
+                                 m.upper_joints, self.kin.upper_body_moment(q), upper_mass, m.joints, m.hips,
+                                 m.l1, m.l2, m.min_reach_m, m.max_reach_m, m.leg_lower, m.leg_upper,
+                                 m.foot_height_m, m.offsets, m.k, m.k2, m.mass, m.com, m.total_mass_kg,
+                                 m.max_step, m.lower, m.upper, HYP_LEFT, HYP_RIGHT, psi, links))
+
+    def stepwise(self, zref: np.ndarray, targets: Targets, upper_mass: float,
+                 out: tuple[np.ndarray, np.ndarray]) -> None:
+        """The tick loop in Python, one kernel call per step, into ``out`` (links, psi)."""
+        links, psi = out
+        m = self.model
+        preview = PreviewController(self.gains, (self.stand.torso_xyz + self.stand.com_in_torso)[:2])
+        # checked once here rather than every slice (a non-finite reference raises in preview.step)
+        advance = preview.advance_checked if finite_reference(zref) else preview.step
+        q, c_t = self.stand_q.copy(), self.stand.com_in_torso
+        torso = self.stand.torso_xyz.copy()
+        for k, (_, sole, yaw) in enumerate(targets):
+            if k + 1 < len(zref):
+                advance(zref[k + 1: k + 1 + self.gains.n_preview])
+            psi[k] = self.placement.torso_yaw(torso, sole, yaw, psi[k - 1] if k else torso_yaw(yaw))
+            q_new, torso, _ = self.placement.step(PlacementInputs(preview.com_xy, sole, yaw, q, c_t, psi[k]))
+            q = self.limits.limited(q_new, q)
+            c_t = np.empty(3)  # FK of q: the link CoMs in G and the CoM in the torso frame, one kernel call
+            tick.dry_run_links(q, torso, float(psi[k]), m.joints, m.offsets, m.k, m.k2, m.mass, m.com,
+                               m.total_mass_kg, self.kin.upper_body_moment(q), upper_mass, m.pos, m.rot, links[k], c_t)
 
 
 @jit
 def _torso_yaw(kick_yaw: float, guess: float, kick_sole: np.ndarray, sup_sole: np.ndarray, torso: np.ndarray,
                kick: int, hip: np.ndarray, l1: float, l2: float, min_reach: float, max_reach: float,
                lower: np.ndarray, upper: np.ndarray, foot_height: float) -> float:
-    """:meth:`omnikick.kick.engine.KickEngine._torso_yaw_for`, the same secant iterations."""
+    """:meth:`omnikick.kick.stages.placement.ComPlacement.torso_yaw`, the same secant iterations."""
     if abs(kick_yaw) < 1e-9:
         return 0.0
     half = 0.5 * kick_yaw  # omnikick.kick.planner.torso_yaw

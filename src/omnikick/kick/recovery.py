@@ -30,8 +30,9 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import numpy as np
 
@@ -39,6 +40,7 @@ from omnikick.kick.phases.base import Phase
 
 if TYPE_CHECKING:
     from omnikick.kick.parameters import RecoveryParams
+    from omnikick.kick.planner import KickPlan
 
 #: The phases in which a push may give the kick up. Not ``return``: the kick foot swings
 #: back from the end point, turned and fast, and a step from there threw the robot in
@@ -185,3 +187,52 @@ def landing_ticks(start_m: np.ndarray, land_m: np.ndarray, dt: float) -> int:
     way = float(np.linalg.norm(np.asarray(land_m) - np.asarray(start_m)))
     seconds = min(max(way / STEP_SPEED_MPS, LAND_S[0]), LAND_S[1])
     return max(1, int(round(seconds / dt)))
+
+
+class PushInputs(NamedTuple):
+    """One tick's view of a possible push, G [m]."""
+
+    observer_com: np.ndarray  # (2,): the observer's CoM
+    planned_com: np.ndarray  # (2,): the preview's
+    kick_sole: np.ndarray  # (3,): the kick sole's target
+    plan: KickPlan
+    sole_tilt: Callable[[], tuple[float, float] | None]  # :func:`sole_tilt` of the support sole, asked only if needed
+
+
+class PushDetector:
+    """The stage that gives the kick up: where a push sends the robot beyond the support foot's reach.
+
+    Args:
+        dt: control period [s].
+        omega: ``√(g / z_c)`` [1/s].
+        params: the ``recovery`` section.
+
+    """
+
+    def __init__(self, dt: float, omega: float, params: RecoveryParams) -> None:
+        self.params = params
+        self.watch = PushWatch(dt, omega)
+
+    def step(self, inputs: PushInputs) -> StepDirection | None:
+        """:func:`push_direction` of this tick, or None."""
+        if self.params.step != "on":
+            return None
+        error = self.watch.capture_point_error(inputs.observer_com, inputs.planned_com)
+        if error is None:
+            return None
+        plan = inputs.plan
+        towards_kick = 1.0 if plan.kick_side == "left" else -1.0
+        behind = float(inputs.kick_sole[0]) <= float(plan.kick_start_m[0]) - BEHIND_M
+        if not beyond_capture(error, towards_kick, behind, self.params):
+            return None  # the usual tick: no need for the sole's tilt
+        return push_direction(error, inputs.sole_tilt(), towards_kick, behind, self.params)
+
+    def plan_step(self, plan: KickPlan, tick: int, direction: StepDirection, target: tuple[np.ndarray, float],
+                  dt: float) -> RecoveryStep:
+        """The step from the kick-sole ``target`` (position (3,), yaw) at ``tick`` to :func:`landing_spot`."""
+        towards_kick = 1.0 if plan.kick_side == "left" else -1.0
+        start = np.asarray(target[0], dtype=float).copy()
+        land = landing_spot(plan.kick_start_m, direction, towards_kick, self.params)
+        land_ticks = landing_ticks(start, land, dt)
+        end_tick = tick + land_ticks + int(round((SHIFT_S + HOLD_S) / dt))
+        return RecoveryStep(direction, tick, start, float(target[1]), land, land_ticks, end_tick)

@@ -135,27 +135,28 @@ class KickPhase(abc.ABC):
     """One phase of the kick: where the kick sole goes, when the phase ends, what comes next.
 
     ``kind`` names the phase in telemetry; a command reports ``reported`` (``done`` once the
-    kick counts as finished). ``holds``: the engine holds the last pose open loop instead of
+    kick counts as finished), class attributes set when a phase class is defined. ``holds``: the engine holds the last pose open loop instead of
     balancing. ``recovery``: the push-recovery step that gave the kick up, if this phase is it
     or comes after it.
     """
 
     kind: ClassVar[Phase]
+    reported: ClassVar[Phase]  # the phase a command names: ``kind`` unless a phase says otherwise
+    command_phase: ClassVar[str]  # ``reported.value``
+    done: ClassVar[bool]  # whether the kick counts as finished: ``reported`` is ``DONE``
     holds: ClassVar[bool] = False
     recovery: RecoveryStep | None = None
 
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        if "kind" in cls.__dict__ and "reported" not in cls.__dict__:
+            cls.reported = cls.kind
+        if hasattr(cls, "reported"):
+            cls.command_phase = cls.reported.value
+            cls.done = cls.reported is Phase.DONE
+
     def __init__(self, motion: KickMotion) -> None:
         self.motion = motion
-
-    @property
-    def reported(self) -> Phase:
-        """The phase a command names."""
-        return self.kind
-
-    @property
-    def done(self) -> bool:
-        """Whether the kick counts as finished."""
-        return self.reported is Phase.DONE
 
     @abc.abstractmethod
     def target(self, t_s: float) -> tuple[np.ndarray, float]:

@@ -174,10 +174,7 @@ class PostKickStand(KickPhase):
     """
 
     kind = Phase.STAND
-
-    @property
-    def reported(self) -> Phase:
-        return Phase.DONE
+    reported = Phase.DONE
 
     def target(self, t_s: float) -> tuple[np.ndarray, float]:
         return self.motion.plan.kick_start_m.copy(), 0.0

@@ -1,0 +1,95 @@
+"""The support ankle's offsets in the command sent: ZMP control and gyro damping."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from omnikick.kick.parameters import BalanceParams
+from omnikick.kick.stages.limits import JointLimits
+from omnikick.kinematics.kernels import np_clip
+from omnikick.robot.nao import JOINT_INDEX, Side
+
+MAX_ANKLE_OFFSET_RAD = 0.08  # bound of the ZMP control's offsets [rad]
+ANKLES = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
+          for side in ("left", "right")}
+HIP_PITCH = {side: JOINT_INDEX[f"{side[0].upper()}HipPitch"] for side in ("left", "right")}
+
+
+class AnkleZmpControl:
+    """The support ankle's pitch and roll offsets [rad] that steer the measured ZMP to the desired one.
+
+    In single support the ZMP of the support foot is set by its ankle torque, and a
+    position servo's torque by its command: an offset Δq of the ankle pitch moves the
+    ZMP by about k Δq / (m g) (k the servo stiffness), some 2.6 cm per degree on the NAO.
+    A ZMP ahead of the desired one (too much pressure on the toes) turns the ankle
+    pitch command back, one outside of it turns the roll command in:
+    ``Δq̇ = ∓ balance.ankle_zmp_gain · (p − p_des) − Δq / balance.ankle_leak_s``, bounded by
+    :data:`MAX_ANKLE_OFFSET_RAD`. Outside single support, or without an FSR ZMP, the
+    offsets only leak away.
+    """
+
+    def __init__(self, balance: BalanceParams, dt: float) -> None:
+        self.balance = balance
+        self.dt = dt
+        self.offsets = (0.0, 0.0)  # pitch, roll [rad]: the state
+
+    def reset(self) -> None:
+        self.offsets = (0.0, 0.0)
+
+    def step(self, single_support: bool, zmp_measured: np.ndarray | None,
+             zmp_desired: np.ndarray) -> tuple[float, float]:
+        """The offsets after this tick."""
+        gain = self.balance.ankle_zmp_gain
+        a_pitch, a_roll = self.offsets
+        if gain <= 0.0 and a_pitch == 0.0 and a_roll == 0.0:
+            return self.offsets
+        leak = self.balance.ankle_leak_s
+        r_pitch, r_roll = -a_pitch / leak, -a_roll / leak
+        if gain > 0.0 and single_support and zmp_measured is not None:
+            r_pitch -= gain * (float(zmp_measured[0]) - float(zmp_desired[0]))
+            r_roll += gain * (float(zmp_measured[1]) - float(zmp_desired[1]))
+        self.offsets = (np_clip(a_pitch + self.dt * r_pitch, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD),
+                        np_clip(a_roll + self.dt * r_roll, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD))
+        return self.offsets
+
+
+class GyroDamping:
+    """The command sent: the joint targets with the ankle offsets and the gyro damping on the support leg.
+
+    The gyrometer's torso rates, turned into G by the torso yaw ψ, offset the
+    support ankle's pitch and roll commands (``balance.gyro_damping_pitch_s``,
+    ``..._roll_s``): a body rocking forwards (positive pitch rate) gets a larger ankle
+    pitch command, whose servo torque tilts the shank back, and likewise for roll. A
+    position servo of stiffness k so gains a damping k · gain [N m s/rad]. The
+    result stays within the joint limits and the speed limits from the last command
+    sent. Without a usable gyrometer (NaN from the sensor guard) there is no offset.
+
+    The support hip's pitch command gets ``balance.gyro_damping_hip_pitch_s`` times the
+    torso's pitch rate about its own y axis (the hip pitch axis when the leg's
+    HipYawPitch is small), against the torso's ringing on that servo. No state.
+    """
+
+    def __init__(self, balance: BalanceParams, limits: JointLimits) -> None:
+        self.balance = balance
+        self.limits = limits
+
+    def step(self, q: np.ndarray, ankle_offsets: tuple[float, float], gyro_radps: np.ndarray, support: Side,
+             psi: float, last_sent: np.ndarray) -> np.ndarray:
+        """The command (26,) [rad] for joint targets ``q``, the torso yaw ``psi`` [rad] and the command ``last_sent``."""
+        b = self.balance
+        out = q.copy()
+        pitch, roll = ANKLES[support]
+        d_pitch, d_roll = ankle_offsets
+        if b.gyro_damping_pitch_s > 0.0 or b.gyro_damping_roll_s > 0.0 or b.gyro_damping_hip_pitch_s != 0.0:
+            gx, gy = float(gyro_radps[0]), float(gyro_radps[1])  # the sensor guard made it (3,), NaN if unusable
+            if math.isfinite(gx) and math.isfinite(gy):
+                c, s_ = math.cos(psi), math.sin(psi)
+                d_pitch += b.gyro_damping_pitch_s * (s_ * gx + c * gy)  # torso rates about G's y and x
+                d_roll += b.gyro_damping_roll_s * (c * gx - s_ * gy)
+                out[HIP_PITCH[support]] += b.gyro_damping_hip_pitch_s * gy
+        out[pitch] += d_pitch
+        out[roll] += d_roll
+        self.limits.step(out, last_sent)
+        return out

@@ -1,0 +1,37 @@
+"""What the engine tells about a tick besides the joint targets: its telemetry, in the command it returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from omnikick.interface import JointCommand
+from omnikick.kick.phases import Phase
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """What the engine computed at one tick, for metrics and plots (ground frame G, m)."""
+
+    time_s: float
+    phase: Phase
+    zmp_ref: np.ndarray  # desired ZMP (2,); the preview may track a compensated reference
+    zmp_measured: np.ndarray | None  # FSR ZMP (2,), None when no foot force
+    zmp_model: np.ndarray  # preview model ZMP C x (2,)
+    com_target: np.ndarray  # (2,)
+    com_estimate: np.ndarray  # observer (2,)
+    com_commanded: np.ndarray  # CoM of the commanded joints (3,), model
+    kick_sole_target: np.ndarray  # (3,)
+    ik_reachable: bool
+
+
+@dataclass
+class KickCommand(JointCommand):
+    """A :class:`~omnikick.interface.JointCommand` with the tick's :class:`Telemetry`.
+
+    ``telemetry`` is None where the engine only held a pose: before a kick, or after it
+    without ``balance_after_kick``.
+    """
+
+    telemetry: Telemetry | None = None
