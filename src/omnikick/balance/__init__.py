@@ -1,6 +1,6 @@
 """Balance: ZMP estimation, the CoM Kalman observer and the ZMP preview controller (DESIGN §3.1, §3.2)."""
 
-from omnikick.balance.observer import ComKalmanFilter
+from omnikick.balance.observer import ComKalmanFilter, ObserverNoise
 from omnikick.balance.preview import (
     DEFAULT_PREVIEW_STEPS,
     PreviewController,
@@ -14,6 +14,7 @@ __all__ = [
     "DEFAULT_PREVIEW_STEPS",
     "GRAVITY_MPS2",
     "ComKalmanFilter",
+    "ObserverNoise",
     "PreviewController",
     "PreviewGains",
     "cart_table_model",

@@ -19,7 +19,7 @@ and one (3, 3) covariance is kept.
 from __future__ import annotations
 
 import math
-from typing import Final
+from typing import Final, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -43,6 +43,16 @@ DEFAULT_INITIAL_ACC_STD_MPS2: Final[float] = 0.5
 """Initial std of the CoM acceleration after a reset [m/s²]."""
 
 
+class ObserverNoise(NamedTuple):
+    """The filter's noise figures: standard deviations in the units of their names."""
+
+    com_m: float = DEFAULT_COM_NOISE_M  # the kinematic CoM
+    zmp_m: float = DEFAULT_ZMP_NOISE_M  # the FSR ZMP
+    jerk_mps3: float = DEFAULT_JERK_NOISE_MPS3  # the unmodelled jerk
+    initial_vel_mps: float = DEFAULT_INITIAL_VEL_STD_MPS  # the CoM velocity after a reset
+    initial_acc_mps2: float = DEFAULT_INITIAL_ACC_STD_MPS2  # the CoM acceleration after a reset
+
+
 class ComKalmanFilter:
     """Linear Kalman filter of the CoM state of both horizontal axes.
 
@@ -56,14 +66,11 @@ class ComKalmanFilter:
         dt_s: float,
         com_height_m: float,
         gravity_mps2: float = GRAVITY_MPS2,
-        com_noise_m: float = DEFAULT_COM_NOISE_M,
-        zmp_noise_m: float = DEFAULT_ZMP_NOISE_M,
-        jerk_noise_mps3: float = DEFAULT_JERK_NOISE_MPS3,
+        noise: ObserverNoise = ObserverNoise(),  # noqa: B008 - an immutable NamedTuple
         initial_com_xy: npt.ArrayLike = (0.0, 0.0),
-        initial_vel_std_mps: float = DEFAULT_INITIAL_VEL_STD_MPS,
-        initial_acc_std_mps2: float = DEFAULT_INITIAL_ACC_STD_MPS2,
     ) -> None:
-        """Build the filter; all noise figures are standard deviations in the units of their names."""
+        """Build the filter for tick ``dt_s`` [s], CoM height ``com_height_m`` [m], ``noise`` (standard deviations)."""
+        com_noise_m, zmp_noise_m, jerk_noise_mps3, initial_vel_std_mps, initial_acc_std_mps2 = noise
         for field, value in (
             ("dt_s", dt_s),
             ("com_height_m", com_height_m),

@@ -14,9 +14,10 @@ import numpy.typing as npt
 
 from omnikick._jit import jit
 from omnikick.errors import ParameterError
+from omnikick.robot.nao import RobotModel
 
-GRAVITY_MPS2: Final[float] = 9.81
-"""Standard gravity [m/s²]; the single named place for it in the balance package."""
+GRAVITY_MPS2: Final[float] = RobotModel.gravity_mps2
+"""Gravity [m/s²]: the robot table's default (:attr:`omnikick.robot.nao.RobotModel.gravity_mps2`), for callers without a table."""
 
 ArrayLike = npt.ArrayLike
 FloatArray = npt.NDArray[np.float64]
@@ -55,14 +56,19 @@ def fsr_zmp(points_m: ArrayLike, forces_n: ArrayLike, min_total_n: float = 1.0) 
     if not (math.isfinite(min_total_n) and min_total_n > 0.0):
         raise ParameterError(f"min_total_n must be a positive force [N], got {min_total_n!r}", field="min_total_n")
     out = np.empty(2)
-    if _weighted_mean(np.ascontiguousarray(points), np.ascontiguousarray(forces), float(min_total_n), out):
+    if weighted_mean_zmp(np.ascontiguousarray(points), np.ascontiguousarray(forces), float(min_total_n), out):
         return out
     return None
 
 
 @jit
-def _weighted_mean(points: np.ndarray, forces: np.ndarray, min_total_n: float, out: np.ndarray) -> bool:
-    """``out = Σ p_i f_i / Σ f_i`` over the finite entries with f clipped at 0; False if Σ f < min_total_n."""
+def weighted_mean_zmp(points: np.ndarray, forces: np.ndarray, min_total_n: float, out: np.ndarray) -> bool:
+    """The kernel of :func:`fsr_zmp` (the engine's measurement calls it too): ``out[:2] = Σ p_i f_i / Σ f_i``.
+
+    Over the entries of ``points`` (n, ≥ 2) [m] and ``forces`` (n,) [N] whose force and position are
+    finite, with the force clipped at 0, summed in index order; False (``out`` untouched) if
+    Σ f < ``min_total_n``.
+    """
     total = 0.0
     x = 0.0
     y = 0.0

@@ -23,7 +23,7 @@ from omnikick._jit import jit
 from omnikick.balance.observer import ComKalmanFilter, predict_state, scalar_update
 from omnikick.balance.preview import PreviewController, advance_state
 from omnikick.interface import SensorReadings
-from omnikick.kick.model import HYP_LEFT, HYP_RIGHT, LegModel
+from omnikick.kick.model import LegModel, pack
 from omnikick.kick.parameters import BalanceParams
 from omnikick.kick.planner import KickPlan, StandGeometry
 from omnikick.kick.references import ZmpReferences
@@ -32,6 +32,7 @@ from omnikick.kick.stages.measurement import SIDE_CODE, Measurement
 from omnikick.kick.stages.placement import ComPlacement, Posture
 from omnikick.kinematics import tick
 from omnikick.kinematics.kernels import np_clip
+from omnikick.kinematics.tick import Warmstart
 
 #: :func:`control_tick` status bits.
 REACHABLE = 1  # both legs reached their targets
@@ -47,87 +48,124 @@ def _same_float(a: float, b: float) -> bool:
     return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
 
 
+class TickInputs(NamedTuple):
+    """What :func:`control_tick` reads of one tick (G frame, SI units)."""
+
+    q_meas: np.ndarray  # (26,) encoders (the command where they are of the wrong shape: not measurable)
+    measurable: bool  # the encoders have the right shape
+    tilt: np.ndarray  # (2,) the inertial unit's roll and pitch (NaN if unusable)
+    forces: np.ndarray  # (2, 4) FSR readings [N]
+    feedforward: np.ndarray  # (2,) the preview's Σ f_i p_ref(k + i)
+    zmp_desired: np.ndarray  # (2,) [m]
+    psi: float  # torso yaw [rad]
+    kick_yaw: float  # [rad]
+    kick_sole: np.ndarray  # (3,) [m]
+
+
+class TickState(NamedTuple):
+    """The stages' state :func:`control_tick` updates in place: observer, preview, and the feedback's offset in."""
+
+    obs_x: np.ndarray  # (3, 2) the observer's [c, ċ, c̈]
+    obs_p: np.ndarray  # (3, 3) its covariance
+    pre_x: np.ndarray  # (3, 2) the preview's state
+    pre_u: np.ndarray  # (2,) its last jerk
+    delta: np.ndarray  # (2,) the CoM–ZMP feedback's offset before the tick [m]
+
+
+class TickOutputs(NamedTuple):
+    """Where :func:`control_tick` writes."""
+
+    measured: np.ndarray  # (4,) measured CoM (x, y) and FSR ZMP (x, y) [m]
+    new_delta: np.ndarray  # (2,) the feedback's offset after the tick [m]
+    com_target: np.ndarray  # (2,) [m]
+    q: np.ndarray  # (26,) the new command [rad]
+    torso: np.ndarray  # (3,) [m]
+    com_in_torso: np.ndarray  # (3,) the command's CoM in the torso frame [m]
+    com_cmd: np.ndarray  # (3,) the command's CoM in G [m]
+    zmp_model: np.ndarray  # (2,) the preview's model ZMP [m]
+
+
+def plan_record(fields: dict[str, object]) -> np.ndarray:
+    """The constants of a plan for :func:`control_tick` as one record (:func:`omnikick.kick.model.pack`).
+
+    Fields: ``support``, ``kick`` (0 left, 1 right), ``support_sole`` (3,), the torso height ``z``, ``iterations``; the
+    observer's ``obs_a`` (3, 3), ``obs_b`` (3,), ``obs_q`` (3, 3), ``h_com`` (3,), ``r_com``, ``h_zmp``
+    (3,), ``r_zmp``; the preview's ``pre_a``, ``pre_b``, ``pre_k``, ``pre_c``; the feedback's
+    ``feedback_gain``, ``com_gain``, ``zmp_gain``, ``com_x_fraction``, ``zmp_x_fraction``,
+    ``leak_s``, ``dt``, ``max_offset``.
+    """
+    return pack(fields)
+
+
 @jit
-def control_tick(q_meas: np.ndarray, measurable: bool, tilt: np.ndarray, forces: np.ndarray, measured: np.ndarray,
-                 obs_x: np.ndarray, obs_p: np.ndarray, pre_x: np.ndarray, pre_u: np.ndarray, feedforward: np.ndarray, delta: np.ndarray,
-                 zmp_desired: np.ndarray, psi: float, kick_yaw: float, kick_sole: np.ndarray, q_prev: np.ndarray,
-                 com_prev_in_torso: np.ndarray, upper_moment: np.ndarray, new_delta: np.ndarray,
-                 com_target: np.ndarray, q: np.ndarray, torso: np.ndarray, com_in_torso: np.ndarray,
-                 com_cmd: np.ndarray, zmp_model: np.ndarray,
-                 # the constants of a plan (KickEngine._control_constants)
-                 support: int, fsr: np.ndarray, obs_a: np.ndarray, obs_b: np.ndarray, obs_q: np.ndarray, h_com: np.ndarray, r_com: float,
-                 h_zmp: np.ndarray, r_zmp: float, pre_a: np.ndarray, pre_b: np.ndarray, pre_k: np.ndarray,
-                 pre_c: np.ndarray, feedback_gain: float, com_gain: float, zmp_gain: float, com_x_fraction: float,
-                 zmp_x_fraction: float,
-                 leak_s: float, dt: float, max_offset: float, sup_sole: np.ndarray, z: float, iterations: int,
-                 kick: int, upper_joints: np.ndarray, leg_idx: np.ndarray, hip: np.ndarray, l1: float, l2: float,
-                 min_reach: float, max_reach: float, leg_lower: np.ndarray, leg_upper: np.ndarray,
-                 foot_height: float, offsets: np.ndarray, k: np.ndarray, k2: np.ndarray, leg_mass: np.ndarray,
-                 leg_com: np.ndarray, total_mass: float, max_step: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                 hyp_left: int, hyp_right: int, pos: np.ndarray, rot: np.ndarray) -> int:
+def control_tick(inputs: TickInputs, posture: Warmstart, state: TickState, out: TickOutputs, plan: np.ndarray,
+                 model: np.ndarray) -> int:
     """One tick from the sensor readings to the new command; returns the status bits.
 
     In order: the measured CoM and FSR ZMP (:func:`omnikick.kinematics.tick.measure`, if
-    ``measurable``: the encoders have the right shape) into ``measured`` (4,); observer predict with the preview's last jerk ``pre_u`` and update with the
-    usable measurements; the preview advance with
-    ``feedforward``; the feedback offset ``new_delta`` from ``delta`` (with the ZMP term
-    when there is a measured ZMP); the CoM target; CoM
-    placement and IK from ``q_prev`` (the command, its CoM ``com_prev_in_torso`` and its
-    arms' moment ``upper_moment``) into ``q`` and ``torso``; the limits; then, if ``q`` is
-    finite and the arms held their posture, its CoM into ``com_in_torso`` and ``com_cmd``
-    (in G). ``zmp_model`` gets the preview's model ZMP.
+    ``measurable``) into ``measured``; observer predict with the preview's last jerk
+    ``pre_u`` and update with the usable measurements; the preview advance with
+    ``feedforward``; the feedback offset ``new_delta`` from ``delta`` (with the ZMP term when
+    there is a measured ZMP); the CoM target; CoM placement and IK from ``posture`` (the
+    command, its CoM and its arms' moment) into ``q`` and ``torso``; the limits; then, if ``q``
+    is finite and the arms held their posture, its CoM into ``com_in_torso`` and ``com_cmd``
+    (in G). ``zmp_model`` gets the preview's model ZMP. ``plan``: :func:`plan_record`; ``model``:
+    :attr:`omnikick.kick.model.LegModel.packed`.
     """
+    q_meas, measurable, tilt, forces, feedforward, zmp_desired, psi, kick_yaw, kick_sole = inputs
+    q_prev, _, upper_moment = posture
+    obs_x, obs_p, pre_x, pre_u, delta = state
+    measured, new_delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model = out
+    c = plan[0]
+    m = model[0]
     found = 0
     if measurable:
-        found = tick.measure(q_meas, support, tilt, leg_idx, offsets, k, k2, leg_mass, leg_com, total_mass,
-                             upper_moment, foot_height, sup_sole, fsr, forces, pos, rot, measured)
+        found = tick.measure(q_meas, c.support, tilt, upper_moment, c.support_sole, forces, model, measured)
     com_ok, zmp_ok = found >= 1, found == 2
     com_meas, zmp_meas = measured[0:2], measured[2:4]
     measured_bits = (COM_MEASURED if com_ok else 0) | (ZMP_MEASURED if zmp_ok else 0)
     # 2. observer
-    predict_state(obs_a, obs_b, obs_q, pre_u, obs_x, obs_p)
+    predict_state(c.obs_a, c.obs_b, c.obs_q, pre_u, obs_x, obs_p)
     if com_ok and math.isfinite(com_meas[0]) and math.isfinite(com_meas[1]):
-        scalar_update(obs_x, obs_p, h_com, com_meas, r_com)
+        scalar_update(obs_x, obs_p, c.h_com, com_meas, c.r_com)
     if zmp_ok and math.isfinite(zmp_meas[0]) and math.isfinite(zmp_meas[1]):
-        scalar_update(obs_x, obs_p, h_zmp, zmp_meas, r_zmp)
+        scalar_update(obs_x, obs_p, c.h_zmp, zmp_meas, c.r_zmp)
     # 3. preview (feedforward), then the balance feedback on its CoM target
     planned_x, planned_y = pre_x[0, 0], pre_x[0, 1]
-    advance_state(pre_a, pre_b, pre_k, feedforward, pre_x, pre_u)
-    if feedback_gain <= 0.0:
+    advance_state(c.pre_a, c.pre_b, c.pre_k, feedforward, pre_x, pre_u)
+    if c.feedback_gain <= 0.0:
         new_delta[0] = delta[0]
         new_delta[1] = delta[1]
     else:
-        rx = com_gain * (planned_x - obs_x[0, 0]) * com_x_fraction
-        ry = com_gain * (planned_y - obs_x[0, 1])
-        rx = rx - delta[0] / leak_s
-        ry = ry - delta[1] / leak_s
+        rx = c.com_gain * (planned_x - obs_x[0, 0]) * c.com_x_fraction
+        ry = c.com_gain * (planned_y - obs_x[0, 1])
+        rx = rx - delta[0] / c.leak_s
+        ry = ry - delta[1] / c.leak_s
         if zmp_ok:
-            rx = rx + zmp_gain * (zmp_meas[0] - zmp_desired[0]) * zmp_x_fraction
-            ry = ry + zmp_gain * (zmp_meas[1] - zmp_desired[1])
-        new_delta[0] = np_clip(delta[0] + dt * rx, -max_offset, max_offset)
-        new_delta[1] = np_clip(delta[1] + dt * ry, -max_offset, max_offset)
+            rx = rx + c.zmp_gain * (zmp_meas[0] - zmp_desired[0]) * c.zmp_x_fraction
+            ry = ry + c.zmp_gain * (zmp_meas[1] - zmp_desired[1])
+        new_delta[0] = np_clip(delta[0] + c.dt * rx, -c.max_offset, c.max_offset)
+        new_delta[1] = np_clip(delta[1] + c.dt * ry, -c.max_offset, c.max_offset)
     com_target[0] = pre_x[0, 0] + new_delta[0]
     com_target[1] = pre_x[0, 1] + new_delta[1]
-    zm = pre_c @ pre_x
+    zm = c.pre_c @ pre_x
     zmp_model[0] = zm[0]
     zmp_model[1] = zm[1]
     # 4.–5. CoM placement, leg IK, limits
     torso[0] = 0.0
     torso[1] = 0.0
-    torso[2] = z
-    reachable = tick.whole_body(psi, kick_yaw, com_target, kick_sole, sup_sole, torso, True, iterations, kick,
-                                q_prev, com_prev_in_torso, leg_idx, hip, l1, l2, min_reach, max_reach, leg_lower,
-                                leg_upper, foot_height, offsets, k, k2, leg_mass, leg_com, total_mass,
-                                upper_moment, pos, rot, q)
+    torso[2] = c.z
+    reachable = tick.whole_body(tick.SoleTargets(psi, kick_yaw, com_target, kick_sole), posture,
+                                tick.Stance(c.support_sole, True, c.iterations, c.kick), model, torso, q)
     status = (REACHABLE if reachable else 0) | measured_bits
-    if not tick.limit(q, q_prev, max_step, lower, upper, hyp_left, hyp_right):
+    if not tick.limit(q, q_prev, m.max_step, m.lower, m.upper, m.hyp_left, m.hyp_right):
         return status
+    upper_joints = m.upper_joints
     for i in range(upper_joints.shape[0]):
         j = upper_joints[i]
         if not _same_float(q[j], q_prev[j]):
             return status | POSTURE_CHANGED
-    tick.command_com(q, leg_idx, offsets, k, k2, leg_mass, leg_com, total_mass, upper_moment, pos, rot,
-                     com_in_torso)
+    tick.command_com(q, upper_moment, model, com_in_torso)
     g = tick.com_in_ground(torso, psi, com_in_torso)
     for a in range(3):
         com_cmd[a] = g[a]
@@ -176,26 +214,29 @@ class FusedTick:
         self.stand = stand
         self.balance = balance
         self.dt = dt
-        self.constants: tuple[object, ...] = ()
+        self.plan = np.zeros(0)  # plan_record of the plan
 
     def configure(self, plan: KickPlan) -> None:
         """Gather the arguments of :func:`control_tick` that stay fixed during ``plan``."""
-        st, m, b = self.stages, self.model, self.balance
+        st, b = self.stages, self.balance
         obs_a, obs_b, obs_q, _, _, h_com, r_com, h_zmp, r_zmp = st.observer.kernel_state()
         pre_a, pre_b, pre_k, pre_c = st.preview.kernel_state()[:4]
         fb = st.feedback
-        self.constants = (SIDE_CODE[plan.support_side], m.fsr, obs_a, obs_b, obs_q, h_com, r_com, h_zmp, r_zmp,
-                          pre_a, pre_b, pre_k, pre_c, b.zmp_feedback_gain, fb.com_gain, fb.zmp_gain,
-                          b.com_feedback_x_fraction, b.zmp_feedback_x_fraction, b.feedback_leak_s, self.dt,
-                          MAX_OFFSET_M, self.stand.sole_xyz[plan.support_side], float(self.stand.torso_xyz[2]),
-                          st.placement.com_iterations, SIDE_CODE[plan.kick_side], m.upper_joints, m.joints, m.hips,
-                          m.l1, m.l2, m.min_reach_m, m.max_reach_m, m.leg_lower, m.leg_upper, m.foot_height_m,
-                          m.offsets, m.k, m.k2, m.mass, m.com, m.total_mass_kg, m.max_step, m.lower, m.upper,
-                          HYP_LEFT, HYP_RIGHT, m.pos, m.rot)
+        self.plan = plan_record({
+            "support": SIDE_CODE[plan.support_side], "kick": SIDE_CODE[plan.kick_side],
+            "support_sole": self.stand.sole_xyz[plan.support_side], "z": float(self.stand.torso_xyz[2]),
+            "iterations": st.placement.com_iterations,
+            "obs_a": obs_a, "obs_b": obs_b, "obs_q": obs_q, "h_com": h_com, "r_com": r_com, "h_zmp": h_zmp,
+            "r_zmp": r_zmp, "pre_a": pre_a, "pre_b": pre_b, "pre_k": pre_k, "pre_c": pre_c,
+            "feedback_gain": b.zmp_feedback_gain, "com_gain": fb.com_gain, "zmp_gain": fb.zmp_gain,
+            "com_x_fraction": b.com_feedback_x_fraction, "zmp_x_fraction": b.zmp_feedback_x_fraction,
+            "leak_s": b.feedback_leak_s, "dt": self.dt, "max_offset": MAX_OFFSET_M})
 
-    def step(self, k: int, refs: ZmpReferences, target: tuple[np.ndarray, float], sensors: SensorReadings,
+    def step(self, k: int, refs: ZmpReferences, target: tuple[np.ndarray, float, float], sensors: SensorReadings,
              posture: Posture) -> FusedResult | None:
-        """One tick at reference row ``k`` for the kick-sole ``target`` (position (3,), yaw); updates ``posture``.
+        """One tick at reference row ``k`` for ``target``: kick sole (3,) [m], its yaw and the torso's [rad].
+
+        Updates ``posture``.
 
         None (nothing done) where the stages would do something else than the kernel: a jerk
         that is not finite (the observer raises) or an empty reference slice (the preview raises).
@@ -204,23 +245,24 @@ class FusedTick:
         pre_x, pre_u = st.preview.kernel_state()[4:]
         if not (math.isfinite(pre_u[0]) and math.isfinite(pre_u[1])):
             return None
-        feedforward = refs.feedforward(st.preview, k)
+        feedforward = refs.feedforward(k)
         if feedforward is None:
             return None
         obs_x, obs_p = st.observer.kernel_state()[3:5]
-        psi = refs.yaw_at(k)
-        kick_sole, kick_yaw = target
+        kick_sole, kick_yaw, psi = target
         delta, com_target, q = np.empty(2), np.empty(2), np.empty_like(posture.q)
         torso, com_in_torso, com_cmd, zmp_model = np.empty(3), np.empty(3), np.empty(3), np.empty(2)
         q_meas, tilt = st.measurement.readings(sensors)
         measured = np.empty(4)
         planned_com = st.preview.com_xy
+        # plain tuples in the order of the named ones (numba reads those a few times faster)
         status = control_tick(
-            posture.q if q_meas is None else q_meas, q_meas is not None, tilt, st.measurement.forces, measured,
-            obs_x, obs_p, pre_x, pre_u, feedforward,
-            st.feedback.offset, refs.desired[k], psi, float(kick_yaw), np.asarray(kick_sole, dtype=float), posture.q,
-            posture.com_in_torso, posture.upper_moment, delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model,
-            *self.constants)
+            (posture.q if q_meas is None else q_meas, q_meas is not None, tilt, st.measurement.forces, feedforward,
+             refs.desired[k], psi, float(kick_yaw), np.asarray(kick_sole, dtype=float)),
+            (posture.q, posture.com_in_torso, posture.upper_moment),
+            (obs_x, obs_p, pre_x, pre_u, st.feedback.offset),
+            (measured, delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model),
+            self.plan, self.model.packed)
         st.feedback.offset = delta
         if status & COMMANDED:
             posture.q = q

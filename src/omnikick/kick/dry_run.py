@@ -16,13 +16,14 @@ the preview's feedforward terms) are computed before, by the same Python code.
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import numpy as np
 from scipy.signal import bilinear, lfilter, lfilter_zi, medfilt
 
 from omnikick._jit import jit
 from omnikick.balance.preview import PreviewController, PreviewGains, advance_state
-from omnikick.kick.model import HYP_LEFT, HYP_RIGHT, LegModel
+from omnikick.kick.model import LegModel
 from omnikick.kick.parameters import BalanceParams
 from omnikick.kick.phases import Phase
 from omnikick.kick.planner import KickPlan, StandGeometry, torso_yaw
@@ -146,16 +147,13 @@ class DryRun:
         soles = np.array([np.asarray(target[1], dtype=float) for target in targets]).reshape(n, 3)
         yaws = np.array([float(target[2]) for target in targets])
         q = self.stand_q.copy()
-        x = preview.state
         gains = self.gains
-        return bool(dry_run_loop(feedforward, advances, gains.A, gains.b, gains.K, x, soles, yaws,
-                                 self.stand.sole_xyz[plan.support_side], float(self.stand.torso_xyz[2]),
-                                 self.placement.com_iterations, SIDE_CODE[plan.kick_side], q,
-                                 np.asarray(self.stand.com_in_torso, dtype=float), self.stand.torso_xyz.copy(),
-                                 m.upper_joints, self.kin.upper_body_moment(q), upper_mass, m.joints, m.hips,
-                                 m.l1, m.l2, m.min_reach_m, m.max_reach_m, m.leg_lower, m.leg_upper,
-                                 m.foot_height_m, m.offsets, m.k, m.k2, m.mass, m.com, m.total_mass_kg,
-                                 m.max_step, m.lower, m.upper, HYP_LEFT, HYP_RIGHT, psi, links))
+        run = PreviewRun(feedforward, advances, gains.A, gains.b, gains.K, preview.state)
+        stance = tick.Stance(self.stand.sole_xyz[plan.support_side], True, self.placement.com_iterations,
+                             SIDE_CODE[plan.kick_side])
+        posture = DryPosture(q, np.asarray(self.stand.com_in_torso, dtype=float), self.stand.torso_xyz.copy(),
+                             self.kin.upper_body_moment(q), upper_mass)
+        return bool(dry_run_loop(run, (soles, yaws), stance, posture, m.packed, (psi, links)))
 
     def stepwise(self, zref: np.ndarray, targets: Targets, upper_mass: float,
                  out: tuple[np.ndarray, np.ndarray]) -> None:
@@ -174,51 +172,72 @@ class DryRun:
             q_new, torso, _ = self.placement.step(PlacementInputs(preview.com_xy, sole, yaw, q, c_t, psi[k]))
             q = self.limits.limited(q_new, q)
             c_t = np.empty(3)  # FK of q: the link CoMs in G and the CoM in the torso frame, one kernel call
-            tick.dry_run_links(q, torso, float(psi[k]), m.joints, m.offsets, m.k, m.k2, m.mass, m.com,
-                               m.total_mass_kg, self.kin.upper_body_moment(q), upper_mass, m.pos, m.rot, links[k], c_t)
+            tick.dry_run_links(q, torso, float(psi[k]), (self.kin.upper_body_moment(q), upper_mass), m.packed,
+                               links[k], c_t)
+
+
+class PreviewRun(NamedTuple):
+    """The preview's part of :func:`dry_run_loop`: per tick the feedforward (n, 2) where ``advances`` (n,), its gains."""
+
+    feedforward: np.ndarray
+    advances: np.ndarray
+    a: np.ndarray  # A (3, 3)
+    b: np.ndarray  # b (3,)
+    gain: np.ndarray  # K (3,)
+    x: np.ndarray  # the state (3, 2), advanced in place
+
+
+class DryPosture(NamedTuple):
+    """The dry run's joints (26,), their CoM in the torso frame (3,) and torso position (3,), carried from tick to tick.
+
+    ``upper_moment`` (3,) [kg m] and ``upper_mass`` [kg]: the arms', head's and torso's, while they hold their posture.
+    """
+
+    q: np.ndarray
+    com_in_torso: np.ndarray
+    torso: np.ndarray
+    upper_moment: np.ndarray
+    upper_mass: float
 
 
 @jit
 def _torso_yaw(kick_yaw: float, guess: float, kick_sole: np.ndarray, sup_sole: np.ndarray, torso: np.ndarray,
-               kick: int, hip: np.ndarray, l1: float, l2: float, min_reach: float, max_reach: float,
-               lower: np.ndarray, upper: np.ndarray, foot_height: float) -> float:
+               kick: int, model: np.ndarray) -> float:
     """:meth:`omnikick.kick.stages.placement.ComPlacement.torso_yaw`, the same secant iterations."""
     if abs(kick_yaw) < 1e-9:
         return 0.0
     half = 0.5 * kick_yaw  # omnikick.kick.planner.torso_yaw
     x0, x1 = guess, guess + 0.02
-    f0 = tick.hip_yaw_pitch_mismatch(x0, kick_yaw, kick_sole, sup_sole, torso, kick, hip, l1, l2, min_reach,
-                                     max_reach, lower, upper, foot_height)
-    f1 = tick.hip_yaw_pitch_mismatch(x1, kick_yaw, kick_sole, sup_sole, torso, kick, hip, l1, l2, min_reach,
-                                     max_reach, lower, upper, foot_height)
+    f0 = tick.hip_yaw_pitch_mismatch(x0, kick_yaw, kick_sole, sup_sole, torso, kick, model)
+    f1 = tick.hip_yaw_pitch_mismatch(x1, kick_yaw, kick_sole, sup_sole, torso, kick, model)
     for _ in range(4):
         if abs(f1) < 1e-6 or abs(f1 - f0) < 1e-12:
             break
         x0, x1 = x1, x1 - f1 * (x1 - x0) / (f1 - f0)
         f0 = f1
-        f1 = tick.hip_yaw_pitch_mismatch(x1, kick_yaw, kick_sole, sup_sole, torso, kick, hip, l1, l2, min_reach,
-                                         max_reach, lower, upper, foot_height)
+        f1 = tick.hip_yaw_pitch_mismatch(x1, kick_yaw, kick_sole, sup_sole, torso, kick, model)
     return x1 if abs(x1 - half) < abs(kick_yaw) else half
 
 
 @jit
-def dry_run_loop(feedforward: np.ndarray, advances: np.ndarray, a: np.ndarray, b: np.ndarray, gain: np.ndarray,
-                 x: np.ndarray, soles: np.ndarray, yaws: np.ndarray, sup_sole: np.ndarray, z: float,
-                 iterations: int, kick: int, q: np.ndarray, com_in_torso: np.ndarray, torso: np.ndarray,
-                 upper_joints: np.ndarray, upper_moment: np.ndarray, upper_mass: float, leg_idx: np.ndarray,
-                 hip: np.ndarray, l1: float, l2: float, min_reach: float, max_reach: float, lower: np.ndarray,
-                 upper: np.ndarray, foot_height: float, offsets: np.ndarray, k: np.ndarray, k2: np.ndarray,
-                 leg_mass: np.ndarray, leg_com: np.ndarray, total_mass: float, max_step: np.ndarray,
-                 joint_lower: np.ndarray, joint_upper: np.ndarray, hyp_left: int, hyp_right: int,
-                 psi: np.ndarray, links: np.ndarray) -> bool:
-    """The dry run's ticks 0..n−1 into ``psi`` (n,) and ``links`` (n, 13, 3).
+def dry_run_loop(preview: PreviewRun, targets: tuple[np.ndarray, np.ndarray], stance: tick.Stance,
+                 posture: DryPosture, model: np.ndarray, out: tuple[np.ndarray, np.ndarray]) -> bool:
+    """The dry run's ticks 0..n−1 into ``out``: torso yaw ``psi`` (n,) and ``links`` (n, 13, 3).
 
-    Per tick k: the preview state ``x`` (3, 2) advances with ``feedforward[k]`` where
-    ``advances[k]``; the kick sole ``soles[k]`` at yaw ``yaws[k]``; ``q`` (26,),
-    ``com_in_torso`` (3,) and ``torso`` (3,) carry the joints, their CoM and the torso
-    position from tick to tick. Returns False, with the outputs incomplete, as soon as an
-    arm or head joint (``upper_joints``) leaves the posture whose moment ``upper_moment`` is.
+    Per tick k: the preview state advances with ``feedforward[k]`` where ``advances[k]``; the kick
+    sole ``soles[k]`` at yaw ``yaws[k]`` (``targets``); the posture's joints, their CoM and the
+    torso position carry from tick to tick (the torso's height stays). Returns False, with the
+    outputs incomplete, as soon as an arm or head joint leaves the posture whose moment
+    ``posture.upper_moment`` is.
     """
+    feedforward, advances, a, b, gain, x = preview
+    soles, yaws = targets
+    sup_sole, _, iterations, kick = stance
+    q, com_in_torso, torso, upper_moment, upper_mass = posture
+    psi, links = out
+    m = model[0]
+    upper_joints = m.upper_joints
+    z = torso[2]
     n = psi.shape[0]
     held = np.empty(upper_joints.shape[0])
     for i in range(upper_joints.shape[0]):
@@ -226,31 +245,27 @@ def dry_run_loop(feedforward: np.ndarray, advances: np.ndarray, a: np.ndarray, b
     u = np.empty(2)
     com_xy = np.empty(2)
     q_new = np.empty_like(q)
-    pos = np.empty((2, 6, 3))
-    rot = np.empty((2, 6, 3, 3))
     c_t = com_in_torso.copy()
     for tk in range(n):
         if advances[tk]:
             advance_state(a, b, gain, feedforward[tk], x, u)
         guess = psi[tk - 1] if tk else 0.5 * yaws[tk]
-        psi[tk] = _torso_yaw(yaws[tk], guess, soles[tk], sup_sole, torso, kick, hip, l1, l2, min_reach,
-                             max_reach, lower, upper, foot_height)
+        psi[tk] = _torso_yaw(yaws[tk], guess, soles[tk], sup_sole, torso, kick, model)
         com_xy[0] = x[0, 0]
         com_xy[1] = x[0, 1]
         new_torso = np.empty(3)
         new_torso[0] = 0.0
         new_torso[1] = 0.0
         new_torso[2] = z
-        tick.whole_body(psi[tk], yaws[tk], com_xy, soles[tk], sup_sole, new_torso, True, iterations, kick, q, c_t,
-                        leg_idx, hip, l1, l2, min_reach, max_reach, lower, upper, foot_height, offsets, k, k2,
-                        leg_mass, leg_com, total_mass, upper_moment, pos, rot, q_new)
+        tick.whole_body(tick.SoleTargets(psi[tk], yaws[tk], com_xy, soles[tk]),
+                        tick.Warmstart(q, c_t, upper_moment), tick.Stance(sup_sole, True, iterations, kick),
+                        model, new_torso, q_new)
         torso = new_torso
-        tick.limit(q_new, q, max_step, joint_lower, joint_upper, hyp_left, hyp_right)
+        tick.limit(q_new, q, m.max_step, m.lower, m.upper, m.hyp_left, m.hyp_right)
         for i in range(q.shape[0]):
             q[i] = q_new[i]
         for i in range(upper_joints.shape[0]):
             if not q[upper_joints[i]] == held[i]:
                 return False
-        tick.dry_run_links(q, torso, psi[tk], leg_idx, offsets, k, k2, leg_mass, leg_com, total_mass,
-                           upper_moment, upper_mass, pos, rot, links[tk], c_t)
+        tick.dry_run_links(q, torso, psi[tk], (upper_moment, upper_mass), model, links[tk], c_t)
     return True

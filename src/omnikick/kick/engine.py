@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from omnikick.balance.observer import ComKalmanFilter
+from omnikick.balance.observer import ComKalmanFilter, ObserverNoise
 from omnikick.balance.preview import PreviewController, preview_gains
 from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand, SensorReadings
@@ -36,7 +36,7 @@ from omnikick.kick.control import BalanceStages, FusedResult, FusedTick
 from omnikick.kick.dry_run import DryRun
 from omnikick.kick.model import LegModel
 from omnikick.kick.parameters import KickParameters, default_parameters
-from omnikick.kick.phases import Clock, KickMotion, KickPhase, Phase, PhaseTimeline, PlannedPhase, Shift
+from omnikick.kick.phases import Clock, KickMotion, KickPhase, Phase, PhaseTimeline, Shift
 from omnikick.kick.phases.motion import PLANNED, Done
 from omnikick.kick.phases.recover import Recover
 from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest
@@ -116,8 +116,8 @@ class KickEngine:
         omega = math.sqrt(g / b.com_height_m)
         self.gains = preview_gains(dt, b.com_height_m, b.q, b.r, b.preview_steps, g)
         self.measurement = Measurement(self.model, b.fsr_contact_n)
-        self.observer = ComKalmanFilter(dt, b.com_height_m, g, b.kalman_com_noise_m, b.kalman_zmp_noise_m,
-                                        b.kalman_jerk_noise_mps3, initial_com_xy=self.stand_com_g[:2])
+        noise = ObserverNoise(b.kalman_com_noise_m, b.kalman_zmp_noise_m, b.kalman_jerk_noise_mps3)
+        self.observer = ComKalmanFilter(dt, b.com_height_m, g, noise, initial_com_xy=self.stand_com_g[:2])
         self.preview = PreviewController(self.gains, self.stand_com_g[:2])
         self.references = ZmpReferences.empty(self.gains)
         self.feedback = ComZmpFeedback(b, omega, dt)
@@ -246,7 +246,7 @@ class KickEngine:
             kick_sole = self.landing.step(phase.kind, t, self.unload.step(phase.kind, t, kick_sole, sensors), sensors)
         # 2.–5. observer, preview and feedback, placement and IK, limits
         zmp_desired, psi = refs.desired[k], refs.yaw_at(k)
-        result = self._fused_tick.step(k, refs, (kick_sole, kick_yaw), sensors, self.posture) \
+        result = self._fused_tick.step(k, refs, (kick_sole, kick_yaw, psi), sensors, self.posture) \
             if self._use_fused else None
         if result is None:
             result = self._balance(k, (kick_sole, kick_yaw), sensors)
@@ -256,14 +256,14 @@ class KickEngine:
                               result.com_target, self.observer.com_xy, result.com_commanded, kick_sole,
                               result.reachable)
         # 6. the support ankle's offsets in the command sent
-        offsets = self.ankle.step(phase.kind.single_support, result.zmp_measured, zmp_desired)
+        offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
         self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent)
         return KickCommand(self._sent.copy(), np.ones_like(self._sent), phase.command_phase, done=phase.done,
                            telemetry=self.last)
 
     def _target(self, phase: KickPhase, t: float) -> tuple[np.ndarray, float]:
         """The phase's kick-sole target at kick time ``t``: the dry run's, for a planned phase at that very t."""
-        if isinstance(phase, PlannedPhase) and self._tick < len(self._targets):
+        if phase.planned and self._tick < len(self._targets):
             _, kick_sole, kick_yaw = self._targets[self._tick]
             return kick_sole, kick_yaw
         return phase.target(t)

@@ -20,6 +20,22 @@ HYP_LEFT = JOINT_INDEX["LHipYawPitch"]
 HYP_RIGHT = JOINT_INDEX["RHipYawPitch"]
 
 
+def pack(fields: dict[str, object]) -> np.ndarray:
+    """One structured record (an array of shape (1,)) holding ``fields``: arrays of their shapes, floats, ints.
+
+    The kernels take their constant tables so (one argument, whatever the number of fields;
+    numba reads a record's field as an array of its shape).
+    """
+    layout = []
+    for name, value in fields.items():
+        array = np.asarray(value)
+        layout.append((name, array.dtype, array.shape))
+    record = np.zeros(1, dtype=np.dtype(layout, align=True))
+    for name, value in fields.items():
+        record[0][name] = value
+    return record
+
+
 class LegModel(NamedTuple):
     """Both legs' tables (rows: left, right), the joint limits and the FSR positions; SI units."""
 
@@ -42,9 +58,12 @@ class LegModel(NamedTuple):
     lower: np.ndarray  # (26,) [rad]: all joint limits
     upper: np.ndarray  # (26,) [rad]
     upper_joints: np.ndarray  # (14,) int: the arms' and head's joints
+    hyp_left: int  # LHipYawPitch's index (RHipYawPitch follows it: one motor)
+    hyp_right: int
     fsr: np.ndarray  # (2, 4, 3) [m]: FSR positions in the ankle frames (FL, FR, RL, RR)
     pos: np.ndarray  # (2, 6, 3): work buffer, the legs' link positions in the torso frame
     rot: np.ndarray  # (2, 6, 3, 3): work buffer, their rotations
+    packed: np.ndarray  # all of the above as one record (:func:`pack`), for the kernels (its own work buffers)
 
     @classmethod
     def of(cls, robot: RobotModel, kin: Kinematics, ik: LegIK, dt: float) -> LegModel:
@@ -52,8 +71,10 @@ class LegModel(NamedTuple):
         joints, offsets, k, k2, mass, com, hips = kin.stacked_leg_tables()
         leg_lower, leg_upper = ik.stacked_limits()
         fsr = robot.fsr_in_ankle_m
-        return cls(joints, offsets, k, k2, mass, com, kin.total_mass_kg, kin.foot_height_m, hips, ik.l1, ik.l2,
-                   ik.min_reach_m, ik.max_reach_m, leg_lower, leg_upper, robot.max_speeds_radps * dt,
-                   robot.lower_limits_rad, robot.upper_limits_rad,
-                   np.setdiff1d(np.arange(len(robot.joints)), joints.ravel()),
-                   np.ascontiguousarray([fsr["left"], fsr["right"]]), np.zeros((2, 6, 3)), np.zeros((2, 6, 3, 3)))
+        tables = cls(joints, offsets, k, k2, mass, com, kin.total_mass_kg, kin.foot_height_m, hips, ik.l1, ik.l2,
+                     ik.min_reach_m, ik.max_reach_m, leg_lower, leg_upper, robot.max_speeds_radps * dt,
+                     robot.lower_limits_rad, robot.upper_limits_rad,
+                     np.setdiff1d(np.arange(len(robot.joints)), joints.ravel()), HYP_LEFT, HYP_RIGHT,
+                     np.ascontiguousarray([fsr["left"], fsr["right"]]), np.zeros((2, 6, 3)), np.zeros((2, 6, 3, 3)),
+                     np.zeros(1))
+        return tables._replace(packed=pack({name: getattr(tables, name) for name in cls._fields[:-1]}))

@@ -62,11 +62,26 @@ class ZmpReferences:
         self.tracked = tracked
         self.desired = desired
         self.yaw = yaw
+        self._feedforwards = np.zeros((0, 2))  # per row, Σ f_i p_ref(k + i) ...
+        self._has_feedforward = np.zeros(0, dtype=bool)  # ... where there is one
         self._update()
 
-    def _update(self) -> None:
+    def _update(self, first: int = 0) -> None:
+        """The derived arrays, from row ``first`` on."""
         self.constant = constant_runs(self.tracked, self.gains.n_preview)  # (M,) bool
         self.finite = finite_reference(self.tracked)
+        # each row's feedforward, worked out at planning time rather than on the control path
+        m = len(self.tracked)
+        done = self._feedforwards[:first]
+        self._feedforwards = np.vstack([done, np.zeros((m - len(done), 2))])
+        self._has_feedforward = np.concatenate([self._has_feedforward[:first], np.zeros(m - len(done), dtype=bool)])
+        if self.finite:
+            preview = PreviewController(self.gains)
+            for k in range(len(done), m):
+                feedforward = self._feedforward(preview, k)
+                if feedforward is not None:
+                    self._feedforwards[k] = feedforward
+                    self._has_feedforward[k] = True
 
     @classmethod
     def empty(cls, gains: PreviewGains) -> ZmpReferences:
@@ -90,8 +105,14 @@ class ZmpReferences:
         else:
             preview.step(ref)
 
-    def feedforward(self, preview: PreviewController, k: int) -> np.ndarray | None:
-        """``Σ f_i p_ref(k + i)`` (2,) at row ``k``; None where the preview would reject the slice (empty)."""
+    def feedforward(self, k: int) -> np.ndarray | None:
+        """``Σ f_i p_ref(k + i)`` (2,) at row ``k`` of a finite reference, worked out when the reference was made.
+
+        None where the preview would reject the slice (empty).
+        """
+        return self._feedforwards[k] if self._has_feedforward[k] else None
+
+    def _feedforward(self, preview: PreviewController, k: int) -> np.ndarray | None:
         if self.constant[k]:
             return np.asarray(self.gains.f_sum * self.tracked[k])
         ref = self.tracked[k + 1: k + 1 + self.gains.n_preview]
@@ -116,4 +137,4 @@ class ZmpReferences:
         s = np.array([smoothstep(((j - k) * dt - land_ticks * dt) / SHIFT_S) for j in range(k, n_total)])
         self.tracked[k:] = self.desired[k:] = now + s[:, None] * (middle - now)
         self.yaw[k:] = self.yaw[min(k, len(self.yaw) - 1)]
-        self._update()
+        self._update(k)

@@ -47,6 +47,7 @@ class SensorGuard:
         self.lower = robot.lower_limits_rad - JOINT_SLACK_RAD
         self.upper = robot.upper_limits_rad + JOINT_SLACK_RAD
         self.fsr_max_n = robot.fsr_max_n
+        self.joint_range = np.ascontiguousarray([self.lower, self.upper])  # (2, 26): lower, upper [rad]
 
     def __call__(self, sensors: SensorReadings) -> SensorReadings:
         if self._plausible(sensors):  # the usual case, checked cheaply: pass the readings through
@@ -61,7 +62,7 @@ class SensorGuard:
             if not isinstance(a, np.ndarray) or a.shape != shape or a.dtype != np.float64:
                 return False
         return bool(isinstance(s.time_s, int | float) and math.isfinite(s.time_s)
-                    and _plausible_values(s.joint_positions_rad, self.lower, self.upper, s.fsr_left_n, s.fsr_right_n,
+                    and _plausible_values(s.joint_positions_rad, self.joint_range, s.fsr_left_n, s.fsr_right_n,
                                           self.fsr_max_n, s.gyro_radps, s.accel_mps2, s.torso_roll_pitch_rad))
 
 
@@ -82,10 +83,14 @@ def _all_finite(v: np.ndarray) -> bool:
 
 
 @jit
-def _plausible_values(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, fsr_left: np.ndarray,
-                      fsr_right: np.ndarray, fsr_max_n: float, gyro: np.ndarray, accel: np.ndarray,
-                      tilt: np.ndarray) -> bool:
-    """Joints within ``[lower, upper]``, FSRs within ``[0, fsr_max_n]``, the rest finite (NaN fails every test)."""
+def _plausible_values(q: np.ndarray, joint_range: np.ndarray, fsr_left: np.ndarray, fsr_right: np.ndarray,
+                      fsr_max_n: float, gyro: np.ndarray, accel: np.ndarray, tilt: np.ndarray) -> bool:
+    """Whether the readings are plausible (NaN fails every test).
+
+    Joints within ``joint_range`` (2, n) (lower, upper), both feet's FSRs within ``[0, fsr_max_n]``,
+    the gyrometer, accelerometer and tilt finite.
+    """
+    lower, upper = joint_range[0], joint_range[1]
     for i in range(q.shape[0]):
         if not (q[i] >= lower[i] and q[i] <= upper[i]):
             return False

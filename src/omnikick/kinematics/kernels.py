@@ -89,9 +89,13 @@ def _ry(a: float) -> np.ndarray:
 
 
 @jit
-def _branch(left: bool, r: np.ndarray, v: np.ndarray, q3: float, sign: float, l1: float, l2: float,
+def _branch(left: bool, r: np.ndarray, v: np.ndarray, q3: float, sign: float, lengths: tuple[float, float],
             fixed_q0: float, out: np.ndarray) -> None:
-    """Angles of one branch (knee ``q3``, ``sign`` of the hip height over the ankle) into ``out`` (6,)."""
+    """Angles of one branch (knee ``q3``, ``sign`` of the hip height over the ankle) into ``out`` (6,).
+
+    ``lengths``: thigh and tibia [m].
+    """
+    l1, l2 = lengths
     q5 = math.atan2(sign * v[1], sign * v[2])
     wz = sign * math.hypot(v[1], v[2])
     q4 = math.atan2(-l1 * math.sin(q3), l1 * math.cos(q3) + l2) - math.atan2(v[0], wz)
@@ -159,12 +163,12 @@ def leg_ik(left: bool, r: np.ndarray, ankle: np.ndarray, hip: np.ndarray, l1: fl
     q3 = math.acos(min(1.0, max(-1.0, cos_knee)))
     # preferred branch: knee bent forward, hip above the ankle in the foot's y-z plane; the
     # others (a hyperextended knee within its limit, a folded ankle) only if it breaks a limit
-    _branch(left, r, v, q3, 1.0, l1, l2, fixed_q0, out)
+    _branch(left, r, v, q3, 1.0, (l1, l2), fixed_q0, out)
     best = _violation(out, lower, upper)
     if best > 0.0:
         other = np.empty(6)
         for knee, fold in ((-q3, 1.0), (q3, -1.0), (-q3, -1.0)):
-            _branch(left, r, v, knee, fold, l1, l2, fixed_q0, other)
+            _branch(left, r, v, knee, fold, (l1, l2), fixed_q0, other)
             vio = _violation(other, lower, upper)
             if vio < best:
                 best = vio

@@ -13,22 +13,60 @@ scalar loops in the same order, and every matrix product stays a matrix product
 routine NumPy calls (its fused multiply-adds included). Without numba the kernels
 run as plain Python on the same arrays (same results, slower).
 
-Leg data is stacked per side: index 0 is the left leg, 1 the right one.
+Leg data is stacked per side: index 0 is the left leg, 1 the right one. The robot's tables come
+as one structured array ``model`` of one record (:meth:`omnikick.kick.model.LegModel.packed`:
+joint indices, chain offsets and axes, link masses and CoMs, IK geometry, joint limits, FSR
+positions, work buffers for the link frames); the per-call data as a few named tuples
+(:class:`SoleTargets`, :class:`Warmstart`, :class:`Stance`).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from omnikick._jit import jit
+from omnikick.balance.zmp import weighted_mean_zmp
+from omnikick.kinematics import transforms
 from omnikick.kinematics.kernels import chain_fk, leg_ik, links_moment, np_clip
 
 LEFT, RIGHT = 0, 1
 #: ``leg_ik``'s tolerance beyond a joint limit before a joint counts as clamped [rad]
 #: (as :meth:`omnikick.kinematics.leg_ik.LegIK.solve`).
 LIMIT_TOLERANCE_RAD = 1e-12
+#: The FSR ZMP is undefined below this total force [N] (:func:`omnikick.balance.zmp.fsr_zmp`'s default).
+MIN_FSR_TOTAL_N = 1.0
+
+#: :func:`omnikick.kinematics.transforms.rot_z`, compiled for the kernels (one implementation).
+rot_z = jit(transforms.rot_z)
+
+
+class SoleTargets(NamedTuple):
+    """What :func:`whole_body` places: torso yaw ``psi`` [rad] and kick-foot yaw [rad], CoM (2,) and kick sole (3,) in G [m]."""
+
+    psi: float
+    kick_yaw: float
+    com_target: np.ndarray
+    kick_sole: np.ndarray
+
+
+class Warmstart(NamedTuple):
+    """The previous joints (26,) [rad], their CoM in the torso frame (3,) [m] and their arms' moment (3,) [kg m]."""
+
+    q_prev: np.ndarray
+    com_prev_in_torso: np.ndarray
+    upper_moment: np.ndarray
+
+
+class Stance(NamedTuple):
+    """The support sole in G (3,) [m], the CoM method (``exact``; its ``iterations``) and the kick leg (0 left, 1 right)."""
+
+    support_sole: np.ndarray
+    exact: bool
+    iterations: int
+    kick: int
 
 
 @jit
@@ -53,35 +91,27 @@ def legs_com(upper_moment: np.ndarray, pos: np.ndarray, rot: np.ndarray, leg_mas
 
 
 @jit
-def _measure_in(r_t: np.ndarray, support: int, pos: np.ndarray, rot: np.ndarray, foot_height: float,
-                sole_g: np.ndarray, com_t: np.ndarray, fsr: np.ndarray, forces: np.ndarray,
-                out: np.ndarray) -> bool:
+def _measure_in(r_t: np.ndarray, support: int, sole_g: np.ndarray, com_t: np.ndarray, forces: np.ndarray,
+                model: np.ndarray, out: np.ndarray) -> bool:
     """:func:`measure` once the torso orientation ``r_t`` in G is known (C or F layout, as NumPy had it)."""
+    m = model[0]
+    pos, rot = m.pos, m.rot
     sole_t = np.empty(3)
     for a in range(3):
-        sole_t[a] = pos[support, 5, a] - rot[support, 5, a, 2] * foot_height
+        sole_t[a] = pos[support, 5, a] - rot[support, 5, a, 2] * m.foot_height_m
     p_t = sole_g - r_t @ sole_t
     com = p_t + r_t @ com_t
     out[0] = com[0]
     out[1] = com[1]
-    # FSR ZMP: the force-weighted mean of the sensor points in G (omnikick.balance.zmp.fsr_zmp, min 1 N)
-    total = 0.0
-    x = 0.0
-    y = 0.0
+    # FSR ZMP (paper eq. 5): the force-weighted mean of both feet's sensor points in G
+    points = np.empty((8, 2))
     for side in range(2):
-        in_torso = pos[side, 5] + fsr[side] @ rot[side, 5].T
-        points = p_t + in_torso @ r_t.T
+        in_torso = pos[side, 5] + m.fsr[side] @ rot[side, 5].T
+        in_g = p_t + in_torso @ r_t.T
         for i in range(4):
-            f, px, py = forces[side, i], points[i, 0], points[i, 1]
-            if math.isfinite(f) and math.isfinite(px) and math.isfinite(py) and f > 0.0:
-                total += f
-                x += f * px
-                y += f * py
-    if total < 1.0:
-        return False
-    out[2] = x / total
-    out[3] = y / total
-    return True
+            points[4 * side + i, 0] = in_g[i, 0]
+            points[4 * side + i, 1] = in_g[i, 1]
+    return weighted_mean_zmp(points, forces.ravel(), MIN_FSR_TOTAL_N, out[2:])
 
 
 @jit
@@ -98,10 +128,8 @@ def drop_light_feet(forces: np.ndarray, contact_n: float) -> None:
 
 
 @jit
-def measure(q: np.ndarray, support: int, tilt: np.ndarray, leg_idx: np.ndarray, offsets: np.ndarray,
-            k: np.ndarray, k2: np.ndarray, leg_mass: np.ndarray, leg_com: np.ndarray, total_mass: float,
-            upper_moment: np.ndarray, foot_height: float, sole_g: np.ndarray, fsr: np.ndarray,
-            forces: np.ndarray, pos: np.ndarray, rot: np.ndarray, out: np.ndarray) -> int:
+def measure(q: np.ndarray, support: int, tilt: np.ndarray, upper_moment: np.ndarray, sole_g: np.ndarray,
+            forces: np.ndarray, model: np.ndarray, out: np.ndarray) -> int:
     """CoM (x, y) and FSR ZMP (x, y) in G from encoders ``q``, tilt and FSR ``forces`` (2, 4) into ``out`` (4,).
 
     The support sole is taken to stand at ``sole_g`` with the torso orientation of the
@@ -112,9 +140,11 @@ def measure(q: np.ndarray, support: int, tilt: np.ndarray, leg_idx: np.ndarray, 
     for i in range(q.shape[0]):
         if not math.isfinite(q[i]):
             return 0
-    legs_fk(q, leg_idx, offsets, k, k2, pos, rot)
+    m = model[0]
+    pos, rot = m.pos, m.rot
+    legs_fk(q, m.joints, m.offsets, m.k, m.k2, pos, rot)
     com_t = np.empty(3)
-    legs_com(upper_moment, pos, rot, leg_mass, leg_com, total_mass, com_t)
+    legs_com(upper_moment, pos, rot, m.mass, m.com, m.total_mass_kg, com_t)
     if math.isfinite(tilt[0]) and math.isfinite(tilt[1]):
         # omnikick.kinematics.transforms.rpy(roll, pitch, yaw_of(r_t)) with r_t = rot[5]ᵀ
         roll, pitch = tilt[0], tilt[1]
@@ -132,37 +162,26 @@ def measure(q: np.ndarray, support: int, tilt: np.ndarray, leg_idx: np.ndarray, 
         r_t[2, 0] = -sp
         r_t[2, 1] = cp * sr
         r_t[2, 2] = cp * cr
-        zmp = _measure_in(r_t, support, pos, rot, foot_height, sole_g, com_t, fsr, forces, out)
+        zmp = _measure_in(r_t, support, sole_g, com_t, forces, model, out)
     else:
-        zmp = _measure_in(rot[support, 5].T, support, pos, rot, foot_height, sole_g, com_t, fsr, forces, out)
+        zmp = _measure_in(rot[support, 5].T, support, sole_g, com_t, forces, model, out)
     return 2 if zmp else 1
 
 
 @jit
-def rot_z(a: float) -> np.ndarray:
-    """Rotation about z (3, 3), as :func:`omnikick.kinematics.transforms.rot_z`."""
-    c, s = math.cos(a), math.sin(a)
-    out = np.zeros((3, 3))
-    out[0, 0] = c
-    out[0, 1] = -s
-    out[1, 0] = s
-    out[1, 1] = c
-    out[2, 2] = 1.0
-    return out
-
-
-@jit
-def _solve_sole(left: bool, r: np.ndarray, sole: np.ndarray, hip: np.ndarray, l1: float, l2: float,
-                min_reach: float, max_reach: float, fixed_q0: float, lower: np.ndarray, upper: np.ndarray,
-                foot_height: float, out: np.ndarray) -> bool:
-    """:meth:`omnikick.kinematics.leg_ik.LegIK.solve_sole` into ``out`` (6,); returns whether the target was met.
+def _solve_sole(r: np.ndarray, sole: np.ndarray, side: int, model: np.ndarray, fixed_q0: float,
+                out: np.ndarray) -> bool:
+    """:meth:`omnikick.kinematics.leg_ik.LegIK.solve_sole` of leg ``side`` into ``out`` (6,); whether the target was met.
 
     ``r`` must be C-contiguous (``LegIK.solve`` makes it so before the IK kernel).
     """
+    m = model[0]
+    lower, upper = m.leg_lower[side], m.leg_upper[side]
     ankle = np.empty(3)
     for a in range(3):
-        ankle[a] = sole[a] + r[a, 2] * foot_height
-    clamped = leg_ik(left, r, ankle, hip, l1, l2, min_reach, max_reach, fixed_q0, lower, upper, out)
+        ankle[a] = sole[a] + r[a, 2] * m.foot_height_m
+    clamped = leg_ik(side == LEFT, r, ankle, m.hips[side], m.l1, m.l2, m.min_reach_m, m.max_reach_m, fixed_q0,
+                     lower, upper, out)
     limited = False
     for j in range(6):
         if out[j] < lower[j] - LIMIT_TOLERANCE_RAD or out[j] > upper[j] + LIMIT_TOLERANCE_RAD:
@@ -174,22 +193,20 @@ def _solve_sole(left: bool, r: np.ndarray, sole: np.ndarray, hip: np.ndarray, l1
 
 
 @jit
-def whole_body(psi: float, kick_yaw: float, com_target: np.ndarray, kick_sole: np.ndarray, sup_sole: np.ndarray,
-               torso: np.ndarray, exact: bool, iterations: int, kick: int, q_prev: np.ndarray,
-               com_prev_in_torso: np.ndarray, leg_idx: np.ndarray, hip: np.ndarray, l1: float, l2: float,
-               min_reach: float, max_reach: float, lower: np.ndarray, upper: np.ndarray, foot_height: float,
-               offsets: np.ndarray, k: np.ndarray, k2: np.ndarray, leg_mass: np.ndarray, leg_com: np.ndarray,
-               total_mass: float, upper_moment: np.ndarray, pos: np.ndarray, rot: np.ndarray,
+def whole_body(target: SoleTargets, previous: Warmstart, stance: Stance, model: np.ndarray, torso: np.ndarray,
                q: np.ndarray) -> bool:
-    """CoM placement and both legs' IK (:meth:`omnikick.kick.engine.KickEngine._whole_body`) into ``q`` (26,).
+    """CoM placement and both legs' IK (:class:`omnikick.kick.stages.placement.ComPlacement`) into ``q`` (26,).
 
     ``torso`` (3,) holds the torso position's height (and, for the two-link method, its
-    position) on entry and the torso position in G on return; with ``exact`` it starts at
-    the CoM target minus the CoM ``com_prev_in_torso`` of ``q_prev``. ``lower``/``upper``
-    are the legs' joint limits (2, 6), ``hip`` the hip centres (2, 3); ``upper_moment``
-    is the arms' and head's moment of ``q_prev`` (theirs stay in ``q``). Returns whether
-    both legs reached their targets.
+    position) on entry and the torso position in G on return; with ``stance.exact`` it starts at
+    the CoM target minus the CoM ``previous.com_prev_in_torso`` of ``previous.q_prev``, and
+    ``stance.iterations`` corrections follow. ``previous.upper_moment`` is the arms' and head's
+    moment of ``q_prev`` (theirs stay in ``q``). Returns whether both legs reached their targets.
     """
+    psi, kick_yaw, com_target, kick_sole = target
+    q_prev, com_prev_in_torso, upper_moment = previous
+    sup_sole, exact, iterations, kick = stance
+    m = model[0]
     sup = 1 - kick
     r_t = rot_z(psi)
     r_kick = r_t.T @ rot_z(kick_yaw)
@@ -208,19 +225,17 @@ def whole_body(psi: float, kick_yaw: float, com_target: np.ndarray, kick_sole: n
     for it in range(iterations):
         for a in range(3):
             rel[a] = kick_sole[a] - torso[a]
-        ok_k = _solve_sole(kick == LEFT, r_kick, r_t.T @ rel, hip[kick], l1, l2, min_reach, max_reach, math.nan,
-                           lower[kick], upper[kick], foot_height, angles_k)
+        ok_k = _solve_sole(r_kick, r_t.T @ rel, kick, model, math.nan, angles_k)
         for a in range(3):
             rel[a] = sup_sole[a] - torso[a]
-        ok_s = _solve_sole(sup == LEFT, r_sup, r_t.T @ rel, hip[sup], l1, l2, min_reach, max_reach, angles_k[0],
-                           lower[sup], upper[sup], foot_height, angles_s)
+        ok_s = _solve_sole(r_sup, r_t.T @ rel, sup, model, angles_k[0], angles_s)
         reachable = ok_k and ok_s
         for j in range(6):
-            q[leg_idx[kick, j]] = angles_k[j]
-            q[leg_idx[sup, j]] = angles_s[j]
+            q[m.joints[kick, j]] = angles_k[j]
+            q[m.joints[sup, j]] = angles_s[j]
         if it + 1 < iterations:
-            legs_fk(q, leg_idx, offsets, k, k2, pos, rot)
-            legs_com(upper_moment, pos, rot, leg_mass, leg_com, total_mass, com_t)
+            legs_fk(q, m.joints, m.offsets, m.k, m.k2, m.pos, m.rot)
+            legs_com(upper_moment, m.pos, m.rot, m.mass, m.com, m.total_mass_kg, com_t)
             c_g = r_t @ com_t
             torso[0] = com_target[0] - c_g[0]
             torso[1] = com_target[1] - c_g[1]
@@ -230,7 +245,7 @@ def whole_body(psi: float, kick_yaw: float, com_target: np.ndarray, kick_sole: n
 @jit
 def limit(q: np.ndarray, q_prev: np.ndarray, max_step: np.ndarray, lower: np.ndarray, upper: np.ndarray,
           hyp_left: int, hyp_right: int) -> bool:
-    """:meth:`omnikick.kick.engine.KickEngine._limit` in place on ``q``; returns whether ``q`` is all finite."""
+    """:class:`omnikick.kick.stages.limits.JointLimits` in place on ``q``; returns whether ``q`` is all finite."""
     finite = True
     for i in range(q.shape[0]):
         v = np_clip(q[i], q_prev[i] - max_step[i], q_prev[i] + max_step[i])
@@ -243,12 +258,11 @@ def limit(q: np.ndarray, q_prev: np.ndarray, max_step: np.ndarray, lower: np.nda
 
 
 @jit
-def command_com(q: np.ndarray, leg_idx: np.ndarray, offsets: np.ndarray, k: np.ndarray, k2: np.ndarray,
-                leg_mass: np.ndarray, leg_com: np.ndarray, total_mass: float, upper_moment: np.ndarray,
-                pos: np.ndarray, rot: np.ndarray, out: np.ndarray) -> None:
+def command_com(q: np.ndarray, upper_moment: np.ndarray, model: np.ndarray, out: np.ndarray) -> None:
     """CoM of the joint vector ``q`` in the torso frame (3,) into ``out`` (``Kinematics.com_in_torso_with_legs``)."""
-    legs_fk(q, leg_idx, offsets, k, k2, pos, rot)
-    legs_com(upper_moment, pos, rot, leg_mass, leg_com, total_mass, out)
+    m = model[0]
+    legs_fk(q, m.joints, m.offsets, m.k, m.k2, m.pos, m.rot)
+    legs_com(upper_moment, m.pos, m.rot, m.mass, m.com, m.total_mass_kg, out)
 
 
 @jit
@@ -259,11 +273,10 @@ def com_in_ground(torso: np.ndarray, psi: float, com_in_torso: np.ndarray) -> np
 
 @jit
 def hip_yaw_pitch_mismatch(psi: float, kick_yaw: float, kick_sole: np.ndarray, sup_sole: np.ndarray,
-                           torso: np.ndarray, kick: int, hip: np.ndarray, l1: float, l2: float, min_reach: float,
-                           max_reach: float, lower: np.ndarray, upper: np.ndarray, foot_height: float) -> float:
+                           torso: np.ndarray, kick: int, model: np.ndarray) -> float:
     """HipYawPitch of the kick leg's free IK minus the support leg's at torso yaw ``psi`` [rad].
 
-    The function whose root :meth:`omnikick.kick.engine.KickEngine._torso_yaw_for` seeks; soles in G.
+    The function whose root :meth:`omnikick.kick.stages.placement.ComPlacement.torso_yaw` seeks; soles in G.
     """
     sup = 1 - kick
     r_t = rot_z(psi)
@@ -272,28 +285,27 @@ def hip_yaw_pitch_mismatch(psi: float, kick_yaw: float, kick_sole: np.ndarray, s
         rel[a] = kick_sole[a] - torso[a]
     angles_k = np.empty(6)
     angles_s = np.empty(6)
-    _solve_sole(kick == LEFT, r_t.T @ rot_z(kick_yaw), r_t.T @ rel, hip[kick], l1, l2, min_reach, max_reach,
-                math.nan, lower[kick], upper[kick], foot_height, angles_k)
+    _solve_sole(r_t.T @ rot_z(kick_yaw), r_t.T @ rel, kick, model, math.nan, angles_k)
     for a in range(3):
         rel[a] = sup_sole[a] - torso[a]
-    _solve_sole(sup == LEFT, np.ascontiguousarray(r_t.T), r_t.T @ rel, hip[sup], l1, l2, min_reach, max_reach,
-                math.nan, lower[sup], upper[sup], foot_height, angles_s)
+    _solve_sole(np.ascontiguousarray(r_t.T), r_t.T @ rel, sup, model, math.nan, angles_s)
     return angles_k[0] - angles_s[0]
 
 
 @jit
-def dry_run_links(q: np.ndarray, torso: np.ndarray, psi: float, leg_idx: np.ndarray, offsets: np.ndarray,
-                  k: np.ndarray, k2: np.ndarray, leg_mass: np.ndarray, leg_com: np.ndarray, total_mass: float,
-                  upper_moment: np.ndarray, upper_mass: float, pos: np.ndarray, rot: np.ndarray,
+def dry_run_links(q: np.ndarray, torso: np.ndarray, psi: float, upper: tuple[np.ndarray, float], model: np.ndarray,
                   links: np.ndarray, com_in_torso: np.ndarray) -> None:
-    """One tick of :meth:`omnikick.kick.engine.KickEngine._dry_run`: the point masses' positions in G.
+    """One tick of the planning dry run (:mod:`omnikick.kick.dry_run`): the point masses' positions in G.
 
     ``links`` (13, 3) gets the 12 leg links' CoMs (left leg, then right) and the upper body's
-    (torso, head and arms as one body, moment ``upper_moment`` of mass ``upper_mass``) for
+    (torso, head and arms as one body; ``upper``: its moment (3,) [kg m] and mass [kg]) for
     joints ``q`` with the torso at ``torso`` (3,), yaw ``psi``; ``com_in_torso`` (3,) the
     whole-body CoM in the torso frame.
     """
-    legs_fk(q, leg_idx, offsets, k, k2, pos, rot)
+    upper_moment, upper_mass = upper
+    m = model[0]
+    pos, rot, leg_com = m.pos, m.rot, m.com
+    legs_fk(q, m.joints, m.offsets, m.k, m.k2, pos, rot)
     local = np.empty((13, 3))
     for side in range(2):
         for n in range(6):
@@ -309,4 +321,4 @@ def dry_run_links(q: np.ndarray, torso: np.ndarray, psi: float, leg_idx: np.ndar
     for n in range(13):
         for i in range(3):
             links[n, i] = torso[i] + in_ground[n, i]
-    legs_com(upper_moment, pos, rot, leg_mass, leg_com, total_mass, com_in_torso)
+    legs_com(upper_moment, pos, rot, m.mass, leg_com, m.total_mass_kg, com_in_torso)

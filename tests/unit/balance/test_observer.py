@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from omnikick.balance.observer import ComKalmanFilter
+from omnikick.balance.observer import ComKalmanFilter, ObserverNoise
 from omnikick.balance.zmp import GRAVITY_MPS2
 from omnikick.errors import ParameterError
 
@@ -34,9 +34,7 @@ def _filter() -> ComKalmanFilter:
         DT_S,
         COM_HEIGHT_M,
         GRAVITY_MPS2,
-        com_noise_m=COM_NOISE_M,
-        zmp_noise_m=ZMP_NOISE_M,
-        jerk_noise_mps3=JERK_NOISE_MPS3,
+        ObserverNoise(com_m=COM_NOISE_M, zmp_m=ZMP_NOISE_M, jerk_mps3=JERK_NOISE_MPS3),
     )
 
 
@@ -139,7 +137,7 @@ def test_measurements_pull_a_wrong_initial_estimate_to_the_truth() -> None:
 
 def test_invalid_construction_and_jerk_are_rejected() -> None:
     with pytest.raises(ParameterError) as info:
-        ComKalmanFilter(DT_S, COM_HEIGHT_M, zmp_noise_m=0.0)
+        ComKalmanFilter(DT_S, COM_HEIGHT_M, noise=ObserverNoise(zmp_m=0.0))
     assert info.value.field == "zmp_noise_m"
     with pytest.raises(ParameterError) as info:
         ComKalmanFilter(0.0, COM_HEIGHT_M)

@@ -144,7 +144,9 @@ class KickPhase(abc.ABC):
     reported: ClassVar[Phase]  # the phase a command names: ``kind`` unless a phase says otherwise
     command_phase: ClassVar[str]  # ``reported.value``
     done: ClassVar[bool]  # whether the kick counts as finished: ``reported`` is ``DONE``
+    single_support: ClassVar[bool]  # ``kind.single_support``
     holds: ClassVar[bool] = False
+    planned: ClassVar[bool] = False  # a phase of the timeline, whose targets the dry run knows
     recovery: RecoveryStep | None = None
 
     def __init_subclass__(cls, **kwargs: object) -> None:
@@ -154,6 +156,7 @@ class KickPhase(abc.ABC):
         if hasattr(cls, "reported"):
             cls.command_phase = cls.reported.value
             cls.done = cls.reported is Phase.DONE
+            cls.single_support = cls.kind.single_support
 
     def __init__(self, motion: KickMotion) -> None:
         self.motion = motion

@@ -16,6 +16,8 @@ from omnikick.kick.phases.base import Clock, KickMotion, KickPhase, Phase, smoot
 class PlannedPhase(KickPhase):
     """A phase of the timeline: from ``start_s`` for ``duration_s`` [s] of kick time."""
 
+    planned = True
+
     def __init__(self, motion: KickMotion) -> None:
         super().__init__(motion)
         self.start_s = motion.timeline.start_of(self.kind)

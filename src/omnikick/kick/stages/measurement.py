@@ -66,9 +66,8 @@ class Measurement:
         if q is None:
             return None, None
         m, out = self.model, self._out
-        found = tick.measure(q, SIDE_CODE[self.support], tilt, m.joints, m.offsets, m.k, m.k2, m.mass, m.com,
-                             m.total_mass_kg, upper_moment, m.foot_height_m, self.support_sole, m.fsr, self.forces,
-                             m.pos, m.rot, out)
+        found = tick.measure(q, SIDE_CODE[self.support], tilt, upper_moment, self.support_sole, self.forces, m.packed,
+                             out)
         if found == 0:
             return None, None
         return out[:2].copy(), (out[2:].copy() if found == 2 else None)

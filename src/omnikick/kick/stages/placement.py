@@ -101,13 +101,12 @@ class ComPlacement:
             exact, iterations = True, self.com_iterations
         upper = self.kin.upper_body_moment(inputs.q_prev) if iterations > 1 else self._no_upper
         q = np.empty_like(m.lower)
-        reachable = tick.whole_body(float(inputs.psi), float(inputs.kick_yaw), np.asarray(com_target, dtype=float),
-                                    np.asarray(inputs.kick_sole, dtype=float), sup_sole, torso, exact, iterations,
-                                    SIDE_CODE[plan.kick_side], np.asarray(inputs.q_prev, dtype=float),
-                                    np.asarray(inputs.com_prev_in_torso, dtype=float), m.joints, m.hips,
-                                    m.l1, m.l2, m.min_reach_m, m.max_reach_m, m.leg_lower, m.leg_upper,
-                                    m.foot_height_m, m.offsets, m.k, m.k2, m.mass, m.com, m.total_mass_kg, upper,
-                                    m.pos, m.rot, q)
+        target = tick.SoleTargets(float(inputs.psi), float(inputs.kick_yaw), np.asarray(com_target, dtype=float),
+                                  np.asarray(inputs.kick_sole, dtype=float))
+        previous = tick.Warmstart(np.asarray(inputs.q_prev, dtype=float),
+                                  np.asarray(inputs.com_prev_in_torso, dtype=float), upper)
+        stance = tick.Stance(sup_sole, exact, iterations, SIDE_CODE[plan.kick_side])
+        reachable = tick.whole_body(target, previous, stance, m.packed, torso, q)
         return Placement(q, torso, bool(reachable))
 
     def torso_yaw(self, torso: np.ndarray, kick_sole: np.ndarray, kick_yaw: float, guess: float) -> float:
@@ -126,8 +125,7 @@ class ComPlacement:
 
         def f(psi: float) -> float:  # both legs' free IK at torso yaw psi (tick.hip_yaw_pitch_mismatch)
             return float(tick.hip_yaw_pitch_mismatch(float(psi), float(kick_yaw), kick_sole, sup_sole, torso, kick,
-                                                     m.hips, m.l1, m.l2, m.min_reach_m, m.max_reach_m, m.leg_lower,
-                                                     m.leg_upper, m.foot_height_m))
+                                                     m.packed))
 
         x0, x1 = guess, guess + 0.02
         f0, f1 = f(x0), f(x1)
@@ -159,6 +157,5 @@ class Posture:
         self.q = q
         self.upper_moment = self.kin.upper_body_moment(q)
         out = np.empty(3)
-        tick.command_com(np.asarray(q, dtype=float), m.joints, m.offsets, m.k, m.k2, m.mass, m.com, m.total_mass_kg,
-                         self.upper_moment, m.pos, m.rot, out)
+        tick.command_com(np.asarray(q, dtype=float), self.upper_moment, m.packed, out)
         self.com_in_torso = out
