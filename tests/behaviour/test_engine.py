@@ -15,6 +15,7 @@ from omnikick.interface import SensorReadings
 from omnikick.kick import KickEngine, KickRequest, Phase, default_parameters
 from omnikick.kick.parameters import load_parameters, with_overrides
 from omnikick.kick.planner import BALL_RADIUS_M
+from omnikick.kick.stages.placement import PlacementInputs
 from omnikick.kinematics.transforms import rot_z
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
@@ -118,23 +119,23 @@ def test_kick_limits_come_from_the_kinematics(engine: KickEngine) -> None:
 @pytest.mark.parametrize("direction", [0.0, 45.0, 90.0, -90.0, 135.0, 180.0])
 def test_planned_foot_never_goes_below_the_floor(engine: KickEngine, direction: float) -> None:
     engine.start(KickRequest(direction))
-    assert engine.timeline is not None and engine._spline is not None
+    assert engine.timeline is not None and engine.motion is not None
     times = np.arange(0.0, engine.timeline.total_s, 0.005)
     heights = [engine.kick_sole_target(t)[1][2] for t in times]
     assert min(heights) >= -1e-12
-    assert engine._spline.min_height_m() >= 0.0
+    assert engine.motion.spline.min_height_m() >= 0.0
 
 
 @pytest.mark.parametrize("direction", [0.0, 90.0, 180.0])
 def test_the_return_continues_the_kick_with_its_acceleration(engine: KickEngine, direction: float) -> None:
     """The foot's path is C² at the end point: the return starts with the acceleration the kick ends with."""
     plan = engine.start(KickRequest(direction))
-    assert engine.timeline is not None and engine._spline is not None
+    assert engine.timeline is not None and engine.motion is not None
     t_end, h = engine.timeline.end_of(Phase.KICK), 1e-4
     p = np.array([engine.kick_sole_target(t_end + i * h)[1] for i in range(-2, 3)])
     before = (p[0] - 2.0 * p[1] + p[2]) / h**2  # acceleration at t_end − h (the kick)
     after = (p[2] - 2.0 * p[3] + p[4]) / h**2  # ... at t_end + h (the return)
-    a_end = engine._spline.acceleration(plan.duration_s)
+    a_end = engine.motion.spline.acceleration(plan.duration_s)
     assert np.linalg.norm(a_end) > 1.0  # the cubic ends decelerating hard: there is something to continue
     np.testing.assert_allclose(before, a_end, rtol=0.02, atol=0.05)
     np.testing.assert_allclose(after, a_end, rtol=0.02, atol=0.05)
@@ -158,10 +159,10 @@ def test_the_return_path_is_the_quintic_of_its_boundary_conditions(engine: KickE
     """
     engine = KickEngine(params=with_overrides(default_parameters(), {"foot.return_blend_s": 5.0}))
     plan = engine.start(KickRequest(0.0))
-    assert engine.timeline is not None and engine._spline is not None
-    assert engine.params.foot.return_blend_s >= engine.timeline.durations_s[4]
-    duration, t0 = engine.timeline.durations_s[4], engine.timeline.start_of(Phase.RETURN)
-    a_end = engine._spline.acceleration(plan.duration_s)
+    assert engine.timeline is not None and engine.motion is not None
+    assert engine.params.foot.return_blend_s >= engine.timeline.duration_of(Phase.RETURN)
+    duration, t0 = engine.timeline.duration_of(Phase.RETURN), engine.timeline.start_of(Phase.RETURN)
+    a_end = engine.motion.spline.acceleration(plan.duration_s)
     for axis in range(3):
         for tau in np.linspace(0.0, duration, 7):
             expected = _quintic(plan.end_m[axis], a_end[axis], plan.lifted_m[axis], duration, tau)
@@ -180,9 +181,9 @@ def test_the_return_fades_the_kicks_deceleration_out_and_then_is_the_rest_to_res
     engine = KickEngine(params=with_overrides(default_parameters(), {"phases.return_s": return_s,
                                                                      "foot.return_blend_s": blend_s}))
     plan = engine.start(KickRequest(0.0))
-    assert engine.timeline is not None and engine._spline is not None
-    duration, t0 = engine.timeline.durations_s[4], engine.timeline.start_of(Phase.RETURN)
-    a_end = engine._spline.acceleration(plan.duration_s)
+    assert engine.timeline is not None and engine.motion is not None
+    duration, t0 = engine.timeline.duration_of(Phase.RETURN), engine.timeline.start_of(Phase.RETURN)
+    a_end = engine.motion.spline.acceleration(plan.duration_s)
     bound = 0.0173 * np.abs(a_end) * blend_s**2
     for tau in np.linspace(0.0, duration, 41):
         got = engine.kick_sole_target(t0 + tau)[1]
@@ -236,10 +237,12 @@ def test_torso_yaw_lets_both_legs_share_hip_yaw_pitch(engine: KickEngine) -> Non
     t = engine.timeline.start_of(Phase.KICK) + engine.params.kick.via_time_s  # type: ignore[union-attr]
     _, sole, yaw = engine.kick_sole_target(t)
     com = plan.zmp_support_m  # the CoM over the support foot, as in single support
-    _, torso, _ = engine._whole_body(plan, com, sole, yaw, engine.stand_q, engine.stand.com_in_torso, yaw / 2)
-    psi = engine._torso_yaw_for(plan, torso, sole, yaw, yaw / 2)
+    _, torso, _ = engine.placement.step(PlacementInputs(com, sole, yaw, engine.stand_q, engine.stand.com_in_torso,
+                                                        yaw / 2))
+    psi = engine.placement.torso_yaw(torso, sole, yaw, yaw / 2)
     assert 0.3 * yaw < psi < 0.7 * yaw  # about half the foot's yaw
-    q, torso2, reachable = engine._whole_body(plan, com, sole, yaw, engine.stand_q, engine.stand.com_in_torso, psi)
+    q, torso2, reachable = engine.placement.step(PlacementInputs(com, sole, yaw, engine.stand_q,
+                                                                 engine.stand.com_in_torso, psi))
     assert np.linalg.norm(torso2 - torso) < 3e-3  # the torso barely moves with its yaw
     from omnikick.kinematics import leg_angles
 
@@ -403,7 +406,7 @@ def test_com_placement_exact_beats_the_two_link_approximation() -> None:
         worst = 0.0
         for dx, dy in [(0.0, 0.0), (0.01, 0.0), (-0.01, 0.005), (0.0, -0.01)]:
             target = plan.zmp_support_m + np.array([dx, dy])
-            q, torso, _ = eng._whole_body(plan, target, sole, yaw, eng.stand_q, eng.stand.com_in_torso, 0.0)
+            q, torso, _ = eng.placement.step(PlacementInputs(target, sole, yaw, eng.stand_q, eng.stand.com_in_torso, 0.0))
             worst = max(worst, float(np.linalg.norm(torso[:2] + eng.kin.com_in_torso(q)[:2] - target)))
         errors[method] = worst
     assert errors["exact"] < 1e-3

@@ -57,7 +57,7 @@ def test_the_sole_rises_with_the_load_it_bears_as_the_reference_moves_over_and_t
     engine, z, phases = _sole_heights({"foot.unload_gain": gain, "foot.unload_max_m": bound_m}, load)
     _, z0, _ = _sole_heights({"foot.unload_gain": 0.0}, load)
     assert engine.timeline is not None
-    shift_s, lift_s = engine.timeline.durations_s[:2]
+    shift_s, lift_s = engine.timeline.duration_of(Phase.SHIFT), engine.timeline.duration_of(Phase.LIFT)
     t = np.arange(len(z)) * engine.dt
     # independent reference: the rise integrates gain × progress of the shift × load, tick by tick, then is bounded
     progress = _smoothstep((t - 0.1 * shift_s) / (0.5 * shift_s))
@@ -145,7 +145,8 @@ def _measured_zmp(contact_n: float, kick_reading_n: float) -> np.ndarray:
     plan = engine.start(KickRequest(0.0))
     support, kick = np.full(4, 12.0), np.full(4, kick_reading_n)
     left, right = (kick, support) if plan.kick_side == "left" else (support, kick)
-    _, zmp = engine._measure(SensorReadings(0.0, engine.stand_q.copy(), left, right), plan.support_side)
+    _, zmp = engine.measurement.step(SensorReadings(0.0, engine.stand_q.copy(), left, right),
+                                     engine.posture.upper_moment)
     assert zmp is not None
     return zmp
 

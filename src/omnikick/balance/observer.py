@@ -19,7 +19,7 @@ and one (3, 3) covariance is kept.
 from __future__ import annotations
 
 import math
-from typing import Final
+from typing import Final, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -43,6 +43,16 @@ DEFAULT_INITIAL_ACC_STD_MPS2: Final[float] = 0.5
 """Initial std of the CoM acceleration after a reset [m/s²]."""
 
 
+class ObserverNoise(NamedTuple):
+    """The filter's noise figures: standard deviations in the units of their names."""
+
+    com_m: float = DEFAULT_COM_NOISE_M  # the kinematic CoM
+    zmp_m: float = DEFAULT_ZMP_NOISE_M  # the FSR ZMP
+    jerk_mps3: float = DEFAULT_JERK_NOISE_MPS3  # the unmodelled jerk
+    initial_vel_mps: float = DEFAULT_INITIAL_VEL_STD_MPS  # the CoM velocity after a reset
+    initial_acc_mps2: float = DEFAULT_INITIAL_ACC_STD_MPS2  # the CoM acceleration after a reset
+
+
 class ComKalmanFilter:
     """Linear Kalman filter of the CoM state of both horizontal axes.
 
@@ -56,14 +66,11 @@ class ComKalmanFilter:
         dt_s: float,
         com_height_m: float,
         gravity_mps2: float = GRAVITY_MPS2,
-        com_noise_m: float = DEFAULT_COM_NOISE_M,
-        zmp_noise_m: float = DEFAULT_ZMP_NOISE_M,
-        jerk_noise_mps3: float = DEFAULT_JERK_NOISE_MPS3,
+        noise: ObserverNoise = ObserverNoise(),  # noqa: B008 - an immutable NamedTuple
         initial_com_xy: npt.ArrayLike = (0.0, 0.0),
-        initial_vel_std_mps: float = DEFAULT_INITIAL_VEL_STD_MPS,
-        initial_acc_std_mps2: float = DEFAULT_INITIAL_ACC_STD_MPS2,
     ) -> None:
-        """Build the filter; all noise figures are standard deviations in the units of their names."""
+        """Build the filter for tick ``dt_s`` [s], CoM height ``com_height_m`` [m], ``noise`` (standard deviations)."""
+        com_noise_m, zmp_noise_m, jerk_noise_mps3, initial_vel_std_mps, initial_acc_std_mps2 = noise
         for field, value in (
             ("dt_s", dt_s),
             ("com_height_m", com_height_m),
@@ -129,6 +136,19 @@ class ComKalmanFilter:
         self._x[...] = 0.0
         self._x[0] = com
         self._p = self._p0.copy()
+
+    def set_state(self, x: npt.ArrayLike) -> None:
+        """Replace the estimate ``[c, ċ, c̈]`` per axis, shape (3, 2) (the covariance stays)."""
+        state = np.asarray(x, dtype=float)
+        if state.shape != (3, 2) or not np.all(np.isfinite(state)):
+            raise ParameterError(f"state must be a finite (3, 2) array, got shape {state.shape}", field="x")
+        self._x[...] = state
+
+    def step(self, jerk_xy: npt.ArrayLike, com_xy: npt.ArrayLike | None, zmp_xy: npt.ArrayLike | None) -> FloatArray:
+        """One tick: :meth:`predict` with the jerk the controller applied, then :meth:`update`; the new ``state``."""
+        self.predict(jerk_xy)
+        self.update(com_xy, zmp_xy)
+        return self.state
 
     def predict(self, jerk_xy: npt.ArrayLike) -> None:
         """Time update ``x ← A x + b u``, ``P ← A P Aᵀ + Q_proc``; ``jerk_xy`` [m/s³] has shape (2,)."""
