@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Mapping
 
 import mujoco
 import numpy as np
@@ -199,8 +200,8 @@ def test_same_seed_gives_the_same_episode_and_another_seed_another() -> None:
     factory = sim_factory(Perturbations())
     runs = [run_kick(KickRequest(0.0), seed=seed, sim_factory=factory).metrics for seed in (11, 11, 12)]
 
-    def text(metrics: dict[str, object]) -> str:
-        return json.dumps(metrics, sort_keys=True)  # NaN compares equal as text
+    def text(metrics: Mapping[str, object]) -> str:
+        return json.dumps(dict(metrics), sort_keys=True)  # NaN compares equal as text
 
     assert text(runs[0]) == text(runs[1])
     assert runs[0]["ball_distance_m"] != runs[2]["ball_distance_m"]

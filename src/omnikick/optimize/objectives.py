@@ -19,10 +19,9 @@ moved, minus :data:`FALL_PENALTY` or :data:`GROUND_STRIKE_PENALTY`.
   found kicks at 1.00 cm whose true error was 1.64 cm (measured).
 * ``steady-balance``: ``balance`` without the two sensor reads after the kick foot meets
   the ball (``zmp_error_max_outside_impact_m``, ``cop_error_max_outside_impact_m``), for
-  studies of the balance apart from the strike. With the earlier ball model, which wedged
-  between foot and floor, the impact moved the true centre of pressure 4.5–6.5 cm within
-  a physics step, and whether a read caught it depended on where the touch fell within
-  the control period; the present soft ball moves it 0.5–0.9 cm (measured).
+  studies of the balance apart from the strike: the impact of the soft ball moves the true
+  centre of pressure 0.5–0.9 cm (measured; the earlier ball model's 4.5–6.5 cm is in
+  docs/measurements.md).
 * ``pareto``: three values (maximize distance, minimize duration, minimize energy)
   for a multi-objective sampler; falls and ground strikes are reported as a
   constraint (feasible when ``<= 0``) besides the penalties.

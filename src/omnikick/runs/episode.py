@@ -45,8 +45,7 @@ SINGLE_SUPPORT_N = 2.0  # the kick foot's FSRs read less than this in single sup
 #: Sensor reads after the kick foot first touches the ball that the ``..._outside_impact_m`` errors leave out:
 #: the read that ends the control period of the touch, and the next. With the soft, unwedged ball of
 #: :mod:`omnikick.sim.mjcf` the impact moves the support foot's true centre of pressure by 0.5–0.9 cm
-#: (measured at every physics step; 4.5–6.5 cm within one 2 ms step with the earlier wedging ball, which a
-#: read caught or not depending on where the touch fell within the period).
+#: (measured at every physics step; the history of the ball model: docs/measurements.md).
 IMPACT_READS = 2
 
 

@@ -76,15 +76,13 @@ WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
 #: ball's own sliding friction on the turf, the robot pairs (feet, shins) the foam ball's bounce.
 BALL_CONTYPE, BALL_CONAFFINITY = 0, 0
 #: Sliding friction of the ball on the turf (B-Human's SimRobot ball–carpet value, 0.4). With the
-#: floor's 1.0 for the ball too, a ball struck at its centre by the foot's front face (friction 1)
-#: wedged between foot and floor (friction angles 45° + 45° = the corner's 90°): the strike pressed
-#: it into the floor with several times the force that moved it, and the support foot's centre of
-#: pressure jumped 6.5 cm within 2 ms (2.8 cm with 0.4, and 0.7 cm with the softer ball below).
+#: floor's 1.0 a ball struck at its centre by the foot's front face (friction 1) wedges between foot
+#: and floor (friction angles 45° + 45° = the corner's 90°); docs/measurements.md has the figures.
 BALL_FLOOR_FRICTION = 0.4
 #: Ball–robot contact: time constant [s] and damping ratio ζ of MuJoCo's spring-damper contact.
 #: ζ = 0.25 gives a coefficient of restitution of about exp(−ζπ/√(1−ζ²)) ≈ 0.44; 16 ms makes a
 #: contact stiffness of about 3 kN/m on the ball (1 cm of squeeze at 30 N, a soft foam ball) and a
-#: strike that lasts about 18 ms (a flat face at 1.4 m/s, tests/test_ball_strike.py) instead of a few physics steps.
+#: strike that lasts about 18 ms (a flat face at 1.4 m/s, tests/behaviour/test_ball_strike.py) instead of a few physics steps.
 BALL_ROBOT_SOLREF = (0.016, 0.25)
 
 _PREFIX: dict[Side, str] = {"left": "L", "right": "R"}
