@@ -19,7 +19,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable, Collection, Sequence
 from typing import IO
 
@@ -90,9 +92,16 @@ def _import_mujoco() -> None:
         raise OmnikickError(f"cannot import mujoco{hint}: {type(error).__name__}: {error}") from None
 
 
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM handler: stop like Ctrl-C (finished work saved, trials in flight queued again, workers gone)."""
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)  # `kill PID`: save and clean up as after Ctrl-C
     try:
         command = _command_of(argv)
         parser = build_parser(() if command is None else (command,))

@@ -20,6 +20,11 @@ if TYPE_CHECKING:
     import optuna
 
 
+#: An RDB trial's heartbeat period [s], the silence after which a peer takes its process for dead [s],
+#: and how often a trial that lost its process is queued again.
+HEARTBEAT_S = 2.0
+GRACE_S = 10.0
+MAX_RETRY = 3
 _ORPHAN_AGE = timedelta(minutes=10)  # an RDB trial RUNNING this long without a runner is taken as orphaned
 
 
@@ -72,11 +77,33 @@ def repair_journal(path: Path) -> int:
     return size - keep
 
 
+def rdb_url(url: str) -> str:
+    """``url`` with PostgreSQL's driver named: ``postgresql://…`` (or ``postgres://…``) → ``postgresql+psycopg://…``.
+
+    SQLAlchemy 2.0 maps a bare ``postgresql://`` to psycopg2 and 2.1 to psycopg 3; the
+    ``postgres`` extra installs psycopg 3, so the driver is named whatever SQLAlchemy is installed.
+    """
+    for bare in ("postgresql://", "postgres://"):
+        if url.startswith(bare):
+            return "postgresql+psycopg://" + url[len(bare):]
+    return url
+
+
 def open_storage(config: StudyConfig) -> Any:
+    """The study's storage: the folder's journal file, or the RDB of ``config.storage`` with heartbeats.
+
+    On an RDB every trial in flight gets a heartbeat every :data:`HEARTBEAT_S`; a RUNNING trial
+    without one for :data:`GRACE_S` (its process was killed) is failed by a peer and queued
+    again with the same parameters and user attributes (Optuna's ``RetryFailedTrialCallback``).
+    """
     optuna = require("optuna", "optimize", "omnikick optimize")
     if config.storage:
+        from optuna.storages import RetryFailedTrialCallback
+
         try:
-            return optuna.storages.RDBStorage(config.storage)
+            return optuna.storages.RDBStorage(rdb_url(config.storage), heartbeat_interval=HEARTBEAT_S,
+                                              grace_period=GRACE_S,
+                                              failed_trial_callback=RetryFailedTrialCallback(max_retry=MAX_RETRY))
         except Exception as error:  # sqlalchemy raises many kinds for a bad URL or an unreachable server
             raise OmnikickError(f"cannot open the study storage {config.storage}: "
                                 f"{type(error).__name__}: {error}") from None
@@ -99,6 +126,17 @@ def runner_id(study_dir: Path) -> str:
     return f"{socket.gethostname()}:{study_dir.resolve()}"
 
 
+def requeue(study: optuna.Study, trial: Any) -> None:
+    """Fail the RUNNING ``trial`` and queue its parameters again (its seed role kept), for a later run."""
+    from optuna.trial import TrialState
+
+    study.tell(trial.number, state=TrialState.FAIL)
+    attrs: dict[str, Any] = {"requeued_from": trial.number}
+    if trial.user_attrs.get("role") == "seed":
+        attrs["role"] = "seed"
+    study.enqueue_trial(trial.params, user_attrs=attrs, skip_if_exists=False)
+
+
 def recover_stale_trials(study: optuna.Study, runner: str, local_storage: bool) -> list[int]:
     """Fail the RUNNING trials a dead process left and enqueue their parameters again; returns their numbers.
 
@@ -114,11 +152,7 @@ def recover_stale_trials(study: optuna.Study, runner: str, local_storage: bool) 
         owner = trial.user_attrs.get("runner")
         orphan = owner is None and trial.datetime_start is not None and now - trial.datetime_start > _ORPHAN_AGE
         if local_storage or owner == runner or orphan:
-            study.tell(trial.number, state=TrialState.FAIL)
-            attrs: dict[str, Any] = {"requeued_from": trial.number}
-            if trial.user_attrs.get("role") == "seed":
-                attrs["role"] = "seed"
-            study.enqueue_trial(trial.params, user_attrs=attrs, skip_if_exists=False)
+            requeue(study, trial)
             stale.append(trial.number)
     return stale
 

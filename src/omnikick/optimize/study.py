@@ -36,8 +36,10 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 import warnings
+import zlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -55,10 +57,12 @@ from omnikick.optimize.objectives import (
 )
 from omnikick.optimize.spaces import ParameterSpace, get_space
 from omnikick.optimize.storage import (
+    HEARTBEAT_S,
     check_config,
     folder_lock,
     open_storage,
     recover_stale_trials,
+    requeue,
     runner_id,
     study_name,
 )
@@ -71,20 +75,21 @@ if TYPE_CHECKING:
 _MAX_CONSECUTIVE_ERRORS = 5  # evaluations that raise unexpectedly in a row before the study gives up
 
 
-def _sampler(config: StudyConfig, objective: Objective, space: ParameterSpace, base: KickParameters) -> Any:
+def _sampler(config: StudyConfig, objective: Objective, space: ParameterSpace, base: KickParameters,
+             seed: int) -> Any:
     import optuna
 
     if objective.multi:
         def constraints(trial: optuna.trial.FrozenTrial) -> Sequence[float]:
             return (float(trial_metrics(trial).get("constraint", 1.0)),)
 
-        return optuna.samplers.NSGAIISampler(population_size=config.popsize or 20, seed=config.seed,
+        return optuna.samplers.NSGAIISampler(population_size=config.popsize or 20, seed=seed,
                                              constraints_func=constraints)
     with warnings.catch_warnings():
         # x0 (the seed parameters as the initial mean) is deprecated in Optuna 4.9 and due to go in 6.0;
         # pyproject pins optuna < 6. Without x0 CMA-ES would start in the middle of the bounds.
         warnings.simplefilter("ignore", FutureWarning)
-        return optuna.samplers.CmaEsSampler(x0=space.from_parameters(base), seed=config.seed, popsize=config.popsize,
+        return optuna.samplers.CmaEsSampler(x0=space.from_parameters(base), seed=seed, popsize=config.popsize,
                                             n_startup_trials=1, warn_independent_sampling=False)
 
 
@@ -124,13 +129,15 @@ def run_study(config: StudyConfig) -> dict[str, Any]:
     try:
         with folder_lock(config.study_dir):
             storage = open_storage(config)
+            runner = runner_id(config.study_dir)
+            # peers on one RDB seed their samplers apart, or they would propose the same candidates in step
+            seed = config.seed if config.storage is None else (config.seed + zlib.crc32(runner.encode())) % 2**32
             study = optuna.create_study(study_name=study_name(config), storage=storage, load_if_exists=True,
-                                        sampler=_sampler(config, objective, space, base),
+                                        sampler=_sampler(config, objective, space, base, seed),
                                         directions=list(objective.directions))
             check_config(study, {"space": space.name, "objective": objective.name, "seed": config.seed,
                                   "robust": config.robust, "direction_deg": float(config.direction_deg),
                                   "base_params": parameters_to_dict(base)}, config.study_dir)
-            runner = runner_id(config.study_dir)
             requeued = recover_stale_trials(study, runner, local_storage=config.storage is None)
             if not study.get_trials(deepcopy=False):
                 study.enqueue_trial(space.from_parameters(base), user_attrs={"role": "seed"})
@@ -148,35 +155,62 @@ def run_study(config: StudyConfig) -> dict[str, Any]:
 
 def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, objective: Objective,
               base: KickParameters, distributions: dict[str, Any], runner: str, timing: Timing) -> None:
-    """The ask-evaluate-tell loop, ``backend.capacity`` evaluations in flight."""
+    """The ask-evaluate-tell loop, ``backend.capacity`` evaluations in flight.
+
+    Results are told in the order the trials were asked (a result that comes early waits for the
+    ones before it), so the sampler sees the same history whichever worker finishes first. On a
+    shared RDB, :class:`_SharedStudy` keeps the peers from exceeding ``config.trials`` or
+    evaluating a candidate twice, and fails (and re-queues) the trials of a peer whose heartbeat
+    stopped. Interrupted (Ctrl-C, SIGTERM, an error), every trial still in flight is failed and
+    its parameters queued again, so the next run evaluates it.
+    """
     from optuna.trial import TrialState
 
     base_dict = parameters_to_dict(base)
     bounds = {d.name: (d.low, d.high) for d in space.dimensions}
+    shared = _SharedStudy(study, config.trials, runner) if config.storage is not None else None
     complete = _n_complete(study)
-    if complete >= config.trials:
+    if complete >= config.trials and shared is None:
         return
     backend = make_backend(config)
-    pending: dict[Any, Any] = {}
+    pending: dict[Any, Any] = {}  # handle -> trial, in the order asked
+    results: dict[Any, Any] = {}  # handle -> outcome, for trials that finished before an earlier one
     errors: list[str] = []
     bar = _progress_bar(config, complete)
     best: float | None = None
+    heartbeat = shared.beat(pending) if shared is not None else None
     try:
         while True:
-            while len(pending) < backend.capacity and complete + len(pending) < config.trials:
+            if shared is not None:
+                shared.fail_stale()
+            complete = _n_complete(study)
+            if complete >= config.trials and not pending:
+                break
+            while len(pending) < backend.capacity:
+                if shared is None:
+                    if complete + len(pending) >= config.trials:
+                        break
+                elif not shared.room():
+                    break
                 with timing.machinery():
                     trial = study.ask(distributions)
-                    if config.storage is not None:  # a shared RDB: mark the trial as this folder's
+                    if shared is not None:  # a shared RDB: mark the trial as this folder's, then check it
                         trial.set_user_attr("runner", runner)
+                        if not shared.claim(trial):
+                            continue
                 values = {name: float(trial.params[name]) for name in space.names}
                 is_seed = trial.user_attrs.get("role") == "seed"
                 task = EvalTask(objective.name, values, {} if is_seed else space.overrides(values), base_dict,
                                 bounds, float(config.direction_deg), config.seed, config.robust)
                 pending[backend.submit(task)] = trial
-            if not pending:
-                break
+            if not pending:  # only a peer's trials are in flight: wait for them (or for their heartbeat to stop)
+                time.sleep(_PEER_POLL_S)
+                continue
             for handle, outcome in backend.wait(list(pending)):
-                trial = pending.pop(handle)
+                results[handle] = outcome
+            while pending and next(iter(pending)) in results:  # tell in the order asked
+                handle = next(iter(pending))
+                trial, outcome = pending.pop(handle), results.pop(handle)
                 with timing.machinery():
                     if isinstance(outcome, BaseException):
                         trial.set_user_attr("error", f"{type(outcome).__name__}: {outcome}")
@@ -202,13 +236,92 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
                 if len(errors) >= _MAX_CONSECUTIVE_ERRORS:
                     raise OmnikickError(f"{len(errors)} evaluations in a row failed; last: {errors[-1]}")
     finally:
+        if heartbeat is not None:
+            heartbeat.set()
         bar.close()
-        for trial in pending.values():  # interrupted: no trial of this process stays RUNNING
+        for trial in pending.values():  # interrupted: no trial of this process stays RUNNING or is lost
             try:
-                study.tell(trial, state=TrialState.FAIL)
+                requeue(study, trial)
             except Exception:  # noqa: BLE001 - best effort while already failing; the next run recovers it
                 pass
         backend.close()
+
+
+#: How often a process whose own evaluations are done looks at its peers' trials again [s].
+_PEER_POLL_S = 1.0
+
+
+class _SharedStudy:
+    """The rules of a study shared by several processes on one RDB.
+
+    * **Quota**: a process asks for a trial only while COMPLETE + RUNNING trials (every
+      peer's) are fewer than ``trials``, and keeps an asked trial only if fewer than
+      ``trials`` COMPLETE or RUNNING trials have a lower number; a surplus trial (two peers
+      asked at once) is failed unevaluated. Trial numbers come from the database, so every
+      peer agrees on the order.
+    * **No candidate twice**: a trial whose parameters equal those of a COMPLETE or RUNNING
+      trial with a lower number (two peers got the same queued seed, or their samplers the
+      same candidate) is failed unevaluated.
+    * **Heartbeat**: a thread records a heartbeat for each trial in flight every
+      :data:`~omnikick.optimize.storage.HEARTBEAT_S`; trials whose heartbeat stopped for
+      :data:`~omnikick.optimize.storage.GRACE_S` (a killed peer) are failed by whichever
+      survivor looks first (Optuna's ``fail_stale_trials``) and queued again by the
+      storage's retry callback, so a survivor evaluates them.
+    """
+
+    def __init__(self, study: optuna.Study, trials: int, runner: str) -> None:
+        self.study, self.trials, self.runner = study, trials, runner
+        self._checked = 0.0
+
+    def _active(self) -> list[Any]:
+        from optuna.trial import TrialState
+
+        return self.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.RUNNING))
+
+    def room(self) -> bool:
+        """Whether a new trial may be asked now."""
+        return len(self._active()) < self.trials
+
+    def claim(self, trial: Any) -> bool:
+        """Keep ``trial`` (True) or fail it unevaluated as surplus or duplicate (False)."""
+        earlier = [t for t in self._active() if t.number < trial.number]
+        reason = None
+        if len(earlier) >= self.trials:
+            reason = "surplus"
+        elif any(t.params == trial.params for t in earlier):
+            reason = "duplicate"
+        if reason is None:
+            return True
+        from optuna.trial import TrialState
+
+        trial.set_user_attr("discarded", reason)
+        self.study.tell(trial, state=TrialState.FAIL)
+        return False
+
+    def fail_stale(self) -> None:
+        """Fail (and so re-queue) the trials of peers whose heartbeat stopped; at most once a heartbeat."""
+        from optuna.storages import fail_stale_trials
+
+        now = time.monotonic()
+        if now - self._checked >= HEARTBEAT_S:
+            self._checked = now
+            fail_stale_trials(self.study)
+
+    def beat(self, pending: dict[Any, Any]) -> threading.Event:
+        """Start the heartbeat thread for the trials in ``pending``; set the returned event to stop it."""
+        stop = threading.Event()
+        storage: Any = self.study._storage  # noqa: SLF001 - Optuna's heartbeat is a storage method, not a study one
+
+        def run() -> None:
+            while not stop.wait(HEARTBEAT_S):
+                for trial in list(pending.values()):
+                    try:
+                        storage.record_heartbeat(trial._trial_id)  # noqa: SLF001 - the id Optuna's API takes
+                    except Exception:  # noqa: BLE001 - a lost database shows in the main loop
+                        pass
+
+        threading.Thread(target=run, name="omnikick-heartbeat", daemon=True).start()
+        return stop
 
 
 # -- summary -------------------------------------------------------------------------------------
