@@ -331,6 +331,7 @@ def test_capture_point_feedback_moves_the_com_target_back_from_a_push() -> None:
 @pytest.mark.parametrize("overrides", [{}, {"balance.zmp_feedback_x_fraction": 0.5, "balance.com_feedback_x_fraction": 0.3,
                                             "balance.ankle_zmp_gain": 5.0, "balance.zmp_feedback_gain": 0.6}])
 def test_fused_tick_gives_the_same_commands_as_the_step_by_step_code(overrides: dict) -> None:
+    """The stages are the compiled tick's oracle: the same commands, to rounding (today: bit for bit)."""
     params = with_overrides(default_parameters(), overrides)
     rng = np.random.default_rng(3)
     noise = rng.normal(0.0, 1.0, (400, 8))
@@ -345,4 +346,4 @@ def test_fused_tick_gives_the_same_commands_as_the_step_by_step_code(overrides: 
     stepwise = run_kick_open(KickEngine(None, params, fused=False), 30.0, [], feed=noisy)  # stage by stage
     assert len(fused) == len(stepwise)
     for a, b in zip(fused, stepwise, strict=True):
-        np.testing.assert_array_equal(a.positions_rad, b.positions_rad)
+        np.testing.assert_allclose(a.positions_rad, b.positions_rad, rtol=0.0, atol=1e-9)

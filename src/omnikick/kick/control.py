@@ -172,8 +172,8 @@ def control_tick(inputs: TickInputs, posture: Warmstart, state: TickState, out: 
     return status | COMMANDED
 
 
-class FusedResult(NamedTuple):
-    """What a fused tick computed for the telemetry: G [m]."""
+class BalanceResult(NamedTuple):
+    """What steps 2–5 of a tick computed (fused or stage by stage), G [m]."""
 
     zmp_measured: np.ndarray | None  # (2,)
     zmp_model: np.ndarray  # (2,)
@@ -233,7 +233,7 @@ class FusedTick:
             "leak_s": b.feedback_leak_s, "dt": self.dt, "max_offset": MAX_OFFSET_M})
 
     def step(self, k: int, refs: ZmpReferences, target: tuple[np.ndarray, float, float], sensors: SensorReadings,
-             posture: Posture) -> FusedResult | None:
+             posture: Posture) -> BalanceResult | None:
         """One tick at reference row ``k`` for ``target``: kick sole (3,) [m], its yaw and the torso's [rad].
 
         Updates ``posture``.
@@ -271,6 +271,6 @@ class FusedTick:
             if status & POSTURE_CHANGED:
                 posture.set(q)
             com_cmd = tick.com_in_ground(torso, psi, posture.com_in_torso)
-        return FusedResult(measured[2:].copy() if status & ZMP_MEASURED else None, zmp_model, com_target, com_cmd,
+        return BalanceResult(measured[2:].copy() if status & ZMP_MEASURED else None, zmp_model, com_target, com_cmd,
                            measured[:2] if status & COM_MEASURED else None, planned_com, torso,
                            bool(status & REACHABLE))

@@ -30,9 +30,9 @@ import numpy as np
 from omnikick.balance.observer import ComKalmanFilter, ObserverNoise
 from omnikick.balance.preview import PreviewController, preview_gains
 from omnikick.errors import ParameterError
-from omnikick.interface import JointCommand, SensorReadings
+from omnikick.interface import SensorReadings
 from omnikick.kick import recovery as push_recovery
-from omnikick.kick.control import BalanceStages, FusedResult, FusedTick
+from omnikick.kick.control import BalanceResult, BalanceStages, FusedTick
 from omnikick.kick.dry_run import DryRun
 from omnikick.kick.model import LegModel
 from omnikick.kick.parameters import KickParameters, default_parameters
@@ -56,7 +56,7 @@ from omnikick.robot.nao import RobotModel, nao_h25
 from omnikick.robot.posture import bent_knee_stand
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
-__all__ = ["KickEngine", "Telemetry"]
+__all__ = ["KickCommand", "KickEngine", "Telemetry"]
 
 
 class KickEngine:
@@ -217,7 +217,7 @@ class KickEngine:
         return (kind, *phase.target(t))
 
     # -- the tick -------------------------------------------------------------------
-    def step(self, sensors: SensorReadings) -> JointCommand:
+    def step(self, sensors: SensorReadings) -> KickCommand:
         """One control tick: sensors in, joint targets (within joint and speed limits) and telemetry out.
 
         Implausible readings (outside the sensors' ranges, not finite, wrong shapes) are
@@ -268,7 +268,7 @@ class KickEngine:
             return kick_sole, kick_yaw
         return phase.target(t)
 
-    def _balance(self, k: int, target: tuple[np.ndarray, float], sensors: SensorReadings) -> FusedResult:
+    def _balance(self, k: int, target: tuple[np.ndarray, float], sensors: SensorReadings) -> BalanceResult:
         """Steps 2–5 stage by stage (what :class:`omnikick.kick.control.FusedTick` does in one call)."""
         refs, posture = self.references, self.posture
         com_meas, zmp_meas = self.measurement.step(sensors, posture.upper_moment)
@@ -284,10 +284,10 @@ class KickEngine:
         if self.limits.step(placed.q, posture.q):  # in place
             posture.set(placed.q)
         com_cmd = tick.com_in_ground(placed.torso, psi, posture.com_in_torso)
-        return FusedResult(zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(), com_cmd, com_meas, planned[0],
+        return BalanceResult(zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(), com_cmd, com_meas, planned[0],
                            placed.torso, placed.reachable)
 
-    def _hold(self) -> JointCommand:
+    def _hold(self) -> KickCommand:
         """The last pose, within the speed limits from the command last sent; the kick counts as done."""
         self._tick += 1
         out = self.posture.q.copy()

@@ -1,0 +1,66 @@
+"""The compiled kernels against their readable versions and the tested equations they share."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from omnikick.balance.zmp import fsr_zmp
+from omnikick.interface import SensorReadings
+from omnikick.kick.dry_run import DryRun
+from omnikick.kick.engine import KickEngine
+from omnikick.kick.planner import KickRequest
+from omnikick.kinematics import tick
+from omnikick.kinematics.forward import leg_angles
+from omnikick.kinematics.transforms import rot_z
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_measured_zmp_is_fsr_zmp_of_the_sensor_points_from_forward_kinematics(seed: int) -> None:
+    """Random bent legs and forces: the measurement kernel's ZMP is ``fsr_zmp`` of the FSR points in G."""
+    rng = np.random.default_rng(seed)
+    engine = KickEngine()
+    plan = engine.start(KickRequest(0.0))
+    q = engine.stand_q + rng.normal(0.0, 0.05, engine.stand_q.shape)
+    forces = rng.uniform(0.0, 20.0, (2, 4))
+    forces[0, 1] = np.nan  # a dead sensor counts for nothing
+    reading = SensorReadings(0.0, q, forces[0].copy(), forces[1].copy(), torso_roll_pitch_rad=np.full(2, np.nan))
+    com, zmp = engine.measurement.step(reading, engine.posture.upper_moment)
+    assert com is not None and zmp is not None
+    kin, sup = engine.kin, plan.support_side
+    r_sup, p_sup = kin.sole_in_torso(sup, leg_angles(q, sup))  # the support sole flat at its stand place
+    r_t = r_sup.T
+    p_t = engine.stand.sole_xyz[sup] - r_t @ p_sup
+    points = []
+    for side in ("left", "right"):
+        r_a, p_a = kin.ankle_in_torso(side, leg_angles(q, side))
+        points.extend(p_t + r_t @ (p_a + r_a @ f) for f in engine.robot.fsr_in_ankle_m[side])
+    expected = fsr_zmp(np.array(points), forces.ravel())
+    assert expected is not None
+    np.testing.assert_allclose(zmp, expected, rtol=0.0, atol=1e-12)
+
+
+def test_the_compiled_rot_z_is_transforms_rot_z() -> None:
+    for angle in (0.0, 0.3, -2.0, np.pi):
+        np.testing.assert_array_equal(tick.rot_z(angle), rot_z(angle))
+
+
+@pytest.mark.parametrize("direction", [0.0, 60.0, -135.0])
+def test_the_compiled_dry_run_is_the_step_by_step_one(direction: float) -> None:
+    """:func:`omnikick.kick.dry_run.dry_run_loop` against :meth:`DryRun.stepwise`, its readable version."""
+    engine = KickEngine()
+    plan = engine.start(KickRequest(direction))
+    assert engine.timeline is not None
+    n = int(np.ceil(engine.timeline.total_s / engine.dt)) + 1
+    targets = [engine.kick_sole_target(k * engine.dt) for k in range(n)]
+    dry = DryRun(engine.kin, engine.model, engine.placement, engine.limits, engine.gains, engine.params.balance,
+                 (engine.stand, engine.stand_q))
+    zref = engine.references.desired
+    upper_mass = 2.0
+    compiled = (np.zeros((n, 13, 3)), np.zeros(n))
+    stepwise = (np.zeros((n, 13, 3)), np.zeros(n))
+    assert dry.compiled(plan, zref, targets, upper_mass, compiled)
+    dry.stepwise(zref, targets, upper_mass, stepwise)
+    np.testing.assert_allclose(compiled[0], stepwise[0], rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(compiled[1], stepwise[1], rtol=0.0, atol=1e-9)
+    assert np.ptp(compiled[0][:, :, 2], axis=0).max() > 0.02  # the kick foot rose
