@@ -366,7 +366,7 @@ def test_heel_swings_inwards_with_its_back_face_square_to_the_kick(engine: KickE
 def test_a_natural_ball_too_close_to_the_feet_slides_along_the_path_until_it_clears_them(engine: KickEngine) -> None:
     params = with_overrides(default_parameters(), {"foot.heel_contact_fraction": 0.3})
     plan = KickEngine(params=params).planner.plan(KickRequest(180.0))
-    clearance = engine.planner._ball_clearance(plan.ball_xy_m, plan.kick_side)
+    clearance = engine.planner.ball_clearance(plan.ball_xy_m, plan.kick_side)
     assert clearance == 0.0
     sole = engine.robot.sole  # the left sole's rectangle at rest, then the ball's distance to it (shapely-free)
     assert plan.kick_side == "left"

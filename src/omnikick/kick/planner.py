@@ -215,7 +215,7 @@ class KickPlanner:
         self.stand_q = np.array(stand_q, dtype=float)
         self.stand = StandGeometry.from_joints(kin, stand_q)
         self.sole = robot.sole
-        self._sole_boxes: dict[float, list[tuple[np.ndarray, np.ndarray]]] = {}  # see _ball_clearance
+        self._sole_boxes: dict[float, list[tuple[np.ndarray, np.ndarray]]] = {}  # see ball_clearance
 
     # -- geometry ---------------------------------------------------------------
     def strike_offset(self, surface: Surface, side: Side) -> np.ndarray:
@@ -392,12 +392,12 @@ class KickPlanner:
                 continue
             s = min(max(s_min + fraction * (s_max - s_min), s_min + MIN_RUN_UP_M), s_max - follow)
             ball = start[:2] + w * normal + s * path[:2] + strike_offset[:2] + u[:2] * BALL_RADIUS_M
-            overlap = self._ball_clearance(ball, side)
+            overlap = self.ball_clearance(ball, side)
             if overlap > 0.0:  # too close to the feet: slide the ball along the path until it clears them
                 ds = min(s_max - s, overlap + 1e-3)
                 ball = ball + ds * path[:2]
                 s += ds
-                if self._ball_clearance(ball, side) > 0.0 or s > s_max - follow:
+                if self.ball_clearance(ball, side) > 0.0 or s > s_max - follow:
                     continue
             score = (s_max - s_min) - 0.2 * abs(w)
             if best is None or score > best[0]:
@@ -421,7 +421,7 @@ class KickPlanner:
         factor = p.heel_duration_factor if surface == "heel" else p.side_duration_factor
         return p.duration_s * factor * scale
 
-    def _ball_clearance(self, ball: np.ndarray, side: Side) -> float:
+    def ball_clearance(self, ball: np.ndarray, side: Side) -> float:
         """How far the ball (2,) overlaps either sole at rest, grown by the margin [m] (0 if clear)."""
         worst = 0.0
         margin = self.params.limits.margin_m
@@ -460,7 +460,7 @@ class KickPlanner:
             ball, free_path = self._natural_ball(start, r @ offset, u, limits, side, fraction, surface, v)
         else:
             ball, free_path = np.array(request.ball_xy_m, dtype=float), 0.0
-        overlap = self._ball_clearance(ball, side)
+        overlap = self.ball_clearance(ball, side)
         if overlap > 0.0:
             raise OutOfReachError(
                 f"ball at ({ball[0]:.2f}, {ball[1]:.2f}) m is {overlap:.3f} m too close to the feet"

@@ -84,9 +84,14 @@ class PhaseTimeline:
             t += self.durations_s[phase]
         return out
 
-    @property
+    @functools.cached_property
     def total_s(self) -> float:
         return float(sum(self.durations_s[phase] for phase in ORDER))
+
+    @functools.cached_property
+    def _spans(self) -> tuple[tuple[Phase, float, float], ...]:
+        """(phase, start [s], duration [s]) in :data:`ORDER`."""
+        return tuple((phase, self.starts_s[phase], self.durations_s[phase]) for phase in ORDER)
 
     def duration_of(self, phase: Phase) -> float:
         return self.durations_s[phase]
@@ -101,9 +106,8 @@ class PhaseTimeline:
         """The phase at kick time ``t_s`` and the time since it began [s]."""
         if t_s < 0.0:
             return Phase.IDLE, 0.0
-        for phase in ORDER:
-            start = self.starts_s[phase]
-            if t_s < start + self.durations_s[phase]:
+        for phase, start, duration in self._spans:
+            if t_s < start + duration:
                 return phase, t_s - start
         return Phase.DONE, t_s - self.total_s
 
