@@ -272,5 +272,5 @@ class FusedTick:
                 posture.set(q)
             com_cmd = tick.com_in_ground(torso, psi, posture.com_in_torso)
         return BalanceResult(measured[2:].copy() if status & ZMP_MEASURED else None, zmp_model, com_target, com_cmd,
-                           measured[:2] if status & COM_MEASURED else None, planned_com, torso,
-                           bool(status & REACHABLE))
+                             measured[:2] if status & COM_MEASURED else None, planned_com, torso,
+                             bool(status & REACHABLE))

@@ -285,7 +285,7 @@ class KickEngine:
             posture.set(placed.q)
         com_cmd = tick.com_in_ground(placed.torso, psi, posture.com_in_torso)
         return BalanceResult(zmp_meas, self.preview.zmp_xy.copy(), com_target.copy(), com_cmd, com_meas, planned[0],
-                           placed.torso, placed.reachable)
+                             placed.torso, placed.reachable)
 
     def _hold(self) -> KickCommand:
         """The last pose, within the speed limits from the command last sent; the kick counts as done."""
