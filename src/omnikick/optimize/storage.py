@@ -6,6 +6,7 @@ import fcntl
 import json
 import os
 import socket
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import datetime, timedelta
@@ -22,8 +23,8 @@ if TYPE_CHECKING:
 
 #: An RDB trial's heartbeat period [s], the silence after which a peer takes its process for dead [s],
 #: and how often a trial that lost its process is queued again.
-HEARTBEAT_S = 2.0
-GRACE_S = 10.0
+HEARTBEAT_S = 2
+GRACE_S = 10
 MAX_RETRY = 3
 _ORPHAN_AGE = timedelta(minutes=10)  # an RDB trial RUNNING this long without a runner is taken as orphaned
 
@@ -101,9 +102,11 @@ def open_storage(config: StudyConfig) -> Any:
         from optuna.storages import RetryFailedTrialCallback
 
         try:
-            return optuna.storages.RDBStorage(rdb_url(config.storage), heartbeat_interval=HEARTBEAT_S,
-                                              grace_period=GRACE_S,
-                                              failed_trial_callback=RetryFailedTrialCallback(max_retry=MAX_RETRY))
+            with warnings.catch_warnings():  # the heartbeat is marked experimental since Optuna 2.9
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                return optuna.storages.RDBStorage(
+                    rdb_url(config.storage), heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
+                    heartbeat_stale_trial_callback=RetryFailedTrialCallback(max_retry=MAX_RETRY))
         except Exception as error:  # sqlalchemy raises many kinds for a bad URL or an unreachable server
             raise OmnikickError(f"cannot open the study storage {config.storage}: "
                                 f"{type(error).__name__}: {error}") from None

@@ -192,7 +192,8 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
                         break
                 elif not shared.room():
                     break
-                with timing.machinery():
+                with timing.machinery(), warnings.catch_warnings():
+                    warnings.filterwarnings("ignore", "Heartbeat of storage", UserWarning)  # we beat ourselves
                     trial = study.ask(distributions)
                     if shared is not None:  # a shared RDB: mark the trial as this folder's, then check it
                         trial.set_user_attr("runner", runner)
@@ -291,6 +292,7 @@ class _SharedStudy:
         elif any(t.params == trial.params for t in earlier):
             reason = "duplicate"
         if reason is None:
+            self.record_heartbeat(trial)  # from the start: a peer killed before the first beat is seen too
             return True
         from optuna.trial import TrialState
 
@@ -298,25 +300,31 @@ class _SharedStudy:
         self.study.tell(trial, state=TrialState.FAIL)
         return False
 
+    def record_heartbeat(self, trial: Any) -> None:
+        storage: Any = self.study._storage  # noqa: SLF001 - Optuna's heartbeat is a storage method, not a study one
+        storage.record_heartbeat(trial._trial_id)  # noqa: SLF001 - the id Optuna's API takes
+
     def fail_stale(self) -> None:
         """Fail (and so re-queue) the trials of peers whose heartbeat stopped; at most once a heartbeat."""
+        import optuna
         from optuna.storages import fail_stale_trials
 
         now = time.monotonic()
         if now - self._checked >= HEARTBEAT_S:
             self._checked = now
-            fail_stale_trials(self.study)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                fail_stale_trials(self.study)
 
     def beat(self, pending: dict[Any, Any]) -> threading.Event:
         """Start the heartbeat thread for the trials in ``pending``; set the returned event to stop it."""
         stop = threading.Event()
-        storage: Any = self.study._storage  # noqa: SLF001 - Optuna's heartbeat is a storage method, not a study one
 
         def run() -> None:
-            while not stop.wait(HEARTBEAT_S):
+            while not stop.wait(HEARTBEAT_S / 2):
                 for trial in list(pending.values()):
                     try:
-                        storage.record_heartbeat(trial._trial_id)  # noqa: SLF001 - the id Optuna's API takes
+                        self.record_heartbeat(trial)
                     except Exception:  # noqa: BLE001 - a lost database shows in the main loop
                         pass
 

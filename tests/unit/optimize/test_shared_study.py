@@ -1,0 +1,113 @@
+"""Studies shared by several processes on a real PostgreSQL server (the fixture starts one on 127.0.0.1).
+
+Peers are separate ``python`` processes, each with its own study folder of the same name
+(so the same RDB study), evaluating the synthetic ``_quadratic_slow`` objective. Checked:
+the study ends with exactly the trials asked, no candidate evaluated twice, no trial left
+RUNNING, and a SIGKILLed peer's trials are failed by its heartbeat's silence and run again.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+optuna = pytest.importorskip("optuna")
+pytest.importorskip("psycopg")
+
+
+def _peer(storage: str, folder: Path, trials: int, workers: int = 2) -> subprocess.Popen[bytes]:
+    script = textwrap.dedent(f"""
+        from pathlib import Path
+        from omnikick.optimize.config import StudyConfig
+        from omnikick.optimize.study import run_study
+        run_study(StudyConfig("run2", {trials}, Path({str(folder)!r}), objective="_quadratic_slow",
+                              workers={workers}, storage={storage!r}, progress=False, outputs=False))
+    """)
+    return subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def _finish(peer: subprocess.Popen[bytes], timeout_s: float = 180.0) -> None:
+    _, err = peer.communicate(timeout=timeout_s)
+    assert peer.returncode == 0, err.decode()[-3000:]
+
+
+def _trials(storage: str, name: str) -> list[optuna.trial.FrozenTrial]:
+    return optuna.load_study(study_name=f"omnikick-{name}", storage=storage.replace(
+        "postgresql://", "postgresql+psycopg://")).get_trials(deepcopy=False)
+
+
+def _states(trials: list[optuna.trial.FrozenTrial]) -> Counter[str]:
+    return Counter(t.state.name for t in trials)
+
+
+def _evaluated(trials: list[optuna.trial.FrozenTrial]) -> list[tuple[float, ...]]:
+    """The parameter vectors of the COMPLETE trials."""
+    return [tuple(sorted(t.params.items())) for t in trials if t.state.name == "COMPLETE"]
+
+
+def test_the_documented_url_runs_a_study(postgres_url: str, tmp_path: Path) -> None:
+    """``--storage postgresql://user@host/db`` as the README writes it, with the postgres extra's driver."""
+    from omnikick.optimize.config import StudyConfig
+    from omnikick.optimize.study import run_study
+
+    summary = run_study(StudyConfig("run1", 5, tmp_path / "solo", objective="_quadratic", workers=1,
+                                    storage=postgres_url, progress=False, outputs=False))
+    assert summary["trials_completed"] == 5
+    assert _states(_trials(postgres_url, "solo")) == Counter({"COMPLETE": 5})
+
+
+def test_two_peers_never_exceed_the_count_or_evaluate_twice(postgres_url: str, tmp_path: Path) -> None:
+    trials = 16
+    peers = [_peer(postgres_url, tmp_path / f"machine{k}" / "shared", trials) for k in (1, 2)]
+    for peer in peers:
+        _finish(peer)
+    study = _trials(postgres_url, "shared")
+    states = _states(study)
+    assert states["COMPLETE"] == trials and states["RUNNING"] == 0 and states["WAITING"] == 0
+    evaluated = _evaluated(study)
+    assert len(set(evaluated)) == len(evaluated), "a candidate was evaluated twice"
+    assert sum(t.user_attrs.get("role") == "seed" for t in study if t.state.name == "COMPLETE") == 1
+    runners = {t.user_attrs.get("runner") for t in study if t.state.name == "COMPLETE"}
+    assert len(runners) == 2, "both peers evaluated"
+
+
+def test_a_killed_peers_trials_are_run_again_by_the_survivor(postgres_url: str, tmp_path: Path) -> None:
+    trials = 24
+    victim = _peer(postgres_url, tmp_path / "victim" / "killed", trials)
+    survivor = None
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:  # the victim has trials in flight
+            time.sleep(0.3)
+            try:
+                running = [t for t in _trials(postgres_url, "killed") if t.state.name == "RUNNING"]
+            except KeyError:  # the study does not exist yet
+                continue
+            if running and _states(_trials(postgres_url, "killed"))["COMPLETE"] >= 3:
+                break
+        victim.send_signal(signal.SIGKILL)
+        victim.wait(timeout=10)
+        left = {t.number for t in _trials(postgres_url, "killed") if t.state.name == "RUNNING"}
+        assert left, "the kill left trials in flight"
+        survivor = _peer(postgres_url, tmp_path / "survivor" / "killed", trials)
+        _finish(survivor)
+    finally:
+        for proc in (victim, survivor):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+    study = _trials(postgres_url, "killed")
+    states = _states(study)
+    assert states["COMPLETE"] == trials and states["RUNNING"] == 0
+    by_number = {t.number: t for t in study}
+    for number in left:  # each trial the kill left was failed and its parameters evaluated by the survivor
+        assert by_number[number].state.name == "FAIL"
+        assert tuple(sorted(by_number[number].params.items())) in set(_evaluated(study))
+    evaluated = _evaluated(study)
+    assert len(set(evaluated)) == len(evaluated)
