@@ -136,6 +136,7 @@ class DaskBackend:
 
     def __init__(self, address: str, workers: int | None) -> None:
         distributed = require("distributed", "optimize", "--dask")
+        self._distributed, self._address = distributed, address
         try:
             self._client = distributed.Client(address, timeout="20s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as error:
@@ -150,19 +151,39 @@ class DaskBackend:
         return future
 
     def wait(self, handles: Sequence[Any]) -> list[tuple[Any, EvalResult | BaseException]]:
-        done = [next(self._finished)]
-        done += self._finished.next_batch(block=False) if not self._finished.is_empty() else []
-        out: list[tuple[Any, EvalResult | BaseException]] = []
-        for future in done:
-            if future.status == "finished":
-                out.append((future, future.result()))
-            else:
-                error = future.exception()
-                out.append((future, error if isinstance(error, BaseException) else OmnikickError(str(error))))
+        """The evaluations that finished; a lost scheduler (or its connection) is one :class:`OmnikickError`.
+
+        An evaluation that raised is a failed trial; a future the cluster cancelled or lost,
+        or a broken connection, means the scheduler is gone: the study stops, and its trials
+        in flight are queued again for the next run.
+        """
+        import asyncio
+        import concurrent.futures
+
+        comm_closed = self._distributed.comm.CommClosedError
+        try:
+            done = [next(self._finished)]
+            done += self._finished.next_batch(block=False) if not self._finished.is_empty() else []
+            out: list[tuple[Any, EvalResult | BaseException]] = []
+            for future in done:
+                if future.status == "finished":
+                    out.append((future, future.result()))
+                elif future.status == "error":
+                    error = future.exception()
+                    out.append((future, error if isinstance(error, BaseException) else OmnikickError(str(error))))
+                else:  # "cancelled" or "lost": the scheduler dropped it
+                    raise comm_closed(f"the scheduler {future.status} an evaluation")
+        except (comm_closed, OSError, TimeoutError, asyncio.CancelledError, concurrent.futures.CancelledError) as error:
+            detail = f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
+            raise OmnikickError(f"lost the Dask scheduler at {self._address} ({detail}); the trials in flight "
+                                "are queued again, run the same command to resume") from None
         return out
 
     def close(self) -> None:
-        self._client.close()
+        try:
+            self._client.close(timeout=5)
+        except Exception:  # noqa: BLE001 - a client of a dead scheduler may fail to close; nothing is lost
+            pass
 
 
 def make_backend(config: StudyConfig) -> Backend:
