@@ -6,7 +6,6 @@ import fcntl
 import json
 import os
 import socket
-import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import datetime, timedelta
@@ -21,11 +20,9 @@ if TYPE_CHECKING:
     import optuna
 
 
-#: An RDB trial's heartbeat period [s], the silence after which a peer takes its process for dead [s],
-#: and how often a trial that lost its process is queued again.
-HEARTBEAT_S = 2
-GRACE_S = 10
-MAX_RETRY = 3
+#: A peer's heartbeat period on a shared RDB [s], and the silence after which the others take it for dead [s].
+HEARTBEAT_S = 2.0
+GRACE_S = 10.0
 _ORPHAN_AGE = timedelta(minutes=10)  # an RDB trial RUNNING this long without a runner is taken as orphaned
 
 
@@ -91,22 +88,14 @@ def rdb_url(url: str) -> str:
 
 
 def open_storage(config: StudyConfig) -> Any:
-    """The study's storage: the folder's journal file, or the RDB of ``config.storage`` with heartbeats.
+    """The study's storage: the folder's journal file, or the RDB of ``config.storage``.
 
-    On an RDB every trial in flight gets a heartbeat every :data:`HEARTBEAT_S`; a RUNNING trial
-    without one for :data:`GRACE_S` (its process was killed) is failed by a peer and queued
-    again with the same parameters and user attributes (Optuna's ``RetryFailedTrialCallback``).
+    Peers on an RDB watch each other through heartbeats (:class:`omnikick.optimize.study._SharedStudy`).
     """
     optuna = require("optuna", "optimize", "omnikick optimize")
     if config.storage:
-        from optuna.storages import RetryFailedTrialCallback
-
         try:
-            with warnings.catch_warnings():  # the heartbeat is marked experimental since Optuna 2.9
-                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-                return optuna.storages.RDBStorage(
-                    rdb_url(config.storage), heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
-                    heartbeat_stale_trial_callback=RetryFailedTrialCallback(max_retry=MAX_RETRY))
+            return optuna.storages.RDBStorage(rdb_url(config.storage))
         except Exception as error:  # sqlalchemy raises many kinds for a bad URL or an unreachable server
             raise OmnikickError(f"cannot open the study storage {config.storage}: "
                                 f"{type(error).__name__}: {error}") from None

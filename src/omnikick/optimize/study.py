@@ -57,6 +57,7 @@ from omnikick.optimize.objectives import (
 )
 from omnikick.optimize.spaces import ParameterSpace, get_space
 from omnikick.optimize.storage import (
+    GRACE_S,
     HEARTBEAT_S,
     check_config,
     folder_lock,
@@ -192,8 +193,7 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
                         break
                 elif not shared.room():
                     break
-                with timing.machinery(), warnings.catch_warnings():
-                    warnings.filterwarnings("ignore", "Heartbeat of storage", UserWarning)  # we beat ourselves
+                with timing.machinery():
                     trial = study.ask(distributions)
                     if shared is not None:  # a shared RDB: mark the trial as this folder's, then check it
                         trial.set_user_attr("runner", runner)
@@ -263,16 +263,19 @@ class _SharedStudy:
     * **No candidate twice**: a trial whose parameters equal those of a COMPLETE or RUNNING
       trial with a lower number (two peers got the same queued seed, or their samplers the
       same candidate) is failed unevaluated.
-    * **Heartbeat**: a thread records a heartbeat for each trial in flight every
-      :data:`~omnikick.optimize.storage.HEARTBEAT_S`; trials whose heartbeat stopped for
-      :data:`~omnikick.optimize.storage.GRACE_S` (a killed peer) are failed by whichever
-      survivor looks first (Optuna's ``fail_stale_trials``) and queued again by the
-      storage's retry callback, so a survivor evaluates them.
+    * **Heartbeat**: each process stamps the study's user attribute ``alive:<runner>`` with
+      the time every :data:`~omnikick.optimize.storage.HEARTBEAT_S`, from before its first
+      trial. A RUNNING trial of a peer whose stamp is older than
+      :data:`~omnikick.optimize.storage.GRACE_S` (the peer was killed), or one that no
+      process claimed within that time (killed between asking and claiming it), is failed
+      by whichever survivor sees it first (the database's row lock makes that one process)
+      and its parameters are queued again, so a survivor evaluates them.
     """
 
     def __init__(self, study: optuna.Study, trials: int, runner: str) -> None:
         self.study, self.trials, self.runner = study, trials, runner
         self._checked = 0.0
+        self._stamp()
 
     def _active(self) -> list[Any]:
         from optuna.trial import TrialState
@@ -292,7 +295,6 @@ class _SharedStudy:
         elif any(t.params == trial.params for t in earlier):
             reason = "duplicate"
         if reason is None:
-            self.record_heartbeat(trial)  # from the start: a peer killed before the first beat is seen too
             return True
         from optuna.trial import TrialState
 
@@ -300,36 +302,58 @@ class _SharedStudy:
         self.study.tell(trial, state=TrialState.FAIL)
         return False
 
-    def record_heartbeat(self, trial: Any) -> None:
-        storage: Any = self.study._storage  # noqa: SLF001 - Optuna's heartbeat is a storage method, not a study one
-        storage.record_heartbeat(trial._trial_id)  # noqa: SLF001 - the id Optuna's API takes
+    def _stamp(self) -> None:
+        self.study.set_user_attr(f"alive:{self.runner}", time.time())
 
     def fail_stale(self) -> None:
-        """Fail (and so re-queue) the trials of peers whose heartbeat stopped; at most once a heartbeat."""
-        import optuna
-        from optuna.storages import fail_stale_trials
+        """Fail and queue again the RUNNING trials of peers that stopped stamping; at most once a heartbeat."""
+        from optuna.trial import TrialState
 
         now = time.monotonic()
-        if now - self._checked >= HEARTBEAT_S:
-            self._checked = now
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-                fail_stale_trials(self.study)
+        if now - self._checked < HEARTBEAT_S:
+            return
+        self._checked = now
+        stamps = self.study.user_attrs
+        wall = time.time()
+        storage: Any = self.study._storage  # noqa: SLF001 - a conditional state change is a storage operation
+        for trial in self.study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            owner = trial.user_attrs.get("runner")
+            if owner == self.runner:
+                continue
+            started = trial.datetime_start.timestamp() if trial.datetime_start is not None else wall
+            last = stamps.get(f"alive:{owner}", started) if owner is not None else started
+            if wall - float(last) <= GRACE_S:
+                continue
+            try:  # only the one process whose update finds the trial still RUNNING queues it again
+                failed = storage.set_trial_state_values(trial._trial_id, state=TrialState.FAIL)  # noqa: SLF001
+            except optuna_update_finished_error():
+                failed = False
+            if failed and trial.params:  # (a peer killed inside ``ask`` may leave a trial without its parameters)
+                attrs: dict[str, Any] = {"requeued_from": trial.number, "lost_runner": owner or "unclaimed"}
+                if trial.user_attrs.get("role") == "seed":
+                    attrs["role"] = "seed"
+                self.study.enqueue_trial(trial.params, user_attrs=attrs, skip_if_exists=False)
 
     def beat(self, pending: dict[Any, Any]) -> threading.Event:
-        """Start the heartbeat thread for the trials in ``pending``; set the returned event to stop it."""
+        """Start the thread that stamps this process alive; set the returned event to stop it."""
         stop = threading.Event()
 
         def run() -> None:
             while not stop.wait(HEARTBEAT_S / 2):
-                for trial in list(pending.values()):
-                    try:
-                        self.record_heartbeat(trial)
-                    except Exception:  # noqa: BLE001 - a lost database shows in the main loop
-                        pass
+                try:
+                    self._stamp()
+                except Exception:  # noqa: BLE001 - a lost database shows in the main loop
+                    pass
 
         threading.Thread(target=run, name="omnikick-heartbeat", daemon=True).start()
         return stop
+
+
+def optuna_update_finished_error() -> type[Exception]:
+    """Optuna's error for changing a trial that is no longer RUNNING (another process did it first)."""
+    import optuna
+
+    return optuna.exceptions.UpdateFinishedTrialError
 
 
 # -- summary -------------------------------------------------------------------------------------

@@ -108,6 +108,7 @@ def test_a_killed_peers_trials_are_run_again_by_the_survivor(postgres_url: str, 
     by_number = {t.number: t for t in study}
     for number in left:  # each trial the kill left was failed and its parameters evaluated by the survivor
         assert by_number[number].state.name == "FAIL"
-        assert tuple(sorted(by_number[number].params.items())) in set(_evaluated(study))
+        if by_number[number].params:  # (killed inside ``ask``, a trial may have none yet: nothing to run again)
+            assert tuple(sorted(by_number[number].params.items())) in set(_evaluated(study))
     evaluated = _evaluated(study)
     assert len(set(evaluated)) == len(evaluated)
