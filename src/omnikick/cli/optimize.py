@@ -34,6 +34,15 @@ def _space(text: str) -> str:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
+def _dask_address(text: str) -> str:
+    """A scheduler address ``[PROTOCOL://]HOST:PORT`` (a port is required: there is no default to guess)."""
+    rest = text.split("://", 1)[1] if "://" in text else text
+    host, _, port = rest.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a scheduler address HOST:PORT (e.g. tcp://10.0.0.1:8786)")
+    return text
+
+
 def add_parser(sub: Any, name: str, help_text: str) -> None:
     """Add ``optimize`` to the subcommands."""
     optimize = sub.add_parser(
@@ -71,7 +80,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                           "sensor noise and model error in episodes 2..K; default 1)")
     optimize.add_argument("--storage", metavar="URL", default=None,
                           help="RDB storage URL (e.g. postgresql://user@host/db) instead of the journal file")
-    optimize.add_argument("--dask", metavar="ADDRESS", default=None,
+    optimize.add_argument("--dask", type=_dask_address, metavar="ADDRESS", default=None,
                           help="run evaluations on this existing Dask scheduler (e.g. tcp://10.0.0.1:8786)")
     add_params(optimize, "seed parameters: TOML file laid over the package defaults")
     optimize.add_argument("--direction", type=finite_float, default=0.0, metavar="DEG",

@@ -542,6 +542,9 @@ def save_parameters(params: KickParameters, path: str | os.PathLike[str]) -> Non
     text += tomli_w.dumps(parameters_to_dict(params))
     descriptor, temporary = tempfile.mkstemp(prefix=f".{file.name}.", suffix=".tmp", dir=file.parent)
     try:
+        mask = os.umask(0o022)
+        os.umask(mask)
+        os.fchmod(descriptor, 0o666 & ~mask)  # mkstemp's 0600 → what open() would give the file
         with os.fdopen(descriptor, "w", encoding="utf-8") as stream:
             stream.write(text)
             stream.flush()

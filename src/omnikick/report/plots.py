@@ -34,6 +34,12 @@ PLOT_FORMATS = (".png", ".pdf", ".svg")
 _SEGMENT_SAMPLES = 60
 
 
+#: Margin around the foot's path in the 3-D panel [m].
+_MARGIN_3D_M = 0.01
+#: The narrowest horizontal side of the 3-D panel's box [m].
+_MIN_SPAN_3D_M = 0.08
+
+
 def check_plot_path(path: str | Path) -> Path:
     """``path`` as a Path if its extension is a supported format and matplotlib is installed."""
     file = Path(path)
@@ -183,12 +189,22 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     ax3.plot(*sole_true.T, color="tab:blue", lw=0.8, label="true sole path")
     ax3.scatter(*ball0, color="0.3", s=80, label="ball (start)")
     ax3.plot(*ball.T, color="0.5", lw=0.8, ls=":", label="ball path")
-    reach = np.vstack([seg1, seg2, sole_true, ball0[None, :]])
-    centre = (reach.min(axis=0) + reach.max(axis=0)) / 2.0
-    half = float(np.max(reach.max(axis=0) - reach.min(axis=0))) / 2.0 + 0.02
-    ax3.set_xlim(centre[0] - half, centre[0] + half)
-    ax3.set_ylim(centre[1] - half, centre[1] + half)
-    ax3.set_zlim(0.0, 2.0 * half)
+    # equal scaling, tight around the foot's path and the ball: each axis spans its data (plus 1 cm)
+    # and the box's sides are in the same proportions, so a 5 cm high swing looks 5 cm high
+    reach = np.vstack([seg1, seg2, sole_true, ball0[None, :] + [[0.0, 0.0, BALL_RADIUS_M]]])
+    low, high = reach.min(axis=0) - _MARGIN_3D_M, reach.max(axis=0) + _MARGIN_3D_M
+    low[2] = 0.0  # from the floor
+    for axis in (0, 1):  # a straight swing would make a sliver of a box: at least _MIN_SPAN_3D_M wide
+        grow = max(_MIN_SPAN_3D_M - (high[axis] - low[axis]), 0.0) / 2.0
+        low[axis], high[axis] = low[axis] - grow, high[axis] + grow
+    ax3.set_xlim(low[0], high[0])
+    ax3.set_ylim(low[1], high[1])
+    ax3.set_zlim(low[2], high[2])
+    ax3.set_box_aspect(tuple(high - low))
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
     ax3.set(title="(e) kick-foot trajectory", xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
     ax3.legend(loc="upper left", fontsize="x-small")
 

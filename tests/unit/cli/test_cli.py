@@ -93,6 +93,11 @@ def test_plot_writes_png_with_the_six_panels_of_fig6(kick_run: dict[str, Any]) -
     assert len(figure.axes) == 6, titles
     assert [t[:3] for t in titles] == ["(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
     assert figure.axes[4].name == "3d"
+    ax3 = figure.axes[4]  # equal scaling around the foot's path: each axis spans its data, the box in proportion
+    spans = [hi - lo for lo, hi in (ax3.get_xlim(), ax3.get_ylim(), ax3.get_zlim())]
+    assert spans[2] < 0.2 and ax3.get_zlim()[0] == 0.0  # the height axis ends near the swing's top, not at 0.3 m
+    box = ax3.get_box_aspect()
+    assert box[2] / box[0] == pytest.approx(spans[2] / spans[0], rel=1e-6)
     zmp_x = {line.get_label(): line.get_ydata() for line in figure.axes[0].get_lines()}
     assert len(zmp_x["reference"]) > 100  # one sample per control tick of the episode
     for ax in figure.axes[:2]:  # the ball's first touch, at the end of the control period it happened in
@@ -123,11 +128,12 @@ def test_plot_writes_png_with_the_six_panels_of_fig6(kick_run: dict[str, Any]) -
         (["push", "--tolerance", "1e-300"], "outside [0.001, 10]"),
         (["push", "--delay", "1e9"], "outside [0, 5] s"),
         (["stress", "--kicks", "10", "--workers", "0"], ">= 1"),
+        (["optimize", "--space", "run1", "--trials", "3", "--dask", "127.0.0.1"], "HOST:PORT"),
     ],
     ids=["missing-params", "unknown-key", "nan-direction", "inf-direction", "ball-out-of-reach", "unknown-foot",
          "plot-format", "negative-seconds", "zero-step", "kick-negative-seed", "stand-negative-seed",
          "sweep-negative-seed", "huge-ball", "huge-seconds", "stand-1e9", "tiny-step", "params-dev-zero",
-         "tiny-tolerance", "huge-delay", "zero-workers"],
+         "tiny-tolerance", "huge-delay", "zero-workers", "dask-without-port"],
 )
 def test_user_errors_are_one_line_with_exit_code_2(argv: list[str], expected: str, tmp_path: Path) -> None:
     (tmp_path / "unknown_key.toml").write_text("[kick]\nbogus = 1.0\n", encoding="utf-8")
