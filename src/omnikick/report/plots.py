@@ -194,9 +194,9 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     reach = np.vstack([seg1, seg2, sole_true, ball0[None, :] + [[0.0, 0.0, BALL_RADIUS_M]]])
     low, high = reach.min(axis=0) - _MARGIN_3D_M, reach.max(axis=0) + _MARGIN_3D_M
     low[2] = 0.0  # from the floor
-    for axis in (0, 1):  # a straight swing would make a sliver of a box: at least _MIN_SPAN_3D_M wide
-        grow = max(_MIN_SPAN_3D_M - (high[axis] - low[axis]), 0.0) / 2.0
-        low[axis], high[axis] = low[axis] - grow, high[axis] + grow
+    for k in (0, 1):  # a straight swing would make a sliver of a box: at least _MIN_SPAN_3D_M wide
+        grow = max(_MIN_SPAN_3D_M - (high[k] - low[k]), 0.0) / 2.0
+        low[k], high[k] = low[k] - grow, high[k] + grow
     ax3.set_xlim(low[0], high[0])
     ax3.set_ylim(low[1], high[1])
     ax3.set_zlim(low[2], high[2])
