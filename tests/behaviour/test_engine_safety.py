@@ -218,6 +218,22 @@ def test_guard_sensors_keeps_plausible_readings() -> None:
     np.testing.assert_array_equal(np.isnan(out.accel_mps2), [False, True, False])
 
 
+def test_guard_drops_readings_beyond_the_imus_range() -> None:
+    """A gyro of ±1e6 rad/s or a tilt of 100 rad cannot come from a NAO: dropped like NaN, component-wise."""
+    from omnikick.kick.sensor_guard import ACCEL_RANGE_MPS2, GYRO_RANGE_RADPS, RANGE_SLACK
+
+    e = engine(0.0)
+    at_rail = RANGE_SLACK * GYRO_RANGE_RADPS  # a saturated gyro still says "at least this"
+    wild = SensorReadings(0.5, e.stand_q.copy(), np.full(4, 5.0), np.full(4, 5.0),
+                          np.array([1e6, -at_rail, 0.2]), np.array([0.0, 3.0 * ACCEL_RANGE_MPS2, 9.81]),
+                          np.array([100.0, 0.02]))
+    out = guard_sensors(wild, e.robot)
+    np.testing.assert_array_equal(np.isnan(out.gyro_radps), [True, False, False])
+    np.testing.assert_array_equal(np.isnan(out.accel_mps2), [False, True, False])
+    np.testing.assert_array_equal(np.isnan(out.torso_roll_pitch_rad), [True, False])
+    np.testing.assert_array_equal(out.joint_positions_rad, wild.joint_positions_rad)
+
+
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(direction=st.floats(-720.0, 720.0, allow_nan=False, allow_infinity=False),
        ball=st.none() | st.tuples(st.floats(-0.4, 0.4), st.floats(-0.4, 0.4)),

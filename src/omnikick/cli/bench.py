@@ -6,7 +6,7 @@ import argparse
 from typing import IO, Any
 
 from omnikick.cli.argtypes import int_within
-from omnikick.cli.options import add_json
+from omnikick.cli.options import add_json, compile_notice
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
@@ -14,6 +14,7 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
     from omnikick.report.output import emit
     from omnikick.runs.bench import BENCH_KEYS, run_bench
 
+    compile_notice()
     emit(run_bench(episodes=args.episodes, progress=not args.json), args.json, out, BENCH_KEYS)
     return 0
 

@@ -13,6 +13,7 @@ from omnikick.cli.options import (
     add_json,
     add_params,
     add_seed,
+    compile_notice,
     control_period,
     load_params,
 )
@@ -31,6 +32,7 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
 
         check_plot_path(args.plot)
     factory = kick_sim_factory(args.perturb)
+    compile_notice()
     if args.video:
         from omnikick.runs.video import render_kick_video
 

@@ -11,7 +11,7 @@ import sys
 from typing import IO, Any
 
 from omnikick.cli.argtypes import finite_float, int_within, positive_float, positive_int
-from omnikick.cli.options import add_json, add_params, add_seed, add_servo, load_params
+from omnikick.cli.options import add_json, add_params, add_seed, add_servo, compile_notice, load_params
 from omnikick.lola.faults import FAULT_NAMES
 from omnikick.lola.protocol import DEFAULT_SOCKET
 
@@ -49,6 +49,7 @@ def _client(args: argparse.Namespace, out: IO[str]) -> int:
     if args.lola_command == "kick":
         ball = None if args.ball is None else (args.ball[0], args.ball[1])
         request = KickRequest(args.direction, ball, args.foot)
+    compile_notice()
     runner = LolaRunner(params)
     if request is not None:
         runner.natural_ball(request)  # a ball out of reach is a usage error before anything connects

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from omnikick.cli.argtypes import finite_float, int_within
-from omnikick.cli.options import MAX_WORKERS, add_json, add_params, add_seed
+from omnikick.cli.options import MAX_WORKERS, add_json, add_params, add_seed, compile_notice
 from omnikick.errors import ParameterError
 
 #: The names of :data:`~omnikick.optimize.spaces.SPACES` and of the command-line objectives of
@@ -101,6 +101,7 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
 
     params = load_parameters(args.params) if args.params else None
     study_dir = Path(args.study) if args.study else Path("studies") / f"{args.space}-{args.objective}"
+    compile_notice()
     summary = run_study(StudyConfig(args.space, args.trials, study_dir, objective=args.objective, seed=args.seed,
                                     robust=args.robust, workers=args.workers, storage=args.storage,
                                     dask_address=args.dask, params=params, direction_deg=args.direction,

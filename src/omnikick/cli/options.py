@@ -87,3 +87,35 @@ def control_period(text: str) -> float:
     if not 1 <= round(steps) <= 25 or abs(steps - round(steps)) > 1e-6:
         raise argparse.ArgumentTypeError(f"{text!r} is not a multiple of 0.002 s between 0.002 and 0.05 s")
     return value
+
+
+#: Compiled kernels in numba's cache below which the engine is taken as not compiled yet.
+_CACHED_KERNELS_MIN = 20
+_noticed = False
+
+
+def compile_notice() -> None:
+    """Say once on stderr that the engine's kernels are being compiled, if numba's cache does not hold them yet.
+
+    numba compiles each kernel on its first call and caches the machine code next to the
+    sources (or in ``NUMBA_CACHE_DIR``); the first run after an install spends about 40 s
+    on it, later runs none. Called by the commands right before they run the engine.
+    """
+    global _noticed  # noqa: PLW0603 - once per process
+    if _noticed:
+        return
+    _noticed = True
+    import os
+    from pathlib import Path
+
+    import omnikick
+
+    roots = [Path(omnikick.__file__).parent]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+    cached = sum(1 for root in roots for _ in root.rglob("*.nbi"))
+    if cached < _CACHED_KERNELS_MIN:
+        import sys
+
+        print("omnikick: first run: compiling the engine's kernels for this machine (about 40 s, once; later runs "
+              "use the cache)", file=sys.stderr, flush=True)

@@ -7,7 +7,7 @@ from dataclasses import asdict
 from typing import IO, Any
 
 from omnikick.cli.argtypes import finite_float, float_within
-from omnikick.cli.options import MAX_PERTURB_LEVEL, add_json, add_params, add_seed, add_workers
+from omnikick.cli.options import MAX_PERTURB_LEVEL, add_json, add_params, add_seed, add_workers, compile_notice
 
 #: The single-support phases a push can start in (the values of ``omnikick.kick.phases.Phase``; a test checks).
 PUSH_PHASES: tuple[str, ...] = ("lift", "retract", "kick", "return", "put_down")
@@ -23,6 +23,7 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
     options = {"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
                "kick_direction_deg": args.kick_direction, "params": params, "seed": args.seed, "level": args.level,
                "max_n_s": args.max_impulse, "tolerance_n_s": args.tolerance}
+    compile_notice()
     results = push_recovery_all(workers=args.workers, **options)
     if args.json:
         print(dumps_json({"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,

@@ -6,7 +6,7 @@ import argparse
 from typing import IO, Any
 
 from omnikick.cli.argtypes import float_within
-from omnikick.cli.options import FRAME_HELP, MAX_SIM_SECONDS, add_json, add_seed
+from omnikick.cli.options import FRAME_HELP, MAX_SIM_SECONDS, add_json, add_seed, compile_notice
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
@@ -14,6 +14,7 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
     from omnikick.report.output import emit
     from omnikick.sim.simulation import run_stand
 
+    compile_notice()
     result = run_stand(args.seconds, seed=args.seed)
     emit({"fell": result.fell, "torso_height_m": result.torso_height_m,
           "com_xy_m": [float(v) for v in result.com_xy_m], "seconds_s": args.seconds}, args.json, out)

@@ -6,7 +6,7 @@ import argparse
 from typing import IO, Any
 
 from omnikick.cli.argtypes import float_within, int_within
-from omnikick.cli.options import MAX_PERTURB_LEVEL, add_json, add_params, add_seed, add_workers
+from omnikick.cli.options import MAX_PERTURB_LEVEL, add_json, add_params, add_seed, add_workers, compile_notice
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
@@ -20,6 +20,7 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
         from omnikick.report.plots import check_plot_path
 
         check_plot_path(args.plot)
+    compile_notice()
     result = run_stress(args.kicks, seed=args.seed, level=args.level, params=params, params_path=args.params,
                         workers=args.workers, out=args.out)
     if args.plot:

@@ -6,7 +6,7 @@ import argparse
 from typing import IO, Any
 
 from omnikick.cli.argtypes import float_within
-from omnikick.cli.options import FRAME_HELP, add_json, add_params, add_seed, add_workers
+from omnikick.cli.options import FRAME_HELP, add_json, add_params, add_seed, add_workers, compile_notice
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
@@ -20,6 +20,7 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
         from omnikick.report.plots import check_plot_path
 
         check_plot_path(args.plot)
+    compile_notice()
     results = run_sweep(args.step, params, seed=args.seed, workers=args.workers, out=args.out)
     summary = summarize(results)
     if args.plot:

@@ -6,7 +6,7 @@ import argparse
 from typing import IO, Any
 
 from omnikick.cli.argtypes import int_within
-from omnikick.cli.options import add_json, add_seed, add_workers
+from omnikick.cli.options import add_json, add_seed, add_workers, compile_notice
 
 _DEFAULT_TABLE1_TRIALS = 100
 
@@ -16,6 +16,7 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
     from omnikick.optimize.table1 import table1
     from omnikick.report.output import dumps_json
 
+    compile_notice()
     result = table1(trials=args.trials, out=args.out, workers=args.workers, study_root=args.study_root,
                     seed=args.seed, progress=not args.json)
     if args.json:

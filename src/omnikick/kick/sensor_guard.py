@@ -12,7 +12,10 @@ as "no measurement" (the observer then runs on the model alone, and
 * joint angles of the wrong shape, not finite, or more than
   :data:`JOINT_SLACK_RAD` outside a joint's limits → all 26 NaN (one bad encoder
   makes the leg's forward kinematics, and so the CoM measurement, meaningless);
-* gyrometer, accelerometer and tilt of the wrong shape or not finite → NaN.
+* a gyrometer, accelerometer or tilt component beyond its sensor's range (the NAO
+  V6's IMU: about ±500 °/s and ±2 g, :data:`GYRO_RANGE_RADPS`, :data:`ACCEL_RANGE_MPS2`,
+  with :data:`RANGE_SLACK` for calibration; an angle beyond ±π), or not finite, or of the
+  wrong shape → NaN. A reading at the rail is kept: a saturated sensor still says "at least".
 """
 
 from __future__ import annotations
@@ -27,6 +30,13 @@ from omnikick.robot.nao import RobotModel
 
 #: Slack beyond a joint's limits that an encoder reading may show (servo overshoot, calibration) [rad].
 JOINT_SLACK_RAD = 0.1
+#: The NAO V6 IMU's ranges (reference/nao/nao_parameters.md: "~500 °/s", "~2 g") [rad/s], [m/s²], and the
+#: factor beyond them that a reading may show (per-robot scale calibration differs by a few per cent).
+GYRO_RANGE_RADPS = math.radians(500.0)
+ACCEL_RANGE_MPS2 = 2.0 * 9.81
+RANGE_SLACK = 1.5
+#: The torso angles' range [rad].
+TILT_RANGE_RAD = math.pi
 
 
 def _vector(value: object, size: int) -> np.ndarray:
@@ -48,11 +58,14 @@ class SensorGuard:
         self.upper = robot.upper_limits_rad + JOINT_SLACK_RAD
         self.fsr_max_n = robot.fsr_max_n
         self.joint_range = np.ascontiguousarray([self.lower, self.upper])  # (2, 26): lower, upper [rad]
+        #: (4,): the largest plausible FSR [N], |gyro| [rad/s], |accel| [m/s²], |tilt| [rad]
+        self.ranges = np.array([robot.fsr_max_n, RANGE_SLACK * GYRO_RANGE_RADPS, RANGE_SLACK * ACCEL_RANGE_MPS2,
+                                TILT_RANGE_RAD])
 
     def __call__(self, sensors: SensorReadings) -> SensorReadings:
         if self._plausible(sensors):  # the usual case, checked cheaply: pass the readings through
             return sensors
-        return _guard(sensors, self.lower, self.upper, self.fsr_max_n)
+        return _guard(sensors, self.lower, self.upper, self.ranges)
 
     def _plausible(self, s: SensorReadings) -> bool:
         arrays = (s.joint_positions_rad, s.fsr_left_n, s.fsr_right_n, s.gyro_radps, s.accel_mps2,
@@ -63,7 +76,7 @@ class SensorGuard:
                 return False
         return bool(isinstance(s.time_s, int | float) and math.isfinite(s.time_s)
                     and _plausible_values(s.joint_positions_rad, self.joint_range, s.fsr_left_n, s.fsr_right_n,
-                                          self.fsr_max_n, s.gyro_radps, s.accel_mps2, s.torso_roll_pitch_rad))
+                                          self.ranges, s.gyro_radps, s.accel_mps2, s.torso_roll_pitch_rad))
 
 
 @jit
@@ -75,27 +88,20 @@ def _within(v: np.ndarray, lower: float, upper: float) -> bool:
 
 
 @jit
-def _all_finite(v: np.ndarray) -> bool:
-    for i in range(v.shape[0]):
-        if not math.isfinite(v[i]):
-            return False
-    return True
-
-
-@jit
 def _plausible_values(q: np.ndarray, joint_range: np.ndarray, fsr_left: np.ndarray, fsr_right: np.ndarray,
-                      fsr_max_n: float, gyro: np.ndarray, accel: np.ndarray, tilt: np.ndarray) -> bool:
+                      ranges: np.ndarray, gyro: np.ndarray, accel: np.ndarray, tilt: np.ndarray) -> bool:
     """Whether the readings are plausible (NaN fails every test).
 
-    Joints within ``joint_range`` (2, n) (lower, upper), both feet's FSRs within ``[0, fsr_max_n]``,
-    the gyrometer, accelerometer and tilt finite.
+    Joints within ``joint_range`` (2, n) (lower, upper), both feet's FSRs within ``[0, ranges[0]]``,
+    each gyrometer, accelerometer and tilt component within ``±ranges[1]``, ``±ranges[2]``, ``±ranges[3]``.
     """
     lower, upper = joint_range[0], joint_range[1]
     for i in range(q.shape[0]):
         if not (q[i] >= lower[i] and q[i] <= upper[i]):
             return False
-    return (_within(fsr_left, 0.0, fsr_max_n) and _within(fsr_right, 0.0, fsr_max_n) and _all_finite(gyro)
-            and _all_finite(accel) and _all_finite(tilt))
+    return (_within(fsr_left, 0.0, ranges[0]) and _within(fsr_right, 0.0, ranges[0])
+            and _within(gyro, -ranges[1], ranges[1]) and _within(accel, -ranges[2], ranges[2])
+            and _within(tilt, -ranges[3], ranges[3]))
 
 
 def guard_sensors(sensors: SensorReadings, robot: RobotModel) -> SensorReadings:
@@ -103,7 +109,7 @@ def guard_sensors(sensors: SensorReadings, robot: RobotModel) -> SensorReadings:
     return SensorGuard(robot)(sensors)
 
 
-def _guard(sensors: SensorReadings, lower: np.ndarray, upper: np.ndarray, fsr_max_n: float) -> SensorReadings:
+def _guard(sensors: SensorReadings, lower: np.ndarray, upper: np.ndarray, ranges: np.ndarray) -> SensorReadings:
     q = _vector(sensors.joint_positions_rad, len(lower))
     if not (np.all(np.isfinite(q)) and np.all(q >= lower) and np.all(q <= upper)):
         q[:] = np.nan
@@ -111,7 +117,7 @@ def _guard(sensors: SensorReadings, lower: np.ndarray, upper: np.ndarray, fsr_ma
     for reading in (sensors.fsr_left_n, sensors.fsr_right_n):
         f = _vector(reading, 4)
         with np.errstate(invalid="ignore"):
-            f[~((f >= 0.0) & (f <= fsr_max_n))] = np.nan
+            f[~((f >= 0.0) & (f <= ranges[0]))] = np.nan
         fsr.append(f)
     time_s = float(sensors.time_s) if isinstance(sensors.time_s, int | float) else math.nan
     return SensorReadings(
@@ -119,12 +125,14 @@ def _guard(sensors: SensorReadings, lower: np.ndarray, upper: np.ndarray, fsr_ma
         joint_positions_rad=q,
         fsr_left_n=fsr[0],
         fsr_right_n=fsr[1],
-        gyro_radps=_finite_or_nan(_vector(sensors.gyro_radps, 3)),
-        accel_mps2=_finite_or_nan(_vector(sensors.accel_mps2, 3)),
-        torso_roll_pitch_rad=_finite_or_nan(_vector(sensors.torso_roll_pitch_rad, 2)),
+        gyro_radps=_within_or_nan(_vector(sensors.gyro_radps, 3), ranges[1]),
+        accel_mps2=_within_or_nan(_vector(sensors.accel_mps2, 3), ranges[2]),
+        torso_roll_pitch_rad=_within_or_nan(_vector(sensors.torso_roll_pitch_rad, 2), ranges[3]),
     )
 
 
-def _finite_or_nan(v: np.ndarray) -> np.ndarray:
-    v[~np.isfinite(v)] = np.nan
+def _within_or_nan(v: np.ndarray, limit: float) -> np.ndarray:
+    """``v`` with every component that is not finite or beyond ``±limit`` replaced by NaN."""
+    with np.errstate(invalid="ignore"):
+        v[~(np.abs(v) <= limit)] = np.nan
     return v

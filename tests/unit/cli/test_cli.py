@@ -284,3 +284,19 @@ def test_push_phases_are_the_single_support_phases() -> None:
     from omnikick.kick.phases import Phase
 
     assert PUSH_PHASES == tuple(p.value for p in Phase if p.single_support)
+
+
+def test_first_run_compile_notice_is_one_line_once(monkeypatch: pytest.MonkeyPatch,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    from omnikick.cli import options
+
+    monkeypatch.setattr(options, "_noticed", False)
+    monkeypatch.setattr(options, "_CACHED_KERNELS_MIN", 10**9)  # as if numba's cache were empty
+    options.compile_notice()
+    options.compile_notice()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "compiling" in err and "40 s" in err
+    monkeypatch.setattr(options, "_noticed", False)
+    monkeypatch.setattr(options, "_CACHED_KERNELS_MIN", 1)  # this checkout's kernels are cached: silence
+    options.compile_notice()
+    assert capsys.readouterr().err == ""
