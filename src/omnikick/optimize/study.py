@@ -211,7 +211,7 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
                 results[handle] = outcome
             while pending and next(iter(pending)) in results:  # tell in the order asked
                 handle = next(iter(pending))
-                trial, outcome = pending.pop(handle), results.pop(handle)
+                trial, outcome = pending[handle], results.pop(handle)  # stays pending until it is told
                 with timing.machinery():
                     if isinstance(outcome, BaseException):
                         trial.set_user_attr("error", f"{type(outcome).__name__}: {outcome}")
@@ -229,6 +229,7 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
                         better = best is None or (score > best if objective.directions[0] == "maximize"
                                                   else score < best)
                         best = score if better else best
+                    del pending[handle]
                     complete = _n_complete(study)
                 bar.n = min(complete, config.trials)
                 if best is not None:

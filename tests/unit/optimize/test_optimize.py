@@ -293,3 +293,40 @@ def test_cli_optimize_text_shows_the_score_of_a_study_that_is_not_on_distance(
     best = json.loads(capsys.readouterr().out)["best_value"]
     shown = [line for line in lines if line.startswith("best score (_quadratic)")]
     assert len(shown) == 1 and float(shown[0].split()[-1]) == pytest.approx(best, rel=1e-3)
+
+
+def test_interrupt_queues_the_trials_in_flight_again(tmp_path: Path) -> None:
+    """Ctrl-C (SIGINT) mid-study: the trials in flight are failed and queued again; the resume runs them first."""
+    study_dir, trials = tmp_path / "interrupted", 30
+    script = textwrap.dedent(f"""
+        from pathlib import Path
+        from omnikick.optimize.config import StudyConfig
+        from omnikick.optimize.study import run_study
+        run_study(StudyConfig("run2", {trials}, Path({str(study_dir)!r}), objective="_quadratic_slow",
+                              workers=2, progress=False))
+    """)
+    process = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            time.sleep(0.2)
+            if (study_dir / JOURNAL_FILE).exists() and _trial_states(study_dir).get("COMPLETE", 0) >= 4:
+                break
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    before = _trial_states(study_dir)
+    # the trials in flight were failed and queued again; one caught inside Optuna's own ask or tell may
+    # still read RUNNING, which the resume queues again (as after a kill)
+    assert before.get("FAIL", 0) + before.get("RUNNING", 0) >= 1
+    assert before.get("WAITING", 0) == before.get("FAIL", 0) and before.get("RUNNING", 0) <= 1
+    summary = run_study(StudyConfig("run2", trials, study_dir, objective="_quadratic_slow", workers=1,
+                                    progress=False))
+    after = _trial_states(study_dir)
+    assert summary["trials_completed"] == after["COMPLETE"] == trials
+    assert after.get("WAITING", 0) == 0 and after.get("RUNNING", 0) == 0
+    assert len(summary["trials_requeued_on_resume"]) == before.get("RUNNING", 0)
+    assert summary["seed_distance_m"] is not None
