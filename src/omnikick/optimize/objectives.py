@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -73,7 +74,8 @@ SYNTHETIC_OPTIMUM = {  # optimum of the synthetic objectives, inside every space
     "kick.duration_s": 0.3, "kick.percent": 0.62, "kick.via": 0.4,
     "kick.via_x": 0.3, "kick.via_y": 0.55, "kick.via_z": 0.7,
 }
-SYNTHETIC_SLOW_S = 0.15  # wall time of one evaluation of ``_quadratic_slow`` [s]
+SYNTHETIC_SLOW_S = 0.15  # mean wall time of one evaluation of ``_quadratic_slow`` [s]; each takes 0.5-1.5 x it,
+# drawn from the OS (not seeded): like real episodes, parallel evaluations finish in no fixed order
 
 
 @dataclass(frozen=True)
@@ -192,7 +194,7 @@ _SYNTHETIC: dict[str, Objective] = {
         Objective("_quadratic", ("maximize",), ("ball_distance_m",), _synthetic_score,
                   "synthetic: 1 minus a normalized quadratic around SYNTHETIC_OPTIMUM"),
         Objective("_quadratic_slow", ("maximize",), ("ball_distance_m",), _synthetic_score,
-                  f"synthetic: _quadratic taking {SYNTHETIC_SLOW_S:g} s"),
+                  f"synthetic: _quadratic taking about {SYNTHETIC_SLOW_S:g} s"),
         Objective("_null", ("maximize",), ("ball_distance_m",), _synthetic_score,
                   "synthetic: returns at once (times the study machinery)"),
     )
@@ -302,7 +304,7 @@ def _synthetic_metrics(task: EvalTask) -> Metrics:
     ``x*`` is :data:`SYNTHETIC_OPTIMUM`, or the middle of the bounds for a coordinate it does not name.
     """
     if task.objective == "_quadratic_slow":
-        time.sleep(SYNTHETIC_SLOW_S)
+        time.sleep(SYNTHETIC_SLOW_S * (0.5 + int.from_bytes(os.urandom(2), "big") / 65535.0))
     if task.objective == "_null":
         return {"ball_distance_m": 0.0, "fell": False, "ground_strike": False}
     total = 0.0

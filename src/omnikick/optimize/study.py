@@ -159,7 +159,8 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
     """The ask-evaluate-tell loop, ``backend.capacity`` evaluations in flight.
 
     Results are told in the order the trials were asked (a result that comes early waits for the
-    ones before it), so the sampler sees the same history whichever worker finishes first. On a
+    ones before it), one at a time with the next trial asked after each, so the sampler sees the
+    same history at every ask whichever worker finishes first. On a
     shared RDB, :class:`_SharedStudy` keeps the peers from exceeding ``config.trials`` or
     evaluating a candidate twice, and fails (and re-queues) the trials of a peer whose heartbeat
     stopped. Interrupted (Ctrl-C, SIGTERM, an error), every trial still in flight is failed and
@@ -207,9 +208,12 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
             if not pending:  # only a peer's trials are in flight: wait for them (or for their heartbeat to stop)
                 time.sleep(_PEER_POLL_S)
                 continue
-            for handle, outcome in backend.wait(list(pending)):
-                results[handle] = outcome
-            while pending and next(iter(pending)) in results:  # tell in the order asked
+            if next(iter(pending)) not in results:
+                for handle, outcome in backend.wait(list(pending)):
+                    results[handle] = outcome
+            # Tell the oldest trial once it is done, then ask its successor: the k-th ask always comes right
+            # after trial k - capacity was told, with no later result told, whichever worker finished first.
+            if next(iter(pending)) in results:
                 handle = next(iter(pending))
                 trial, outcome = pending[handle], results.pop(handle)  # stays pending until it is told
                 with timing.machinery():

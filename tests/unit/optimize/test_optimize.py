@@ -330,3 +330,17 @@ def test_interrupt_queues_the_trials_in_flight_again(tmp_path: Path) -> None:
     assert after.get("WAITING", 0) == 0 and after.get("RUNNING", 0) == 0
     assert len(summary["trials_requeued_on_resume"]) == before.get("RUNNING", 0)
     assert summary["seed_distance_m"] is not None
+
+
+def test_local_workers_give_the_same_study_whichever_finishes_first(tmp_path: Path) -> None:
+    """Two runs on 2 local workers propose the same candidates: results are told in the order asked."""
+    import optuna
+
+    def proposals(folder: Path) -> list[dict[str, float]]:
+        run_study(StudyConfig("run3", 24, folder, objective="_quadratic_slow", workers=2, progress=False,
+                              outputs=False))
+        storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(folder / JOURNAL_FILE)))
+        trials = optuna.load_study(study_name="omnikick", storage=storage).get_trials()
+        return [t.params for t in sorted(trials, key=lambda t: t.number)]
+
+    assert proposals(tmp_path / "a") == proposals(tmp_path / "b")
