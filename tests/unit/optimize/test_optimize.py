@@ -172,8 +172,8 @@ def test_cmaes_improves_a_synthetic_quadratic(tmp_path: Path) -> None:
     assert (tmp_path / "study" / "summary.json").exists()
 
 
-def test_resume_after_kill(tmp_path: Path) -> None:
-    study_dir, trials = tmp_path / "killed", 30
+def _study_process(study_dir: Path, trials: int, complete: int) -> subprocess.Popen[bytes]:
+    """A ``_quadratic_slow`` study on 2 workers in its own process, returned once it holds ``complete`` trials."""
     script = textwrap.dedent(f"""
         from pathlib import Path
         from omnikick.optimize.config import StudyConfig
@@ -182,12 +182,18 @@ def test_resume_after_kill(tmp_path: Path) -> None:
                               workers=2, progress=False))
     """)
     process = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline:
+        time.sleep(0.2)
+        if (study_dir / JOURNAL_FILE).exists() and _trial_states(study_dir).get("COMPLETE", 0) >= complete:
+            break
+    return process
+
+
+def test_resume_after_kill(tmp_path: Path) -> None:
+    study_dir, trials = tmp_path / "killed", 30
+    process = _study_process(study_dir, trials, complete=8)
     try:
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
-            time.sleep(0.2)
-            if (study_dir / JOURNAL_FILE).exists() and _trial_states(study_dir).get("COMPLETE", 0) >= 8:
-                break
         assert process.poll() is None, process.stderr.read().decode() if process.stderr else ""
         workers = _children(process.pid)
         os.kill(process.pid, signal.SIGKILL)
@@ -298,20 +304,8 @@ def test_cli_optimize_text_shows_the_score_of_a_study_that_is_not_on_distance(
 def test_interrupt_queues_the_trials_in_flight_again(tmp_path: Path) -> None:
     """Ctrl-C (SIGINT) mid-study: the trials in flight are failed and queued again; the resume runs them first."""
     study_dir, trials = tmp_path / "interrupted", 30
-    script = textwrap.dedent(f"""
-        from pathlib import Path
-        from omnikick.optimize.config import StudyConfig
-        from omnikick.optimize.study import run_study
-        run_study(StudyConfig("run2", {trials}, Path({str(study_dir)!r}), objective="_quadratic_slow",
-                              workers=2, progress=False))
-    """)
-    process = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    process = _study_process(study_dir, trials, complete=4)
     try:
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
-            time.sleep(0.2)
-            if (study_dir / JOURNAL_FILE).exists() and _trial_states(study_dir).get("COMPLETE", 0) >= 4:
-                break
         process.send_signal(signal.SIGINT)
         process.wait(timeout=30)
     finally:
