@@ -10,8 +10,8 @@ import argparse
 import sys
 from typing import IO, Any
 
-from omnikick.cli.argtypes import finite_float, int_within, positive_float, positive_int
-from omnikick.cli.options import add_json, add_params, add_seed, add_servo, compile_notice, load_params
+from omnikick.cli.argtypes import finite_float, float_within, int_within, positive_float, positive_int
+from omnikick.cli.options import MAX_BALL_M, add_json, add_params, add_seed, add_servo, compile_notice, load_params
 from omnikick.lola.faults import FAULT_NAMES
 from omnikick.lola.protocol import DEFAULT_SOCKET
 
@@ -31,11 +31,8 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _ball(text: str) -> float:
-    value = finite_float(text)
-    if abs(value) > 1.0:
-        raise argparse.ArgumentTypeError(f"{text!r}: a ball coordinate is within 1 m of the robot")
-    return value
+#: A ball coordinate [m]: the bound of ``omnikick kick --ball``.
+_ball = float_within(-MAX_BALL_M, MAX_BALL_M, "m")
 
 
 def _client(args: argparse.Namespace, out: IO[str]) -> int:
