@@ -67,7 +67,10 @@ def test_lockstep_kick_matches_the_episode(runner: LolaRunner, socket_path: str,
     _check_wire(server)
     assert report.exit_reason == "done" and report.kicks_done == 1
     assert report.replies == report.cycles == server["replies"]
-    assert report.missed_deadlines == 0 and report.skipped_packets == 0
+    assert report.skipped_packets == 0
+    # Deadlines are wall-clock figures (they depend on the machine's load): measured by `omnikick bench`
+    # and `omnikick lola kick --json`, never asserted here. Only their accounting is checked.
+    assert report.missed_deadlines == sum(latency > LOLA_CYCLE_S for latency in report.latencies_s)
     assert not report.fell and not server["fell"]
     episode = run_kick(KickRequest(direction, ball), control_dt_s=LOLA_CYCLE_S).metrics
     assert not episode["fell"]

@@ -174,7 +174,8 @@ def test_silence_is_stale_data(runner: LolaRunner, socket_path: str) -> None:
     report = runner.run(LolaConnection(socket_path, retries=20, retry_delay_s=0.05), stand_s=10.0)
     lola.close()
     assert report.exit_reason.startswith("stale data")
-    assert report.replies == 20 and report.missed_deadlines == 0
+    assert report.replies == 20 == len(report.latencies_s)
+    assert report.missed_deadlines == sum(latency > SETTINGS.cycle_s for latency in report.latencies_s)
     _, k = _check_packets(lola.replies)
     assert len(lola.replies) == 21 and k[-2].min() == 1.0 and k[-1].max() == 0.0  # the limp packet
 
