@@ -10,18 +10,12 @@ Model layout:
   inertia about the CoM (MJCF ``fullinertia`` order Ixx Iyy Izz Ixy Ixz Iyz, the
   table's order). All 26 hinges, RHipYawPitch tied to LHipYawPitch by an
   ``<equality><joint>`` (one motor, one degree of freedom).
-- Servos (choices, not NAO data sheet values; τ_max is the joint's ``max_torque_nm``):
-
-  * position actuator per joint except RHipYawPitch, ``kp = τ_max / 0.1 rad``
-    (full torque at 0.1 rad error: stiff, yet compliant like the NAO's P-controller),
-    ``forcerange = ±τ_max``;
-  * joint damping ``τ_max / max_speed`` [N·m·s/rad]: the back-EMF of a DC motor
-    whose torque–speed line runs from stall torque to no-load speed, so an unloaded
-    joint driven at full torque moves at most at its rated speed;
-  * armature ``τ_max · 0.002 s²`` [kg·m²] (reflected rotor inertia, which grows with
-    the gear ratio like the torque does): 0.016–0.024 kg·m² for the legs, and every
-    servo alone has the same bandwidth √(kp/armature) ≈ 70 rad/s;
-  * frictionloss ``0.01 · τ_max`` [N·m] (gear friction).
+- Servos: one motor per joint except RHipYawPitch (it follows LHipYawPitch), from a profile
+  of :mod:`omnikick.robot.servos`: a ``<position>`` servo (kp, kv, ``forcerange = ±τ_max``)
+  or MuJoCo's ``<dcmotor>`` with its position loop (``input="pos"``, the loop's kp/kd, the
+  drive voltage as its voltage clamp: the torque–speed line; ``saturation``: the current
+  limit). The joints carry the profile's armature (reflected rotor inertia), damping and
+  frictionloss. Stiffness scales ``forcerange`` (:meth:`Simulation.apply`).
 - Sites: ``LSole``/``RSole`` on the sole plane straight below the ankle (AnkleRoll
   bodies), ``accelerometer``/``gyrometer`` on the torso with MuJoCo sensors of the
   same names, FSR sites ``LFsrFL`` … ``RFsrRR`` at the table positions.
@@ -48,6 +42,7 @@ import mujoco
 
 from omnikick.errors import ParameterError, SimulationError
 from omnikick.robot.nao import COUPLED_JOINTS, FSR_NAMES, Joint, RobotModel, Side, nao_h25
+from omnikick.robot.servos import DEFAULT_SERVO, DRIVE_VOLTAGE_V, JointServo, ServoProfile, servo_profile
 from omnikick.sim.ball import (
     BALL_MASS_KG,
     BALL_RADIUS_M,
@@ -55,12 +50,6 @@ from omnikick.sim.ball import (
     BALL_TORSIONAL_FRICTION_M,
 )
 
-#: Joint error at which a servo delivers its full torque [rad]: kp = τ_max / this.
-SERVO_FULL_TORQUE_ERROR_RAD = 0.1
-#: Armature per unit of servo torque [kg·m² / (N·m)] = [s²].
-ARMATURE_PER_TORQUE_S2 = 0.002
-#: Friction loss as a fraction of the servo torque.
-FRICTIONLOSS_FRACTION = 0.01
 #: Elliptic friction cones with frictional impedance 10× the normal one: with MuJoCo's default
 #: pyramidal cone the ball's rolling friction acts like a soft viscous drag (deceleration ∝ speed,
 #: measured), with this it is the constant torque μ_roll·N of Coulomb rolling resistance.
@@ -155,13 +144,23 @@ def _geoms_for(joint: str, robot: RobotModel) -> list[str]:
     return []
 
 
-def _joint_xml(joint: Joint) -> str:
-    armature = ARMATURE_PER_TORQUE_S2 * joint.max_torque_nm
-    damping = joint.max_torque_nm / joint.max_speed_radps
-    friction = FRICTIONLOSS_FRACTION * joint.max_torque_nm
+def _joint_xml(joint: Joint, servo: JointServo) -> str:
     return (f'<joint name="{joint.name}" type="hinge" axis="{_f(joint.axis)}" limited="true" '
-            f'range="{_f((joint.lower_rad, joint.upper_rad))}" armature="{_f(armature)}" '
-            f'damping="{_f(damping)}" frictionloss="{_f(friction)}"/>')
+            f'range="{_f((joint.lower_rad, joint.upper_rad))}" armature="{_f(servo.armature)}" '
+            f'damping="{_f(servo.damping)}" frictionloss="{_f(servo.frictionloss)}"/>')
+
+
+def _actuator_xml(joint: Joint, servo: JointServo) -> str:
+    """The joint's motor: a position servo, or MuJoCo's DC motor run by its position loop (``input="pos"``)."""
+    ctrl = f'ctrlrange="{_f((joint.lower_rad, joint.upper_rad))}" ctrllimited="true"'
+    if servo.kind == "position":
+        kv = f'kv="{_f(servo.kd)}" ' if servo.kd > 0 else ""
+        return (f'    <position name="{joint.name}" joint="{joint.name}" kp="{_f(servo.kp)}" {kv}{ctrl} '
+                f'forcerange="{_f((-servo.stall_torque_nm, servo.stall_torque_nm))}" forcelimited="true"/>')
+    nominal = (DRIVE_VOLTAGE_V, servo.stall_torque_nm, servo.no_load_speed_radps)
+    controller = (servo.kp, 0.0, servo.kd, 0.0, 0.0, DRIVE_VOLTAGE_V)
+    return (f'    <dcmotor name="{joint.name}" joint="{joint.name}" input="pos" nominal="{_f(nominal)}" '
+            f'controller="{_f(controller)}" saturation="{_f((servo.stall_torque_nm, 0.0, 0.0))}" {ctrl}/>')
 
 
 def _inertial_xml(robot: RobotModel, name: str) -> str:
@@ -170,19 +169,21 @@ def _inertial_xml(robot: RobotModel, name: str) -> str:
             f'fullinertia="{_f(link.inertia_kgm2)}"/>')
 
 
-def _body_xml(robot: RobotModel, joint: Joint, children: dict[str | None, list[Joint]], indent: int) -> list[str]:
+def _body_xml(robot: RobotModel, joint: Joint, children: dict[str | None, list[Joint]], indent: int,
+              servo: ServoProfile) -> list[str]:
     pad = "  " * indent
     lines = [f'{pad}<body name="{joint.name}" pos="{_f(joint.offset_m)}">',
-             f"{pad}  {_joint_xml(joint)}",
+             f"{pad}  {_joint_xml(joint, servo.joint(joint))}",
              f"{pad}  {_inertial_xml(robot, joint.name)}"]
     lines += [f"{pad}  {g}" for g in _geoms_for(joint.name, robot)]
     for child in children.get(joint.name, []):
-        lines += _body_xml(robot, child, children, indent + 1)
+        lines += _body_xml(robot, child, children, indent + 1, servo)
     lines.append(f"{pad}</body>")
     return lines
 
 
-def _robot_xml(robot: RobotModel, torso_height_m: float) -> tuple[list[str], list[str], list[str], list[str]]:
+def _robot_xml(robot: RobotModel, torso_height_m: float,
+               servo: ServoProfile) -> tuple[list[str], list[str], list[str], list[str]]:
     """Worldbody lines, actuator lines, equality lines, contact-pair lines of the robot."""
     children: dict[str | None, list[Joint]] = {}
     for j in robot.joints:
@@ -194,18 +195,10 @@ def _robot_xml(robot: RobotModel, torso_height_m: float) -> tuple[list[str], lis
     body.append(f'      <site name="accelerometer" pos="{_f(robot.accelerometer_in_torso_m)}" size="0.005"/>')
     body.append(f'      <site name="gyrometer" pos="{_f(robot.gyrometer_in_torso_m)}" size="0.005"/>')
     for j in children.get(None, []):
-        body += _body_xml(robot, j, children, 3)
+        body += _body_xml(robot, j, children, 3, servo)
     body.append("    </body>")
 
-    actuators = []
-    for j in robot.joints:
-        if j.name in COUPLED_JOINTS:
-            continue
-        kp = j.max_torque_nm / SERVO_FULL_TORQUE_ERROR_RAD
-        actuators.append(
-            f'    <position name="{j.name}" joint="{j.name}" kp="{_f(kp)}" '
-            f'ctrlrange="{_f((j.lower_rad, j.upper_rad))}" ctrllimited="true" '
-            f'forcerange="{_f((-j.max_torque_nm, j.max_torque_nm))}" forcelimited="true"/>')
+    actuators = [_actuator_xml(j, servo.joint(j)) for j in robot.joints if j.name not in COUPLED_JOINTS]
     equality = [f'    <joint name="{follower}Coupling" joint1="{follower}" joint2="{leader}" '
                 f'polycoef="0 1 0 0 0" solref="{_f((COUPLING_TIMECONST_S, 1.0))}"/>'
                 for follower, leader in COUPLED_JOINTS.items()]
@@ -237,12 +230,13 @@ def _ball_xml(ball_xy: Sequence[float], rolling_friction_m: float) -> list[str]:
 
 def build_mjcf(robot: RobotModel | None, ball_xy: tuple[float, float] | None = (0.15, 0.05),
                physics_dt_s: float = 0.002, ball_rolling_friction_m: float = BALL_ROLLING_FRICTION_M,
-               torso_height_m: float = 0.35) -> str:
+               torso_height_m: float = 0.35, servo: str | ServoProfile = DEFAULT_SERVO) -> str:
     """MJCF text of the floor, the robot (None: no robot) and the ball (None: no ball).
 
     ``ball_xy`` is the ball's position on the floor [m] in the world frame, which
     :class:`omnikick.sim.simulation.Simulation` makes the robot's ground frame at
     reset. ``torso_height_m`` is only the compiled default pose; ``reset`` moves it.
+    ``servo`` is a profile of :mod:`omnikick.robot.servos` (or its name).
     """
     if physics_dt_s <= 0:
         raise ParameterError(f"physics_dt_s must be positive, got {physics_dt_s}", field="physics_dt_s")
@@ -252,7 +246,7 @@ def build_mjcf(robot: RobotModel | None, ball_xy: tuple[float, float] | None = (
     equality: list[str] = []
     pairs: list[str] = []
     if robot is not None:
-        world, actuators, equality, pairs = _robot_xml(robot, torso_height_m)
+        world, actuators, equality, pairs = _robot_xml(robot, torso_height_m, servo_profile(servo))
     if ball_xy is not None:
         world += _ball_xml(ball_xy, ball_rolling_friction_m)
         pairs.append(f'    <pair geom1="ball" geom2="floor" condim="6" '

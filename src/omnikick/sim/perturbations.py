@@ -51,6 +51,7 @@ from omnikick.errors import ParameterError
 from omnikick.interface import JointCommand, SensorReadings
 from omnikick.kick.phases import Phase
 from omnikick.robot.nao import RobotModel
+from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile
 from omnikick.sim.simulation import Simulation
 
 #: Resolution of the NAO's 12-bit magnetic rotary encoders [rad].
@@ -200,7 +201,7 @@ class PerturbedSimulation(Simulation):
 
     def __init__(self, robot: RobotModel | None = None, physics_dt_s: float = 0.002, control_dt_s: float = 0.01,
                  ball_xy: tuple[float, float] | None = (0.15, 0.05), seed: int = 0,
-                 perturbations: Perturbations | None = None) -> None:
+                 perturbations: Perturbations | None = None, servo: str | ServoProfile = DEFAULT_SERVO) -> None:
         if not isinstance(seed, int) or seed < 0:
             raise ParameterError(f"simulator seed must be an integer >= 0, got {seed!r}", field="seed")
         self.perturbations = p = perturbations if perturbations is not None else Perturbations()
@@ -216,7 +217,8 @@ class PerturbedSimulation(Simulation):
         self._push_start_s: float | None = None
         self.push_started_s: float | None = None
         self._ready = False  # Simulation.__init__ calls reset() before the model error is applied
-        super().__init__(robot, physics_dt_s=physics_dt_s, control_dt_s=control_dt_s, ball_xy=ball_xy, seed=seed)
+        super().__init__(robot, physics_dt_s=physics_dt_s, control_dt_s=control_dt_s, ball_xy=ball_xy, seed=seed,
+                         servo=servo)
         bias = _rng(seed, _STREAM_SENSOR_BIAS)
         self._fsr_bias = {side: p.fsr_bias_std_n * bias.standard_normal(4) for side in ("left", "right")}
         self._gyro_bias = p.gyro_bias_std_radps * bias.standard_normal(3)
@@ -249,9 +251,13 @@ class PerturbedSimulation(Simulation):
         m.body_mass[:] *= self.mass_factors
         m.body_inertia[:] *= self.mass_factors[:, None]
         m.body_ipos[:] += self.com_offsets_m
-        m.actuator_gainprm[:, 0] *= self.gain_factors  # position servo: force = kp (ctrl − q) − kv q̇
-        m.actuator_biasprm[:, 1] *= self.gain_factors
-        m.actuator_biasprm[:, 2] *= self.gain_factors
+        position = m.actuator_gaintype != mujoco.mjtGain.mjGAIN_DCMOTOR
+        f_pos, f_dc = self.gain_factors[position], self.gain_factors[~position]
+        m.actuator_gainprm[position, 0] *= f_pos  # position servo: force = kp (ctrl − q) − kv q̇
+        m.actuator_biasprm[position, 1] *= f_pos
+        m.actuator_biasprm[position, 2] *= f_pos
+        m.actuator_gainprm[~position, 4] *= f_dc  # DC motor: its position loop's kp and kd
+        m.actuator_gainprm[~position, 6] *= f_dc
         mujoco.mj_setConst(m, self.data)  # subtree masses and the other constants derived from the masses
 
     # -- episode ----------------------------------------------------------------------------------
