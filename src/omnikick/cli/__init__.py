@@ -47,6 +47,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "table1": ("omnikick.cli.table1", "reproduce the paper's Table 1 (three CMA-ES studies from its seed)"),
     "stress": ("omnikick.cli.stress", "many kicks with random directions, ball positions and perturbations"),
     "push": ("omnikick.cli.push", "largest torso push a forward kick survives, in 4 directions"),
+    "transfer": ("omnikick.cli.transfer", "the same kicks under every servo profile, control period and perturbation"),
     "lola": ("omnikick.cli.lola", "run the engine on a NAO through LoLA, or serve the simulator as one"),
 }
 

@@ -13,6 +13,7 @@ from omnikick.cli.options import (
     add_json,
     add_params,
     add_seed,
+    add_servo,
     compile_notice,
     control_period,
     load_params,
@@ -36,14 +37,14 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
     if args.video:
         from omnikick.runs.video import render_kick_video
 
-        result = render_kick_video(request, params, args.video, seed=args.seed, fps=args.fps,
-                                   width=args.video_size[0], height=args.video_size[1], record=bool(args.plot),
-                                   sim_factory=factory, control_dt_s=args.control_dt)
+        result = render_kick_video(request, params, args.video, fps=args.fps, width=args.video_size[0],
+                                   height=args.video_size[1], seed=args.seed, record=bool(args.plot),
+                                   sim_factory=factory, control_dt_s=args.control_dt, servo=args.servo)
     else:
         from omnikick.runs.episode import run_kick
 
         result = run_kick(request, params, seed=args.seed, record=bool(args.plot), sim_factory=factory,
-                          control_dt_s=args.control_dt)
+                          control_dt_s=args.control_dt, servo=args.servo)
     if args.plot:
         from omnikick.report.plots import plot_kick
 
@@ -66,6 +67,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                       help="kick foot (default auto: the planner chooses)")
     add_params(kick)
     add_seed(kick)
+    add_servo(kick)
     kick.add_argument("--perturb", type=float_within(0.0, MAX_PERTURB_LEVEL), default=0.0, metavar="LEVEL",
                       help="simulator perturbations (sensor noise, latency, model error, ball placement) at LEVEL "
                            "times their defaults, 0 to 10; 0 (default) = none; replays a case of `omnikick stress`")

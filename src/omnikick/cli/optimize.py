@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from omnikick.cli.argtypes import finite_float, int_within
-from omnikick.cli.options import MAX_WORKERS, add_json, add_params, add_seed, compile_notice
+from omnikick.cli.options import MAX_WORKERS, add_json, add_params, add_seed, add_servo, compile_notice
 from omnikick.errors import ParameterError
 
 #: The names of :data:`~omnikick.optimize.spaces.SPACES` and of the command-line objectives of
@@ -77,11 +77,14 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                           "pareto: Pareto front of distance against duration and energy (NSGA-II)")
     optimize.add_argument("--robust", type=int_within(1, 1000), default=1, metavar="K",
                           help="score each candidate by the mean of K episodes (ball moved by up to 1 cm, "
-                          "sensor noise and model error in episodes 2..K; default 1)")
+                          "sensor noise and model error in episodes 2..K; default 1); with several --servo "
+                          "profiles, episode k runs the k-th of them, cycling")
     optimize.add_argument("--storage", metavar="URL", default=None,
                           help="RDB storage URL (e.g. postgresql://user@host/db) instead of the journal file")
     optimize.add_argument("--dask", type=_dask_address, metavar="ADDRESS", default=None,
                           help="run evaluations on this existing Dask scheduler (e.g. tcp://10.0.0.1:8786)")
+    add_servo(optimize, many=True, default_help="the nominal episode runs the first, robust episode k the k-th, "
+              "cycling (default: the default profile)")
     add_params(optimize, "seed parameters: TOML file laid over the package defaults")
     optimize.add_argument("--direction", type=finite_float, default=0.0, metavar="DEG",
                           help="kick direction [deg] (default 0 ahead); the ball is where the planner puts it")
@@ -98,6 +101,7 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
     from omnikick.optimize.study import run_study
     from omnikick.optimize.summary import SUMMARY_KEYS
     from omnikick.report.output import dumps_json, format_table
+    from omnikick.robot.servos import DEFAULT_SERVO, servo_profile
 
     params = load_parameters(args.params) if args.params else None
     study_dir = Path(args.study) if args.study else Path("studies") / f"{args.space}-{args.objective}"
@@ -105,7 +109,8 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
     summary = run_study(StudyConfig(args.space, args.trials, study_dir, objective=args.objective, seed=args.seed,
                                     robust=args.robust, workers=args.workers, storage=args.storage,
                                     dask_address=args.dask, params=params, direction_deg=args.direction,
-                                    popsize=args.popsize, progress=not args.json))
+                                    popsize=args.popsize, progress=not args.json,
+                                    servos=tuple(args.servo or (servo_profile(DEFAULT_SERVO),))))
     if args.json:
         print(dumps_json(summary), file=out)
         return 0

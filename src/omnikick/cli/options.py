@@ -15,6 +15,7 @@ from omnikick.errors import OmnikickError
 
 if TYPE_CHECKING:
     from omnikick.kick.parameters import KickParameters
+    from omnikick.robot.servos import ServoProfile
 
 FRAME_HELP = ("Positions are in metres in the robot's ground frame: origin on the floor midway between the "
               "soles, x forward, y left. Angles are in degrees: 0 = straight ahead, +90 = to the robot's "
@@ -59,12 +60,28 @@ def add_workers(parser: argparse.ArgumentParser, what: str = "worker processes")
                         help=f"{what}, 1 to {MAX_WORKERS} (default: all cores)")
 
 
-def add_servo(parser: argparse.ArgumentParser) -> None:
-    """``--servo NAME``: one of the simulator's servo profiles."""
-    from omnikick.robot.servos import SERVO_PROFILES
+def servo_arg(text: str) -> ServoProfile:
+    """A servo profile by name, or a servo file ``NAME.json`` (:func:`omnikick.robot.servos.servo_profile`)."""
+    from omnikick.robot.servos import servo_profile
 
-    parser.add_argument("--servo", choices=SERVO_PROFILES, default=SERVO_PROFILES[0],
-                        help="the simulated servos (default %(default)s)")
+    try:
+        return servo_profile(text)
+    except OmnikickError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def add_servo(parser: argparse.ArgumentParser, many: bool = False, default_help: str = "") -> None:
+    """``--servo NAME``: the simulated servo profile (``many``: one or more; None when not given)."""
+    from omnikick.robot.servos import DEFAULT_SERVO, SERVO_PROFILES
+
+    names = ", ".join(SERVO_PROFILES)
+    if many:
+        parser.add_argument("--servo", type=servo_arg, nargs="+", default=None, metavar="NAME",
+                            help=f"servo profiles ({names}) or servo files NAME.json; {default_help}")
+    else:
+        parser.add_argument("--servo", type=servo_arg, default=servo_arg(DEFAULT_SERVO), metavar="NAME",
+                            help=f"the simulated servos: {names}, or a servo file NAME.json "
+                                 f"(default {DEFAULT_SERVO}; docs/servos.md)")
 
 
 def add_json(parser: argparse.ArgumentParser, keys: str = "") -> None:

@@ -7,7 +7,15 @@ from dataclasses import asdict
 from typing import IO, Any
 
 from omnikick.cli.argtypes import finite_float, float_within
-from omnikick.cli.options import MAX_PERTURB_LEVEL, add_json, add_params, add_seed, add_workers, compile_notice
+from omnikick.cli.options import (
+    MAX_PERTURB_LEVEL,
+    add_json,
+    add_params,
+    add_seed,
+    add_servo,
+    add_workers,
+    compile_notice,
+)
 
 #: The single-support phases a push can start in (the values of ``omnikick.kick.phases.Phase``; a test checks).
 PUSH_PHASES: tuple[str, ...] = ("lift", "retract", "kick", "return", "put_down")
@@ -21,13 +29,13 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
 
     params = load_parameters(args.params) if args.params else None
     options = {"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
-               "kick_direction_deg": args.kick_direction, "params": params, "seed": args.seed, "level": args.level,
+               "kick_direction_deg": args.kick_direction, "params": params, "seed": args.seed, "level": args.level, "servo": args.servo,
                "max_n_s": args.max_impulse, "tolerance_n_s": args.tolerance}
     compile_notice()
     results = push_recovery_all(workers=args.workers, **options)
     if args.json:
         print(dumps_json({"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
-                          "kick_direction_deg": args.kick_direction, "level": args.level,
+                          "kick_direction_deg": args.kick_direction, "level": args.level, "servo": args.servo.name,
                           "pushes": [asdict(r) for r in results]}), file=out)
         return 0
     print(f"largest torso push survived: kick {args.kick_direction:g} deg, push at the start of '{args.phase}' "
@@ -61,6 +69,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                       help="other perturbations at X times their defaults, 0 to 10 (default 0: none)")
     add_params(push)
     add_seed(push)
+    add_servo(push)
     add_workers(push)
     add_json(push)
     push.set_defaults(handler=run)

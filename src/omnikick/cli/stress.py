@@ -6,7 +6,15 @@ import argparse
 from typing import IO, Any
 
 from omnikick.cli.argtypes import float_within, int_within
-from omnikick.cli.options import MAX_PERTURB_LEVEL, add_json, add_params, add_seed, add_workers, compile_notice
+from omnikick.cli.options import (
+    MAX_PERTURB_LEVEL,
+    add_json,
+    add_params,
+    add_seed,
+    add_servo,
+    add_workers,
+    compile_notice,
+)
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
@@ -22,13 +30,13 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
         check_plot_path(args.plot)
     compile_notice()
     result = run_stress(args.kicks, seed=args.seed, level=args.level, params=params, params_path=args.params,
-                        workers=args.workers, out=args.out)
+                        workers=args.workers, out=args.out, servo=args.servo)
     if args.plot:
         from omnikick.report.plots import plot_stress
 
         plot_stress(result["kicks"], args.plot, DIRECTION_TOLERANCE_DEG)
     if args.json:
-        print(dumps_json({k: result[k] for k in ("seed", "level", "summary", "worst", "kicks")}), file=out)
+        print(dumps_json({k: result[k] for k in ("seed", "level", "servo", "summary", "worst", "kicks")}), file=out)
     else:
         print(format_stress(result), file=out)
     return 0
@@ -49,8 +57,9 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
     stress.add_argument("--level", type=float_within(0.0, MAX_PERTURB_LEVEL), default=1.0, metavar="X",
                         help="perturbation level, a multiple of the defaults, 0 to 10 (default 1; 0 = none)")
     add_params(stress)
+    add_servo(stress)
     add_workers(stress)
-    add_json(stress, "{seed, level, summary, worst, kicks}")
+    add_json(stress, "{seed, level, servo, summary, worst, kicks}")
     stress.add_argument("--plot", metavar="FILE", help="write histograms (.png, .pdf or .svg; needs omnikick[plot])")
     stress.add_argument("--out", metavar="FILE",
                         help="write the results to this JSON file, rewritten atomically after every finished kick")

@@ -6,7 +6,7 @@ import argparse
 from typing import IO, Any
 
 from omnikick.cli.argtypes import float_within
-from omnikick.cli.options import FRAME_HELP, add_json, add_params, add_seed, add_workers, compile_notice
+from omnikick.cli.options import FRAME_HELP, add_json, add_params, add_seed, add_servo, add_workers, compile_notice
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
@@ -21,14 +21,14 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
 
         check_plot_path(args.plot)
     compile_notice()
-    results = run_sweep(args.step, params, seed=args.seed, workers=args.workers, out=args.out)
+    results = run_sweep(args.step, params, seed=args.seed, workers=args.workers, out=args.out, servo=args.servo)
     summary = summarize(results)
     if args.plot:
         from omnikick.report.plots import plot_sweep
 
         plot_sweep(results, args.plot)
     if args.json:
-        print(dumps_json({"directions": results, "summary": summary}), file=out)
+        print(dumps_json({"servo": args.servo.name, "directions": results, "summary": summary}), file=out)
     else:
         print(format_sweep_table(results, summary), file=out)
     return 0
@@ -42,8 +42,9 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                        help="spacing of the directions [deg], 0.1 to 360")
     add_params(sweep)
     add_seed(sweep)
+    add_servo(sweep)
     add_workers(sweep)
-    add_json(sweep, "{directions, summary}")
+    add_json(sweep, "{servo, directions, summary}")
     sweep.add_argument("--plot", metavar="FILE", help="write the polar kick map (.png, .pdf or .svg)")
     sweep.add_argument("--out", metavar="FILE",
                        help="write the results to this JSON file, rewritten after every finished kick")

@@ -6,7 +6,7 @@ import argparse
 from typing import IO, Any
 
 from omnikick.cli.argtypes import int_within
-from omnikick.cli.options import add_json, add_seed, add_workers, compile_notice
+from omnikick.cli.options import add_json, add_seed, add_servo, add_workers, compile_notice
 
 _DEFAULT_TABLE1_TRIALS = 100
 
@@ -17,8 +17,11 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
     from omnikick.report.output import dumps_json
 
     compile_notice()
-    result = table1(trials=args.trials, out=args.out, workers=args.workers, study_root=args.study_root,
-                    seed=args.seed, progress=not args.json)
+    from omnikick.robot.servos import DEFAULT_SERVO
+
+    result = table1(trials=args.trials, out=args.out, study_root=args.study_root, workers=args.workers,
+                    seed=args.seed, progress=not args.json, robust=args.robust,
+                    servos=tuple(args.servo or (DEFAULT_SERVO,)))
     if args.json:
         print(dumps_json({key: result[key] for key in ("rows", "paper", "out")}), file=out)
     else:
@@ -40,5 +43,10 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
     table.add_argument("--study-root", metavar="DIR", default=None,
                        help="folder of the three study folders (default: table1-studies beside --out)")
     add_seed(table, "sampler and simulator seed")
+    table.add_argument("--robust", type=int_within(1, 1000), default=1, metavar="K",
+                       help="score each candidate by the mean of K episodes (as `omnikick optimize --robust`; "
+                       "default 1)")
+    add_servo(table, many=True, default_help="the nominal episode runs the first, robust episode k the k-th, "
+              "cycling (default: the default profile)")
     add_json(table, "{rows, paper, out}")
     table.set_defaults(handler=run)

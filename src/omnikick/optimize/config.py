@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from omnikick.errors import ParameterError
 from omnikick.kick.parameters import KickParameters
 from omnikick.optimize.objectives import get_objective
 from omnikick.optimize.spaces import get_space
+from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile, servo_profile
 
 JOURNAL_FILE = "journal.log"
 LOCK_FILE = "study.lock"
@@ -18,7 +19,7 @@ SUMMARY_FILE = "summary.json"
 CONVERGENCE_PLOT = "convergence.png"
 STUDY_NAME = "omnikick"
 #: The options a study folder is bound to: resuming it with others is refused.
-CONFIG_KEYS = ("space", "objective", "seed", "robust", "direction_deg", "base_params")
+CONFIG_KEYS = ("space", "objective", "seed", "robust", "direction_deg", "base_params", "servos")
 
 
 @dataclass
@@ -41,6 +42,9 @@ class StudyConfig:
         popsize: CMA-ES population (NSGA-II: generation size); the sampler's default if None.
         progress: Show a tqdm progress bar on stderr (when stderr is a terminal).
         outputs: Write best parameters, summary and plot into ``study_dir``.
+        servos: The simulated servo profiles (or their names): the nominal episode runs the first, robust
+            episode k (``robust`` > 1) the k-th of the list, cycling, so that a robust study over several
+            profiles meets each of them.
 
     """
 
@@ -58,9 +62,13 @@ class StudyConfig:
     popsize: int | None = None
     progress: bool = True
     outputs: bool = True
+    servos: tuple[str | ServoProfile, ...] = field(default=(DEFAULT_SERVO,))
 
     def __post_init__(self) -> None:
         self.study_dir = Path(self.study_dir)
+        if not self.servos:
+            raise ParameterError("servos must name at least one servo profile", field="servos")
+        self.servos = tuple(servo_profile(s) for s in self.servos)
         if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
             raise ParameterError(f"trials must be an integer >= 1, got {self.trials!r}", field="trials")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:

@@ -223,6 +223,7 @@ class EvalTask:
         direction_deg: Kick direction [deg].
         seed: Simulator seed of the nominal episode.
         robust: Episodes per candidate, K >= 1.
+        servos: The servo profiles: episode k runs ``servos[k % len(servos)]``.
 
     """
 
@@ -234,6 +235,7 @@ class EvalTask:
     direction_deg: float = 0.0
     seed: int = 0
     robust: int = 1
+    servos: tuple[Any, ...] = ("legacy",)
 
 
 @dataclass(frozen=True)
@@ -341,12 +343,14 @@ def _episodes(task: EvalTask) -> list[Metrics]:
 
     params = _kick_parameters(task)
     request = KickRequest(task.direction_deg)
-    episodes = [dict(run_kick(request, params, seed=task.seed).metrics)]
+    servos = task.servos or ("legacy",)
+    episodes = [dict(run_kick(request, params, seed=task.seed, servo=servos[0]).metrics)]
     for k in range(1, task.robust):
         offset = robust_ball_offset(task.seed, k)
         factory = partial(_offset_ball_simulation, (float(offset[0]), float(offset[1])),
                           _perturbed_factory(task.seed, k) or Simulation)
-        episodes.append(dict(run_kick(request, params, seed=task.seed + k, sim_factory=factory).metrics))
+        episodes.append(dict(run_kick(request, params, seed=task.seed + k, sim_factory=factory,
+                                      servo=servos[k % len(servos)]).metrics))
     return episodes
 
 

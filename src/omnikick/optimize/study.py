@@ -34,6 +34,7 @@ Outputs in the study folder: ``best_params.toml`` (loadable by ``omnikick kick
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import threading
@@ -68,6 +69,7 @@ from omnikick.optimize.storage import (
     study_name,
 )
 from omnikick.optimize.summary import plain_metrics, summarize, trial_metrics
+from omnikick.robot.servos import servo_profile
 
 if TYPE_CHECKING:
     import optuna
@@ -138,7 +140,8 @@ def run_study(config: StudyConfig) -> dict[str, Any]:
                                         directions=list(objective.directions))
             check_config(study, {"space": space.name, "objective": objective.name, "seed": config.seed,
                                   "robust": config.robust, "direction_deg": float(config.direction_deg),
-                                  "base_params": parameters_to_dict(base)}, config.study_dir)
+                                  "base_params": parameters_to_dict(base),
+                                  "servos": [dataclasses.asdict(servo_profile(s)) for s in config.servos]}, config.study_dir)
             requeued = recover_stale_trials(study, runner, local_storage=config.storage is None)
             if not study.get_trials(deepcopy=False):
                 study.enqueue_trial(space.from_parameters(base), user_attrs={"role": "seed"})
@@ -203,7 +206,8 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
                 values = {name: float(trial.params[name]) for name in space.names}
                 is_seed = trial.user_attrs.get("role") == "seed"
                 task = EvalTask(objective.name, values, {} if is_seed else space.overrides(values), base_dict,
-                                bounds, float(config.direction_deg), config.seed, config.robust)
+                                bounds, float(config.direction_deg), config.seed, config.robust,
+                                tuple(config.servos))
                 pending[backend.submit(task)] = trial
             if not pending:  # only a peer's trials are in flight: wait for them (or for their heartbeat to stop)
                 time.sleep(_PEER_POLL_S)

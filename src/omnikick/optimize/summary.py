@@ -18,6 +18,7 @@ from omnikick.optimize.objectives import (
     perturbations_available,
 )
 from omnikick.optimize.spaces import ParameterSpace
+from omnikick.robot.servos import servo_profile
 
 if TYPE_CHECKING:
     import optuna
@@ -140,7 +141,9 @@ def summarize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
         "study_dir": str(config.study_dir),
         "direction_deg": float(config.direction_deg),
         "seed": config.seed,
-        "replay": f"omnikick kick --direction {config.direction_deg:g} --params {best_file} --seed {config.seed}",
+        "servos": [servo_profile(s).name for s in config.servos],
+        "replay": f"omnikick kick --direction {config.direction_deg:g} --params {best_file} --seed {config.seed} "
+                  f"--servo {servo_profile(config.servos[0]).name}",
     }
     if objective.multi:
         summary["pareto_front"] = front

@@ -115,9 +115,8 @@ def format_table1(ours: Sequence[Table1Row], paper: Sequence[Table1Row] = PAPER_
     return "\n".join(lines) + "\n"
 
 
-def table1(trials: int = 100, out: str | Path | None = "table1.md", workers: int | None = None,
-           study_root: str | Path | None = None, seed: int = 0, base: KickParameters | None = None,
-           progress: bool = True, runs: Sequence[str] = RUNS) -> dict[str, Any]:
+def table1(trials: int = 100, out: str | Path | None = "table1.md", study_root: str | Path | None = None,
+           base: KickParameters | None = None, runs: Sequence[str] = RUNS, **study: Any) -> dict[str, Any]:
     """Run (or resume) the Table 1 studies and write the markdown table to ``out``.
 
     Args:
@@ -126,10 +125,10 @@ def table1(trials: int = 100, out: str | Path | None = "table1.md", workers: int
         workers: Evaluation processes per study (default: all cores).
         study_root: Folder of the study folders ``run1``, ``run2``, ``run3`` (default:
             ``table1-studies`` beside ``out``, or in the working directory).
-        seed: Seed of the samplers and the simulator.
         base: Parameters under the paper's seed values (package defaults if None).
-        progress: Progress bars on stderr.
         runs: Which runs (a subset of ``run1``, ``run2``, ``run3``).
+        study: More :class:`StudyConfig` fields for every run: ``seed`` (of the samplers and the simulator),
+            ``workers`` (evaluation processes per study, default all cores), ``progress``, ``robust``, ``servos``.
 
     Returns:
         ``{"rows": [...], "paper": [...], "markdown": str, "out": str | None, "summaries": {run: summary}}``.
@@ -144,8 +143,7 @@ def table1(trials: int = 100, out: str | Path | None = "table1.md", workers: int
         (out_path.parent if out_path is not None else Path(".")) / "table1-studies"
     summaries: dict[str, dict[str, Any]] = {}
     for run in runs:
-        summaries[run] = run_study(StudyConfig(run, trials, root / run, seed=seed, workers=workers,
-                                               params=seed_params, progress=progress))
+        summaries[run] = run_study(StudyConfig(run, trials, root / run, params=seed_params, **study))
     first = summaries[runs[0]]
     rows = [_row("Seed", 0, float(first["seed_distance_m"] or math.nan), 0, seed_params, None)]
     for run in runs:

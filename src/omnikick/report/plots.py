@@ -21,7 +21,7 @@ from omnikick._optional import require
 from omnikick.errors import OmnikickError, ParameterError
 from omnikick.kick.parameters import KickParameters, default_parameters
 from omnikick.kick.planner import BALL_RADIUS_M
-from omnikick.robot.nao import RobotModel, Side, Sole, nao_h25
+from omnikick.robot.nao import JOINT_NAMES, RobotModel, Side, Sole, nao_h25
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 if TYPE_CHECKING:
@@ -113,7 +113,10 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     x, y: the controller's target vs ground truth; (d) CoM velocity by finite
     differences of both; (e) the kick-foot trajectory in 3-D: the two cubic
     segments, the via-point, the true sole path and the ball; (f) the floor seen
-    from above: kick limits, both soles, the ball and the planned path.
+    from above: kick limits, both soles, the ball and the planned path; (g) the kick
+    leg's hip, knee and ankle pitch servos: torque ÷ stall torque against speed ÷
+    no-load speed, every tick, inside the servo profile's envelope (the DC motor's
+    torque–speed line and current limit, or a position servo's torque ceiling).
 
     Args:
         result: an episode run with ``record=True``.
@@ -122,7 +125,7 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
         robot: the robot table for the sole outlines (NAO H25 V6 if None).
 
     Returns:
-        The figure (6 axes, in the order a–f).
+        The figure (7 axes, in the order a–g).
 
     """
     trace = result.trace
@@ -143,14 +146,14 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     spans = _single_support_spans(t, single)
     touch = next((float(t[i]) for i, touched in enumerate(trace.ball_touch) if touched), None)
 
-    fig = _new_figure(16.0, 9.5)
+    fig = _new_figure(21.0, 9.5)
     m = result.metrics
     fig.suptitle(f"Kick towards {float(m.get('direction_deg', plan.request.direction_deg)):.0f}° with the "
                  f"{plan.kick_side} foot ({plan.surface}): ball {float(m['ball_distance_m']):.2f} m at "
                  f"{float(m['ball_direction_deg']):.1f}°, fell: {'yes' if m['fell'] else 'no'}")
 
     for index, (axis, label) in enumerate((("x", "(a)"), ("y", "(b)"))):
-        ax = fig.add_subplot(2, 3, index + 1)
+        ax = fig.add_subplot(2, 4, index + 1)
         _shade(ax, spans)
         ax.plot(t, zmp_ref[:, index], "k--", label="reference")
         ax.plot(t, zmp_meas[:, index], color="tab:blue", lw=1.0, label="measured (FSR)")
@@ -159,14 +162,14 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
         ax.set(title=f"{label} ZMP {axis}", xlabel="time [s]", ylabel=f"ZMP {axis} [m]")
         ax.legend(loc="best", fontsize="small")
 
-    ax = fig.add_subplot(2, 3, 3)
+    ax = fig.add_subplot(2, 4, 3)
     for index, (axis, colour) in enumerate((("x", "tab:red"), ("y", "tab:green"))):
         ax.plot(t, com_target[:, index], "--", color=colour, label=f"target {axis}")
         ax.plot(t, com_true[:, index], color=colour, lw=1.0, label=f"ground truth {axis}")
     ax.set(title="(c) CoM position", xlabel="time [s]", ylabel="CoM [m]")
     ax.legend(loc="best", fontsize="small")
 
-    ax = fig.add_subplot(2, 3, 4)
+    ax = fig.add_subplot(2, 4, 5)
     if len(t) >= 2:
         v_target = np.gradient(com_target, t, axis=0)
         v_true = np.gradient(com_true, t, axis=0)
@@ -182,7 +185,7 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     seg2 = spline.position(np.linspace(spline.via_time_s, spline.duration_s, _SEGMENT_SAMPLES))
     ball0 = np.array([plan.ball_xy_m[0], plan.ball_xy_m[1], BALL_RADIUS_M])
 
-    ax3: Any = fig.add_subplot(2, 3, 5, projection="3d")
+    ax3: Any = fig.add_subplot(2, 4, 6, projection="3d")
     ax3.plot(*seg1.T, color="tab:orange", lw=2.0, label="cubic 1 (p0 → via)")
     ax3.plot(*seg2.T, color="tab:purple", lw=2.0, label="cubic 2 (via → pf)")
     ax3.scatter(*spline.pv, color="k", marker="D", s=30, label="via-point")
@@ -208,7 +211,7 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     ax3.set(title="(e) kick-foot trajectory", xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
     ax3.legend(loc="upper left", fontsize="x-small")
 
-    ax = fig.add_subplot(2, 3, 6)
+    ax = fig.add_subplot(2, 4, 7)
     outline = plan.limits.outline()
     ax.scatter(outline[:, 0], outline[:, 1], s=2, color="tab:gray", label=f"kick limits ({plan.kick_side} foot)")
     for side, origin in ((plan.support_side, plan.support_sole_m), (plan.kick_side, plan.kick_start_m)):
@@ -226,8 +229,32 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set(title="(f) kick limits and soles (floor, ground frame)", xlabel="x [m]", ylabel="y [m]")
     ax.legend(loc="best", fontsize="x-small")
+    _servo_envelope(fig.add_subplot(2, 4, 4), trace, plan.kick_side)
     _save(fig, path)
     return fig
+
+
+def _servo_envelope(ax: Axes, trace: Any, kick_side: str) -> None:
+    """Panel (g): the kick leg's pitch servos in the torque–speed plane, normalized by their ratings."""
+    speed, torque = np.asarray(trace.joint_speed), np.asarray(trace.joint_torque)
+    w = np.linspace(-2.0, 2.0, 201)
+    if trace.servo_kind == "dcmotor":  # the line τ = τs (1 − ω/ω0) both ways, capped by the current limit
+        ax.plot(w, np.minimum(1.0, 1.0 - w), "k-", lw=1.0, label="envelope (torque–speed line, current limit)")
+        ax.plot(w, np.maximum(-1.0, -1.0 - w), "k-", lw=1.0)
+    else:
+        ax.plot(w, np.ones_like(w), "k--", lw=1.0, label="envelope (torque ceiling)")
+        ax.plot(w, -np.ones_like(w), "k--", lw=1.0)
+    prefix = "L" if kick_side == "left" else "R"
+    if speed.ndim == 2 and speed.shape[0] and trace.stall_torque_nm.size:
+        for name, colour in (("HipPitch", "tab:red"), ("KneePitch", "tab:green"), ("AnklePitch", "tab:blue")):
+            i = JOINT_NAMES.index(prefix + name)
+            ax.scatter(speed[:, i] / trace.no_load_speed_radps[i], torque[:, i] / trace.stall_torque_nm[i], s=3,
+                       color=colour, label=prefix + name)
+    ax.axhline(0.0, color="0.7", lw=0.5)
+    ax.axvline(0.0, color="0.7", lw=0.5)
+    ax.set(title="(g) kick leg servos: torque–speed", xlabel="speed / no-load speed [-]",
+           ylabel="torque / stall torque [-]", xlim=(-1.6, 1.6), ylim=(-1.3, 1.3))
+    ax.legend(loc="lower left", fontsize="x-small")
 
 
 def _circle(centre: np.ndarray, radius: float) -> Any:
@@ -313,4 +340,34 @@ def plot_stress(records: Sequence[Mapping[str, Any]], path: str | Path | None = 
         buffer = BytesIO()
         fig.savefig(buffer, format=file.suffix.lstrip(".").lower(), dpi=120)
         write_bytes_atomic(file, buffer.getvalue())
+    return fig
+
+
+def plot_transfer(records: Sequence[Mapping[str, Any]], path: str | Path | None = None) -> Figure:
+    """Ball distance by kick direction, one line per servo profile, for each control period (perturbations off).
+
+    ``records`` are the kicks of :func:`omnikick.runs.transfer.run_transfer`; a fallen kick is a red cross on its
+    profile's line, a perturbed kick is left out.
+    """
+    rows = [dict(r) for r in records if "error" not in r and not r.get("perturb")]
+    periods = sorted({float(r["control_dt_s"]) for r in rows}) or [0.01]
+    fig = _new_figure(6.0 * len(periods), 4.5)
+    axes = fig.subplots(1, len(periods), squeeze=False)[0]
+    servos = list(dict.fromkeys(str(r["servo"]) for r in rows))
+    for ax, period in zip(axes, periods, strict=True):
+        for name in servos:
+            mine = sorted((r for r in rows if r["servo"] == name and float(r["control_dt_s"]) == period),
+                          key=lambda r: float(r["direction_deg"]))
+            x = [float(r["direction_deg"]) for r in mine]
+            y = [float(r["ball_distance_m"]) for r in mine]
+            ax.plot(x, y, marker="o", markersize=3, label=name)
+            fallen = [(a, b) for a, b, r in zip(x, y, mine, strict=True) if r.get("fell")]
+            if fallen:
+                ax.plot(*zip(*fallen, strict=True), linestyle="none", marker="x", markersize=8, color="tab:red")
+        ax.set_xlabel("kick direction [deg]")
+        ax.set_ylabel("ball distance [m]")
+        ax.set_title(f"control period {period * 1000:.0f} ms (red x: fell)")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8)
+    _save(fig, path)
     return fig

@@ -1,8 +1,8 @@
 """One kick episode in the simulator and its metrics (DESIGN §4, §5).
 
 The robot starts standing with the ball where the plan puts it; the engine runs
-the kick; the simulation goes on, the robot holding its stand pose, until the
-ball stops and at least ``STAND_AFTER_S`` after the kick (or a time cap).
+the kick; the simulation goes on, the engine balancing the robot on both feet, until
+the ball stops and at least ``STAND_AFTER_S`` after the kick (or a time cap).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from omnikick.kick.parameters import KickParameters
 from omnikick.kick.phases import Phase
 from omnikick.kick.planner import KickPlan, KickRequest
 from omnikick.robot.nao import RobotModel, Side, nao_h25
+from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile, servo_profile
 from omnikick.sim.ball import BallRollout
 from omnikick.sim.simulation import GroundTruth, Simulation
 
@@ -27,14 +28,18 @@ from omnikick.sim.simulation import GroundTruth, Simulation
 METRIC_KEYS: tuple[str, ...] = (
     "ball_distance_m", "ball_direction_deg", "direction_error_deg", "fell", "zmp_error_max_m",
     "zmp_error_rms_m", "com_error_max_m", "kick_duration_s", "foot_speed_at_contact_mps", "energy_j",
+    "peak_torque_ratio", "peak_speed_ratio", "rms_torque_ratio", "servo",
 )
 STAND_AFTER_S = 2.0  # the ball is followed at least this long after the kick, the robot too if it fell
 SETTLE_S = 0.2  # stand still before the kick starts
-#: After the kick the robot is *still* once every speed of its free joint and joints stays under
-#: STILL_SPEED [m/s, rad/s] for STILL_TICKS control ticks, with its CoM's ground projection at least
-#: STILL_MARGIN_M inside the convex hull of its floor contacts: at rest in static equilibrium, it
-#: cannot fall any more, and the episode stops simulating it.
-STILL_SPEED = 0.01
+#: After the kick the robot is *still* once every speed of its free joint stays under STILL_SPEED
+#: [m/s, rad/s] and every joint's under STILL_JOINT_SPEED [rad/s] for STILL_TICKS control ticks, with
+#: its CoM's ground projection at least STILL_MARGIN_M inside the convex hull of its floor contacts:
+#: at rest in static equilibrium, it cannot fall any more, and the episode stops simulating it. The
+#: engine goes on balancing after the kick, and with sensor noise its commands jitter: the joints'
+#: threshold leaves room for that (measured: up to 0.055 rad/s, the torso below 0.02 m/s).
+STILL_SPEED = 0.02
+STILL_JOINT_SPEED = 0.1
 STILL_TICKS = 20
 STILL_MARGIN_M = 0.01
 #: A rolling ball is finished without the robot only this far [m] from both soles, rolling away from them.
@@ -60,6 +65,12 @@ class Trace:
     kick_sole_true: list[np.ndarray] = field(default_factory=list)
     ball: list[np.ndarray] = field(default_factory=list)
     ball_touch: list[bool] = field(default_factory=list)  # a foot touched the ball in the period before
+    joint_speed: list[np.ndarray] = field(default_factory=list)  # (26,) [rad/s]
+    joint_torque: list[np.ndarray] = field(default_factory=list)  # (26,) servo torques [N·m]
+    #: the servo profile's kind and, per joint (26,), its stall torque [N·m] and no-load speed [rad/s]
+    servo_kind: str = ""
+    stall_torque_nm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    no_load_speed_radps: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass(frozen=True)
@@ -82,6 +93,12 @@ class EpisodeMetrics(Mapping[str, float | bool | str]):
         foot_speed_at_contact_mps: the kick sole's speed at its first touch of the ball [m/s] (0: no touch in the kick).
         energy_j: Σ |τ · q̇| dt over the servos, from the kick's start to the episode's end [J].
         hold_s: how long the robot was simulated after the engine said done, until it stood still [s].
+        peak_torque_ratio: the largest |τ| of any servo ÷ that servo's stall torque in the profile, from the kick's
+            start to the episode's end (sampled at the control ticks) [-].
+        peak_speed_ratio: the largest |q̇| of any servo ÷ its no-load speed, over the same time [-].
+        rms_torque_ratio: the RMS torque of the support leg's HipRoll from the kick's start until the engine is
+            done ÷ its motor's continuous rating [-] (above 1: the motor heats up).
+        servo: the name of the simulated servo profile (:mod:`omnikick.robot.servos`).
         ground_strike: the kick foot pressed on the floor (more than 2 N) during the retract, strike or return phase,
             where it should be in the air.
         recovery_step: the direction of the step the engine took to catch a push (``"none"``: the kick went on).
@@ -108,6 +125,10 @@ class EpisodeMetrics(Mapping[str, float | bool | str]):
     foot_speed_at_contact_mps: float
     energy_j: float
     hold_s: float
+    peak_torque_ratio: float
+    peak_speed_ratio: float
+    rms_torque_ratio: float
+    servo: str
     ground_strike: bool
     recovery_step: str
     kick_foot: str
@@ -149,7 +170,8 @@ def wrap_deg(a: float) -> float:
 def run_kick(request: KickRequest, params: KickParameters | None = None, robot: RobotModel | None = None,
              sim_robot: RobotModel | None = None, seed: int = 0, record: bool = False,
              on_tick: Callable[[Simulation], None] | None = None,
-             sim_factory: Callable[..., Simulation] | None = None, control_dt_s: float = 0.01) -> EpisodeResult:
+             sim_factory: Callable[..., Simulation] | None = None, control_dt_s: float = 0.01,
+             servo: str | ServoProfile = DEFAULT_SERVO) -> EpisodeResult:
     """Run one kick episode and measure it.
 
     Args:
@@ -162,13 +184,15 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         on_tick: called after every control tick (e.g. to render video frames).
         sim_factory: builds the :class:`Simulation` (for perturbed simulators); same arguments.
         control_dt_s: the engine's and the simulator's control period [s] (0.012: the NAO V6's LoLA cycle).
+        servo: the simulated servo profile, or its name (``sim_factory`` gets it as ``servo=``).
 
     """
     robot = robot or nao_h25()
-    engine = KickEngine(robot, params, control_dt_s=control_dt_s)
+    engine = KickEngine(robot, params, control_dt_s=control_dt_s)  # it balances on after the kick
     plan = engine.start(request)
     factory = sim_factory or Simulation
-    sim = factory(sim_robot or robot, control_dt_s=engine.dt, ball_xy=tuple(plan.ball_xy_m), seed=seed)
+    sim = factory(sim_robot or robot, control_dt_s=engine.dt, ball_xy=tuple(plan.ball_xy_m), seed=seed,
+                  servo=servo_profile(servo))
     sim.reset(engine.stand_q)
     stand = JointCommand(engine.stand_q.copy(), np.ones_like(engine.stand_q), Phase.IDLE.value)
     sim.apply(stand)
@@ -178,6 +202,11 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     if ball_start is None:
         raise SimulationError("the kick episode's simulator has no ball")
     trace = Trace() if record else None
+    if trace is not None:
+        ratings = [sim.servo.joint(j) for j in (sim_robot or robot).joints]
+        trace.servo_kind = sim.servo.kind
+        trace.stall_torque_nm = np.array([r.stall_torque_nm for r in ratings])
+        trace.no_load_speed_radps = np.array([r.no_load_speed_radps for r in ratings])
     kick, dt = plan.kick_side, engine.dt
     fell = False
     ground_strike = False
@@ -195,6 +224,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     # gives them without building a whole GroundTruth (the same values)
     light = type(sim).truth is Simulation.truth and trace is None
     prev_sole = sim.truth().sole_pos_m[kick]
+    load = _ServoLoad(sim, "RHipRoll" if kick == "left" else "LHipRoll")
     t0 = sim.time_s
     command_done = False
     while not command_done:
@@ -215,6 +245,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
             on_tick(sim)
         fell = fell or sim.fell()
         energy += sim.joint_power_w() * dt
+        load.sample(support=not command.done)
         sole = sim.sole_position(kick) if truth is None else truth.sole_pos_m[kick]
         if contact_speed is None and (sim.ball_foot_contact() if truth is None else truth.ball_foot_contact):
             contact_speed = _norm(sole - prev_sole) / dt
@@ -239,17 +270,19 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
                 kick_end_s = sim.time_s - t0
             if trace is not None and truth is not None:
                 _record(trace, sim.time_s - t0, tel, truth, kick)
-    # the kick is over: the robot holds its last pose while the ball rolls out
+    # the kick is over: the engine keeps the robot balanced while the ball rolls out
     done_at = sim.time_s
-    still_ticks = 0  # control ticks in a row with the robot's speeds under STILL_SPEED
+    still_ticks = 0  # control ticks in a row with the robot's speeds under STILL_SPEED, STILL_JOINT_SPEED
     rollout: BallRollout | None = None
     ball_end: np.ndarray | None
     while True:
+        sim.apply(engine.step(sim.read_sensors()))
         sim.step()
         if on_tick is not None:
             on_tick(sim)
         fell = fell or sim.fell()
         energy += sim.joint_power_w() * dt
+        load.sample(support=False)
         if contact_speed is None and (sim.ball_foot_contact() if light else sim.truth().ball_foot_contact):
             contact_speed = 0.0
             sim.watch_ball_contact = False
@@ -258,7 +291,8 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
             break
         if fell:
             continue
-        still_ticks = still_ticks + 1 if sim.robot_speed_max() < STILL_SPEED else 0
+        root, joints = sim.robot_speeds_max()
+        still_ticks = still_ticks + 1 if root < STILL_SPEED and joints < STILL_JOINT_SPEED else 0
         if still_ticks < STILL_TICKS or sim.support_margin_m() < STILL_MARGIN_M:
             continue
         # the robot stands still, in static equilibrium: it will not fall any more
@@ -298,6 +332,10 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         foot_speed_at_contact_mps=contact_speed if contact_speed is not None else 0.0,
         energy_j=energy,
         hold_s=hold_s,
+        peak_torque_ratio=load.peak_torque_ratio,
+        peak_speed_ratio=load.peak_speed_ratio,
+        rms_torque_ratio=load.rms_torque_ratio,
+        servo=sim.servo.name,
         ground_strike=bool(ground_strike),
         recovery_step=engine.recovery.direction if engine.recovery is not None else "none",
         kick_foot=plan.kick_side,
@@ -307,6 +345,34 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         direction_deg=float(request.direction_deg),
     )
     return EpisodeResult(metrics, plan, trace)
+
+
+class _ServoLoad:
+    """The servos' torque and speed against the profile's ratings, sampled once per control tick."""
+
+    def __init__(self, sim: Simulation, support_hip_roll: str) -> None:
+        self.sim = sim
+        self._inv_stall = 1.0 / sim.stall_torque_nm
+        self._inv_speed = 1.0 / sim.no_load_speed_radps
+        self._hip = sim.actuator_names.index(support_hip_roll)
+        self._rating = float(sim.continuous_torque_nm[self._hip])
+        self.peak_torque_ratio = 0.0
+        self.peak_speed_ratio = 0.0
+        self._square_sum = 0.0
+        self._samples = 0
+
+    def sample(self, support: bool) -> None:
+        torque = self.sim.actuator_torques()
+        self.peak_torque_ratio = max(self.peak_torque_ratio, float(np.max(np.abs(torque) * self._inv_stall)))
+        speed = self.sim.actuator_speeds()
+        self.peak_speed_ratio = max(self.peak_speed_ratio, float(np.max(np.abs(speed) * self._inv_speed)))
+        if support:
+            self._square_sum += float(torque[self._hip]) ** 2
+            self._samples += 1
+
+    @property
+    def rms_torque_ratio(self) -> float:
+        return math.sqrt(self._square_sum / self._samples) / self._rating if self._samples else float("nan")
 
 
 def _norm(v: np.ndarray) -> float:
@@ -347,6 +413,8 @@ def _record(trace: Trace, t: float, tel: Telemetry, truth: GroundTruth, kick: st
     trace.kick_sole_true.append(truth.sole_pos_m[kick].copy())
     trace.ball.append(np.zeros(3) if truth.ball_pos_m is None else truth.ball_pos_m.copy())
     trace.ball_touch.append(bool(truth.ball_foot_contact))
+    trace.joint_speed.append(truth.joint_velocities_radps.copy())
+    trace.joint_torque.append(truth.joint_torques_nm.copy())
 
 
 def kick_sim_factory(level: float) -> Callable[..., Simulation] | None:

@@ -54,7 +54,7 @@ from omnikick.lola.protocol import (
 from omnikick.lola.stream import PacketStream
 from omnikick.robot.nao import JOINT_INDEX, RobotModel, nao_h25
 from omnikick.robot.posture import bent_knee_stand
-from omnikick.robot.servos import SERVO_PROFILES
+from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile, servo_profile
 from omnikick.sim.simulation import Simulation
 
 FAULTS = FAULT_NAMES
@@ -82,7 +82,7 @@ class ServeSettings:
     seconds: float | None = None  # simulated time cap of the served episode [s]
     ball_xy_m: tuple[float, float] | None = None  # None: no ball
     faults: tuple[str, ...] = ()
-    servo: str = "legacy"
+    servo: str | ServoProfile = DEFAULT_SERVO
     seed: int = 0
     respawn_ball: bool = False  # put the ball back on its spot once it has stopped away from it (repeated kicks)
     accept_timeout_s: float = 60.0
@@ -92,9 +92,7 @@ class ServeSettings:
         unknown = [f for f in self.faults if f not in FAULTS]
         if unknown:
             raise ParameterError(f"unknown fault {unknown[0]!r}; the faults are {', '.join(FAULTS)}", field="fault")
-        if self.servo not in SERVO_PROFILES:
-            raise ParameterError(f"unknown servo {self.servo!r}; the simulator has {', '.join(SERVO_PROFILES)}",
-                                 field="servo")
+        servo_profile(self.servo)  # an unknown name or a bad servo file: ParameterError
         if self.seconds is not None and not (math.isfinite(self.seconds) and 0 < self.seconds <= 24 * 3600):
             raise ParameterError(f"--seconds must be in (0, 86400], got {self.seconds}", field="seconds")
         if len(self.socket_path.encode()) > 100:
@@ -123,7 +121,7 @@ class ServeReport:
     simulated_s: float = 0.0
     faults: list[str] = field(default_factory=list)
     fault_at_s: float = math.nan  # when the mid-kick fault fired
-    servo: str = "legacy"
+    servo: str = DEFAULT_SERVO
     realtime: bool = False
     realtime_priority: int = 0  # the SCHED_FIFO priority it served at (0: not real time, or refused)
     overruns: int = 0  # real time: cycles this process itself ran more than half a cycle late
@@ -148,8 +146,9 @@ class LolaRobot:
     def __init__(self, settings: ServeSettings, robot: RobotModel | None = None) -> None:
         self.settings = settings
         self.robot = robot or nao_h25()
-        self.sim = Simulation(self.robot, control_dt_s=LOLA_CYCLE_S, ball_xy=settings.ball_xy_m, seed=settings.seed)
-        self.report = ServeReport(faults=list(settings.faults), servo=settings.servo, realtime=settings.realtime)
+        self.sim = Simulation(self.robot, control_dt_s=LOLA_CYCLE_S, ball_xy=settings.ball_xy_m, seed=settings.seed,
+                              servo=settings.servo)
+        self.report = ServeReport(faults=list(settings.faults), servo=self.sim.servo.name, realtime=settings.realtime)
         self.lower = self.robot.lower_limits_rad[[JOINT_INDEX[n] for n in LOLA_JOINTS]]
         self.upper = self.robot.upper_limits_rad[[JOINT_INDEX[n] for n in LOLA_JOINTS]]
         q0 = start_pose()

@@ -23,9 +23,11 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from omnikick.errors import ParameterError
+from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile
 
 if TYPE_CHECKING:
     from omnikick.kick.parameters import KickParameters
+    from omnikick.sim.perturbations import Push
 
 #: Push headings in the ground frame [deg].
 PUSH_DIRECTIONS_DEG: dict[str, float] = {"forward": 0.0, "backward": 180.0, "left": 90.0, "right": -90.0}
@@ -51,18 +53,18 @@ class PushRecovery:
     evaluations: tuple[tuple[float, bool], ...]
 
 
-def push_survived(impulse_n_s: float, heading_deg: float, phase: str = "kick", delay_s: float = 0.0,
-                  duration_s: float = 0.05, kick_direction_deg: float = 0.0, params: KickParameters | None = None,
-                  seed: int = 0, level: float = 0.0) -> bool:
-    """One kick towards ``kick_direction_deg`` with the push; True if the robot did not fall.
+def push_survived(push: Push, kick_direction_deg: float = 0.0, params: KickParameters | None = None,
+                  seed: int = 0, level: float = 0.0, servo: str | ServoProfile = DEFAULT_SERVO) -> bool:
+    """One kick towards ``kick_direction_deg`` with the ``push``; True if the robot did not fall.
 
-    ``level`` adds the other perturbations at that multiple of their defaults (0: none).
+    ``level`` adds the other perturbations at that multiple of their defaults (0: none);
+    ``servo`` is the simulated servo profile.
     """
     from omnikick.kick.planner import KickRequest
     from omnikick.runs.episode import run_kick
-    from omnikick.sim.perturbations import Perturbations, PerturbedSimulation, Push
+    from omnikick.sim.perturbations import Perturbations, PerturbedSimulation
 
-    push = Push(impulse_n_s, heading_deg, phase, delay_s, duration_s)
+    phase, delay_s = push.phase, push.delay_s
     perturbations = Perturbations().scaled(level).with_push(push)
     sims: list[PerturbedSimulation] = []
 
@@ -70,7 +72,7 @@ def push_survived(impulse_n_s: float, heading_deg: float, phase: str = "kick", d
         sims.append(PerturbedSimulation(*args, **{**kwargs, "perturbations": perturbations}))
         return sims[-1]
 
-    result = run_kick(KickRequest(kick_direction_deg), params, seed=seed, sim_factory=factory)
+    result = run_kick(KickRequest(kick_direction_deg), params, seed=seed, sim_factory=factory, servo=servo)
     fell = bool(result.metrics["fell"])
     if not fell and sims[-1].push_started_s is None:  # a robot that fell first may never have met its push
         raise ParameterError(f"the push {delay_s:g} s after the start of the '{phase}' phase never came: the "
@@ -79,9 +81,8 @@ def push_survived(impulse_n_s: float, heading_deg: float, phase: str = "kick", d
 
 
 def push_recovery(direction: str, phase: str = "kick", delay_s: float = 0.0, duration_s: float = 0.05,
-                  kick_direction_deg: float = 0.0, params: KickParameters | None = None, seed: int = 0,
-                  level: float = 0.0, initial_n_s: float = 1.0, max_n_s: float = 16.0,
-                  tolerance_n_s: float = 0.05) -> PushRecovery:
+                  initial_n_s: float = 1.0, max_n_s: float = 16.0, tolerance_n_s: float = 0.05,
+                  **kick: Any) -> PushRecovery:
     """The largest torso impulse [N·s] in ``direction`` a kick survives (see the module docstring).
 
     Args:
@@ -89,13 +90,12 @@ def push_recovery(direction: str, phase: str = "kick", delay_s: float = 0.0, dur
         phase: kick phase whose start the push follows (:class:`~omnikick.sim.perturbations.Push`).
         delay_s: delay from the start of that phase [s].
         duration_s: push window [s].
-        kick_direction_deg: the kick's direction [deg] (0: a forward kick).
-        params: kick parameters (package defaults if None).
-        seed: simulator seed.
-        level: the other perturbations, a multiple of their defaults (0: none).
         initial_n_s: first impulse tried [N·s].
         max_n_s: cap of the search [N·s].
         tolerance_n_s: width of the final bracket [N·s].
+        kick: the kick of every episode, :func:`push_survived`'s keywords: ``kick_direction_deg`` (default 0, a
+            forward kick), ``params``, ``seed``, ``level`` (the other perturbations, a multiple of their defaults)
+            and ``servo``.
 
     """
     if direction not in PUSH_DIRECTIONS_DEG:
@@ -106,11 +106,13 @@ def push_recovery(direction: str, phase: str = "kick", delay_s: float = 0.0, dur
             raise ParameterError(f"{name} must be a finite impulse > 0 N·s, got {value!r}", field=name)
     if initial_n_s > max_n_s:
         raise ParameterError(f"initial_n_s {initial_n_s} N·s exceeds max_n_s {max_n_s} N·s", field="initial_n_s")
+    from omnikick.sim.perturbations import Push
+
     heading = PUSH_DIRECTIONS_DEG[direction]
     evaluations: list[tuple[float, bool]] = []
 
     def fell(impulse: float) -> bool:
-        survived = push_survived(impulse, heading, phase, delay_s, duration_s, kick_direction_deg, params, seed, level)
+        survived = push_survived(Push(impulse, heading, phase, delay_s, duration_s), **kick)
         evaluations.append((impulse, not survived))
         return not survived
 

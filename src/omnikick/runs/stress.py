@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 
 from omnikick.errors import OmnikickError, OutOfReachError, ParameterError
+from omnikick.robot.servos import DEFAULT_SERVO, SERVO_PROFILES, ServoProfile, servo_profile
 from omnikick.runs.episode import kick_sim_factory
 from omnikick.runs.parallel import map_unordered
 from omnikick.runs.records import params_digest, read_record
@@ -76,10 +77,11 @@ class StressCase:
     direction_deg: float
     ball_xy_m: tuple[float, float]
 
-    def replay_command(self, level: float, params_path: str | None = None) -> str:
-        """The ``omnikick kick`` command line that replays this kick exactly."""
+    def replay_command(self, level: float, params_path: str | None = None, servo: str = DEFAULT_SERVO) -> str:
+        """The ``omnikick kick`` command line that replays this kick exactly (``servo``: a profile's name)."""
         words = ["omnikick", "kick", "--direction", repr(self.direction_deg), "--ball", repr(self.ball_xy_m[0]),
                  repr(self.ball_xy_m[1]), "--seed", str(self.seed), "--perturb", repr(float(level))]
+        words += ["--servo", servo if servo in SERVO_PROFILES else f"{servo}.json"]
         if params_path is not None:
             words += ["--params", params_path]
         return shlex.join(words)
@@ -122,35 +124,40 @@ def draw_case(index: int, seed: int, params: KickParameters | None = None) -> St
 
 
 def replay_kick(direction_deg: float, ball_xy_m: tuple[float, float] | None, seed: int, level: float = 1.0,
-                params: KickParameters | None = None, record: bool = False) -> EpisodeResult:
-    """One kick with the perturbations at ``level`` × the defaults, seeded by ``seed``: a stress kick replayed."""
+                params: KickParameters | None = None, **episode: Any) -> EpisodeResult:
+    """One kick with the perturbations at ``level`` × the defaults, seeded by ``seed``: a stress kick replayed.
+
+    ``episode``: more keywords of :func:`omnikick.runs.episode.run_kick` (``record``, ``servo``, ``control_dt_s``).
+    """
     from omnikick.kick.planner import KickRequest
     from omnikick.runs.episode import run_kick
 
     request = KickRequest(direction_deg, ball_xy_m)
-    return run_kick(request, params, seed=seed, record=record, sim_factory=kick_sim_factory(level))
+    return run_kick(request, params, seed=seed, sim_factory=kick_sim_factory(level), **episode)
 
 
-def run_case(case: StressCase, level: float, params: KickParameters | None = None) -> Record:
+def run_case(case: StressCase, level: float, params: KickParameters | None = None,
+             servo: str | ServoProfile = DEFAULT_SERVO) -> Record:
     """The metrics of one stress kick, with its case; an :class:`OmnikickError` becomes an ``error`` entry."""
     record: Record = {"index": case.index, "seed": case.seed, "direction_deg": case.direction_deg,
                       "request_ball_xy_m": list(case.ball_xy_m)}
     try:
-        metrics = replay_kick(case.direction_deg, case.ball_xy_m, case.seed, level, params).metrics
+        metrics = replay_kick(case.direction_deg, case.ball_xy_m, case.seed, level, params, servo=servo).metrics
     except OmnikickError as error:
         record["error"] = str(error)
         return record
     return {**metrics, **record}
 
 
-def _stress_one(index: int, run_seed: int, level: float, params: KickParameters | None) -> Record:
+def _stress_one(index: int, run_seed: int, level: float, params: KickParameters | None,
+                servo: ServoProfile) -> Record:
     """Draw and run kick ``index`` (in a worker process)."""
     seed = kick_seed(run_seed, index)
     try:
         case = draw_case(index, seed, params)
     except OmnikickError as error:
         return {"index": index, "seed": seed, "error": str(error)}
-    return run_case(case, level, params)
+    return run_case(case, level, params, servo)
 
 
 # -- summary --------------------------------------------------------------------------------------
@@ -211,7 +218,7 @@ def worst_cases(records: Sequence[Record], level: float, params_path: str | None
         if "direction_deg" in r and "request_ball_xy_m" in r:
             case = StressCase(int(r["index"]), int(r["seed"]), float(r["direction_deg"]),
                               (float(r["request_ball_xy_m"][0]), float(r["request_ball_xy_m"][1])))
-            entry["replay"] = case.replay_command(level, params_path)
+            entry["replay"] = case.replay_command(level, params_path, str(r.get("servo", DEFAULT_SERVO)))
         out.append(entry)
     return out
 
@@ -219,7 +226,7 @@ def worst_cases(records: Sequence[Record], level: float, params_path: str | None
 # -- running ----------------------------------------------------------------------------------------
 def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParameters | None = None,
                params_path: str | None = None, workers: int | None = None, out: str | Path | None = None,
-               progress: bool = True) -> dict[str, Any]:
+               progress: bool = True, servo: str | ServoProfile = DEFAULT_SERVO) -> dict[str, Any]:
     """Run a stress test and return ``{"summary", "worst", "kicks", …}`` (the ``--out`` file's content).
 
     Args:
@@ -233,6 +240,7 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
             level and parameters is resumed (its kicks are kept and not run again; ``kicks`` may be more than
             before), one made with other options refused (:mod:`omnikick.runs.records`).
         progress: a tqdm progress bar on stderr (shown only on a terminal).
+        servo: the simulated servo profile (or its name).
 
     A KeyboardInterrupt propagates once ``out`` holds every finished kick.
 
@@ -250,7 +258,9 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
     workers = workers or os.cpu_count() or 1
     if workers < 1:
         raise ParameterError(f"workers must be >= 1, got {workers}", field="workers")
-    options = {"seed": seed, "level": level, "params_digest": params_digest(params)}
+    profile = servo_profile(servo)
+    options = {"seed": seed, "level": level, "params_digest": params_digest(params),
+               "servo": dataclasses.asdict(profile)}
     finished: dict[int, Record] = {}
     if out is not None:  # resume: keep the kicks a previous run with the same options finished
         record = read_record(out, "stress", options)
@@ -259,7 +269,8 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
 
     def payload(complete: bool) -> dict[str, Any]:
         rows = [finished[i] for i in sorted(finished)]
-        return {"kind": "stress", "options": options, "seed": seed, "level": level, "kicks_requested": kicks,
+        return {"kind": "stress", "options": options, "seed": seed, "level": level, "servo": profile.name,
+                "kicks_requested": kicks,
                 "complete": complete,
                 "params": params_path, "perturbations": dataclasses.asdict(perturbations),
                 "summary": summarize(rows), "worst": worst_cases(rows, level, params_path), "kicks": rows}
@@ -272,7 +283,7 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
     bar = tqdm(total=kicks, initial=len(finished), unit="kick", desc="stress", disable=None if progress else True)
     todo = [i for i in range(kicks) if i not in finished]
     try:
-        for k, record in map_unordered(_stress_one, [(i, seed, level, params) for i in todo], workers):
+        for k, record in map_unordered(_stress_one, [(i, seed, level, params, profile) for i in todo], workers):
             index = todo[k]
             finished[index] = record
             save(complete=len(finished) == kicks)

@@ -10,6 +10,7 @@ the file, cancels the kicks not yet started and exits with code 130.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -19,6 +20,7 @@ from typing import Any
 from omnikick.errors import OmnikickError, ParameterError
 from omnikick.kick.parameters import KickParameters
 from omnikick.report.atomic import write_json_atomic
+from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile, servo_profile
 from omnikick.runs.parallel import map_unordered
 from omnikick.runs.records import params_digest, read_record
 
@@ -45,13 +47,14 @@ def sweep_directions(step_deg: float) -> list[float]:
     return [-180.0 + k * step_deg for k in range(count)]
 
 
-def kick_one(direction_deg: float, params: KickParameters | None, seed: int) -> Metrics:
+def kick_one(direction_deg: float, params: KickParameters | None, seed: int,
+             servo: str | ServoProfile = DEFAULT_SERVO) -> Metrics:
     """The metrics of one episode towards ``direction_deg``; an :class:`OmnikickError` becomes an ``error`` entry."""
     from omnikick.kick.planner import KickRequest
     from omnikick.runs.episode import run_kick
 
     try:
-        return dict(run_kick(KickRequest(direction_deg), params, seed=seed).metrics)
+        return dict(run_kick(KickRequest(direction_deg), params, seed=seed, servo=servo).metrics)
     except OmnikickError as error:
         return {"direction_deg": direction_deg, "error": str(error)}
 
@@ -78,7 +81,8 @@ def summarize(results: Sequence[Metrics]) -> dict[str, Any]:
 
 def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int = 0, workers: int | None = None,
               out: str | Path | None = None, progress: bool = True,
-              on_result: Callable[[list[Metrics]], None] | None = None) -> list[Metrics]:
+              on_result: Callable[[list[Metrics]], None] | None = None,
+              servo: str | ServoProfile = DEFAULT_SERVO) -> list[Metrics]:
     """Kick in every direction of :func:`sweep_directions` and return the metrics in direction order.
 
     Args:
@@ -91,6 +95,7 @@ def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int =
             kept and not run again), one made with other options refused (:mod:`omnikick.runs.records`).
         progress: show a tqdm progress bar on stderr (only when stderr is a terminal).
         on_result: called with the finished results (direction order) after each kick.
+        servo: the simulated servo profile (or its name).
 
     A KeyboardInterrupt propagates after ``out`` holds every finished kick.
 
@@ -102,7 +107,9 @@ def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int =
     if workers < 1:
         raise ParameterError(f"workers must be >= 1, got {workers}", field="workers")
     file = Path(out) if out is not None else None
-    options = {"step_deg": step_deg, "seed": seed, "params_digest": params_digest(params)}
+    profile = servo_profile(servo)
+    options = {"step_deg": step_deg, "seed": seed, "params_digest": params_digest(params),
+               "servo": dataclasses.asdict(profile)}
     finished: dict[int, Metrics] = {}
     if file is not None:  # resume: keep the kicks a previous run with the same options finished
         record = read_record(file, "sweep", options)
@@ -116,13 +123,13 @@ def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int =
     def save(complete: bool) -> None:
         if file is not None:
             rows = ordered()
-            write_json_atomic(file, {"kind": "sweep", "options": options, "step_deg": step_deg,
+            write_json_atomic(file, {"kind": "sweep", "options": options, "step_deg": step_deg, "servo": profile.name,
                                      "complete": complete, "directions": rows, "summary": summarize(rows)})
 
     save(complete=len(finished) == len(directions))  # an unwritable --out fails now, not after the first kick
     todo = [i for i in range(len(directions)) if i not in finished]
     results = ((todo[k], metrics) for k, metrics in
-               map_unordered(kick_one, [(directions[i], params, seed) for i in todo], workers))
+               map_unordered(kick_one, [(directions[i], params, seed, profile) for i in todo], workers))
     bar = tqdm(total=len(directions), initial=len(finished), unit="kick", desc="sweep",
                disable=None if progress else True)
     try:

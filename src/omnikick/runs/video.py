@@ -150,9 +150,8 @@ def _video_writer(path: Path, fps: float) -> Any:
     return imageio.get_writer(path, format="GIF", mode="I", duration=1000.0 / fps, loop=0)
 
 
-def render_kick_video(request: KickRequest, params: KickParameters | None, path: str | Path, seed: int = 0,
-                      fps: float = 30.0, width: int = 640, height: int = 480, record: bool = False,
-                      sim_factory: Any = None, control_dt_s: float = 0.01) -> Any:
+def render_kick_video(request: KickRequest, params: KickParameters | None, path: str | Path, fps: float = 30.0,
+                      width: int = 640, height: int = 480, **episode: Any) -> Any:
     """Run one kick episode, render it offscreen and write it to ``path`` (.mp4 or .gif).
 
     A frame is rendered whenever the simulation time reaches the next multiple of
@@ -163,13 +162,11 @@ def render_kick_video(request: KickRequest, params: KickParameters | None, path:
         request: the kick.
         params: kick parameters (package defaults if None).
         path: output file; the extension picks the format.
-        seed: simulator seed.
         fps: frame rate [1/s].
         width: frame width [pixels].
         height: frame height [pixels].
-        record: also keep the episode's trace (for :func:`omnikick.report.plots.plot_kick`).
-        sim_factory: builds a perturbed simulator (see :func:`omnikick.runs.stress.kick_sim_factory`); None = plain.
-        control_dt_s: the control period [s] (0.012: the NAO V6's LoLA cycle).
+        episode: :func:`omnikick.runs.episode.run_kick`'s keywords (``seed``, ``record``, ``sim_factory``,
+            ``control_dt_s``, ``servo``, ...), but not ``on_tick``.
 
     Returns:
         The :class:`omnikick.runs.episode.EpisodeResult` of the rendered episode.
@@ -218,8 +215,7 @@ def render_kick_video(request: KickRequest, params: KickParameters | None, path:
         state["frames"] += 1
 
     try:
-        result = run_kick(request, params, seed=seed, record=record, on_tick=on_tick, sim_factory=sim_factory,
-                          control_dt_s=control_dt_s)
+        result = run_kick(request, params, on_tick=on_tick, **episode)
     finally:
         if renderer is not None:
             renderer.close()

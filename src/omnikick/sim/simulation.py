@@ -34,6 +34,7 @@ from omnikick.interface import JointCommand, SensorReadings
 from omnikick.kinematics.kernels import np_clip
 from omnikick.robot.nao import COUPLED_JOINTS, JOINT_NAMES, RobotModel, Side, nao_h25
 from omnikick.robot.posture import bent_knee_stand
+from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile, servo_profile
 from omnikick.sim.mjcf import build_model, foot_geom_names
 
 _SIDES: tuple[Side, Side] = ("left", "right")
@@ -343,12 +344,15 @@ class Simulation:
         control_dt_s: period of :meth:`step` [s], an integer multiple of ``physics_dt_s``.
         ball_xy: ball position on the floor in the ground frame [m], or None for no ball.
         seed: seed of the simulator's random generator (for noise and perturbations).
+        servo: the servo profile (:mod:`omnikick.robot.servos`), or its name.
 
     """
 
     def __init__(self, robot: RobotModel | None = None, physics_dt_s: float = 0.002, control_dt_s: float = 0.01,
-                 ball_xy: tuple[float, float] | None = (0.15, 0.05), seed: int = 0) -> None:
+                 ball_xy: tuple[float, float] | None = (0.15, 0.05), seed: int = 0,
+                 servo: str | ServoProfile = DEFAULT_SERVO) -> None:
         self.robot = robot if robot is not None else nao_h25()
+        self.servo = servo_profile(servo)
         ratio = control_dt_s / physics_dt_s
         if physics_dt_s <= 0 or ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
             raise ParameterError(f"control_dt_s {control_dt_s} s must be a positive integer multiple of "
@@ -359,7 +363,7 @@ class Simulation:
         self.ball_xy = ball_xy
         self.seed = seed
         self.rng = np.random.default_rng(seed)
-        self.model = build_model(self.robot, ball_xy=ball_xy, physics_dt_s=physics_dt_s)
+        self.model = build_model(self.robot, ball_xy=ball_xy, physics_dt_s=physics_dt_s, servo=self.servo)
         self.data = mujoco.MjData(self.model)
         self._cache_indices()
         self._target = np.zeros(self.model.nu)
@@ -382,7 +386,14 @@ class Simulation:
         self._act_joint = np.array([names.index(n) for n in act_names])  # actuator → joint index
         if [m.actuator(i).name for i in range(m.nu)] != act_names:
             raise ParameterError("actuator order differs from the joint table")
-        self._act_speed = np.array([self.robot.joints[i].max_speed_radps for i in self._act_joint])
+        ratings = [self.servo.joint(self.robot.joints[i]) for i in self._act_joint]
+        self._act_speed = np.array([r.no_load_speed_radps for r in ratings])  # the setpoints' speed limit
+        #: Per actuator: the profile's stall torque [N·m], no-load speed [rad/s] and continuous rating [N·m].
+        self.stall_torque_nm = np.array([r.stall_torque_nm for r in ratings])
+        self.no_load_speed_radps = np.array([r.no_load_speed_radps for r in ratings])
+        self.continuous_torque_nm = np.array([r.continuous_torque_nm for r in ratings])
+        #: The actuator names, in actuator order (JOINT_NAMES without RHipYawPitch).
+        self.actuator_names: tuple[str, ...] = tuple(act_names)
         self._act_dadr = self._dadr[self._act_joint]
         self._act_force_range = m.actuator_forcerange.copy()
         self._torso = m.body("Torso").id
@@ -629,8 +640,12 @@ class Simulation:
 
     def robot_speed_max(self) -> float:
         """The largest speed of the robot's free joint and its joints now: max |q̇| [m/s, rad/s]."""
+        return max(self.robot_speeds_max())
+
+    def robot_speeds_max(self) -> tuple[float, float]:
+        """The largest speed of the robot's free joint [m/s, rad/s] and of its joints [rad/s] now."""
         v = self.data.qvel
-        return max(float(np.abs(v[self._root_v:self._root_v + 6]).max()), float(np.abs(v[self._dadr]).max()))
+        return float(np.abs(v[self._root_v:self._root_v + 6]).max()), float(np.abs(v[self._dadr]).max())
 
     def support_margin_m(self) -> float:
         """How far the CoM's ground projection lies inside the convex hull of the robot's floor contacts [m].
@@ -658,6 +673,14 @@ class Simulation:
     def ball_foot_contact(self) -> bool:
         """The ground truth's ``ball_foot_contact`` alone."""
         return self._ball_foot_latched or self._ball_foot_now()
+
+    def actuator_torques(self) -> np.ndarray:
+        """Each servo's torque now (actuator order, :attr:`actuator_names`) [N·m]; a view, do not keep it."""
+        return self.data.actuator_force
+
+    def actuator_speeds(self) -> np.ndarray:
+        """Each servo's joint speed now (actuator order) [rad/s]."""
+        return self.data.qvel[self._act_dadr]
 
     def joint_power_w(self) -> float:
         """Σ |τ · q̇| over the servos now [W] (for the energy metric; cheaper than :meth:`truth`)."""
@@ -694,11 +717,12 @@ class Simulation:
         return self.torso_tilt_rad() > max_tilt_rad or float(self.data.xpos[self._torso, 2]) < min_height_m
 
 
-def run_stand(seconds: float, robot: RobotModel | None = None, seed: int = 0) -> StandResult:
-    """Reset to :func:`bent_knee_stand`, hold it with constant commands for ``seconds`` [s]."""
+def run_stand(seconds: float, robot: RobotModel | None = None, seed: int = 0,
+              servo: str | ServoProfile = DEFAULT_SERVO) -> StandResult:
+    """Reset to :func:`bent_knee_stand`, hold it with constant commands for ``seconds`` [s] on ``servo``."""
     if seconds < 0:
         raise ParameterError(f"seconds must be ≥ 0, got {seconds}", field="seconds")
-    sim = Simulation(robot, ball_xy=None, seed=seed)
+    sim = Simulation(robot, ball_xy=None, seed=seed, servo=servo)
     q = bent_knee_stand()
     sim.reset(q)
     command = JointCommand(positions_rad=q, stiffness=np.ones(len(JOINT_NAMES)), phase="stand")

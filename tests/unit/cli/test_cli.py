@@ -10,6 +10,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from omnikick import cli
@@ -84,14 +85,17 @@ def test_json_writes_nan_as_null() -> None:
     assert strict_json(text) == {"a": None, "b": [None, 1.5], "c": True}
 
 
-def test_plot_writes_png_with_the_six_panels_of_fig6(kick_run: dict[str, Any]) -> None:
+def test_plot_writes_png_with_the_panels_of_fig6_and_the_servo_envelope(kick_run: dict[str, Any]) -> None:
     png: Path = kick_run["png"]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert png.stat().st_size > 10_000
     (figure,) = kick_run["figures"]
     titles = [ax.get_title() for ax in figure.axes]
-    assert len(figure.axes) == 6, titles
-    assert [t[:3] for t in titles] == ["(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
+    assert len(figure.axes) == 7, titles
+    assert [t[:3] for t in titles] == ["(a)", "(b)", "(c)", "(d)", "(e)", "(f)", "(g)"]
+    servos = figure.axes[6]  # the kick leg's servos, normalized by their ratings: inside the envelope
+    points = np.vstack([c.get_offsets() for c in servos.collections])
+    assert len(points) > 3 * 100 and np.abs(points[:, 1]).max() <= 1.0 + 1e-9 and np.abs(points[:, 0]).max() > 0.3
     assert figure.axes[4].name == "3d"
     ax3 = figure.axes[4]  # equal scaling around the foot's path: each axis spans its data, the box in proportion
     spans = [hi - lo for lo, hi in (ax3.get_xlim(), ax3.get_ylim(), ax3.get_zlim())]
@@ -186,7 +190,7 @@ def test_sweep_writes_every_direction_to_out(tmp_path: Path) -> None:
 def test_interrupted_sweep_keeps_finished_kicks(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     calls: list[float] = []
 
-    def fake_kick(direction_deg: float, params: Any, seed: int) -> dict[str, Any]:
+    def fake_kick(direction_deg: float, params: Any, seed: int, servo: Any = None) -> dict[str, Any]:
         if calls:
             raise KeyboardInterrupt
         calls.append(direction_deg)
@@ -208,7 +212,7 @@ def test_sweep_resumes_its_out_and_refuses_another_step(monkeypatch: pytest.Monk
     kicked: list[float] = []
     budget = [2]  # kicks the fake makes before it plays Ctrl-C
 
-    def fake_kick(direction_deg: float, params: Any, seed: int) -> dict[str, Any]:
+    def fake_kick(direction_deg: float, params: Any, seed: int, servo: Any = None) -> dict[str, Any]:
         if budget[0] == 0:
             raise KeyboardInterrupt
         budget[0] -= 1

@@ -11,7 +11,7 @@ import pytest
 from omnikick.report.output import dumps_json
 from omnikick.runs.episode import METRIC_KEYS, EpisodeMetrics
 
-UNITS = ("_m", "_deg", "_s", "_mps", "_j")
+UNITS = ("_m", "_deg", "_s", "_mps", "_j", "_ratio")  # _ratio: dimensionless, a quantity ÷ its rating
 
 
 def _example() -> EpisodeMetrics:

@@ -68,7 +68,7 @@ def test_a_kick_is_drawn_from_its_own_seed_alone() -> None:
     assert (first.direction_deg, first.ball_xy_m) == (again.direction_deg, again.ball_xy_m)
 
 
-def fake_kick(index: int, run_seed: int, level: float, params: object) -> dict[str, Any]:
+def fake_kick(index: int, run_seed: int, level: float, params: object, servo: object = None) -> dict[str, Any]:
     if index == 2:
         raise KeyboardInterrupt
     return {"index": index, "seed": stress.kick_seed(run_seed, index), "direction_deg": 10.0 * index,
