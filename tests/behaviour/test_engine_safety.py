@@ -100,7 +100,9 @@ def run_kick_open(engine_: KickEngine, direction_deg: float, corruptions: Sequen
     """All commands of one kick with the corrupted nominal stream; ``feed`` may transform each reading."""
     plan = engine_.start(KickRequest(direction_deg))
     assert engine_.timeline is not None
-    ticks = int(math.ceil(engine_.timeline.total_s / engine_.dt)) + 5 + RECOVERY_TICKS
+    # the timetable, then at most still_wait_max_s of standing until the robot counts as still
+    wait_s = engine_.params.balance.still_wait_max_s
+    ticks = int(math.ceil((engine_.timeline.total_s + wait_s) / engine_.dt)) + 5 + RECOVERY_TICKS
     previous = JointCommand(engine_.stand_q.copy(), np.ones(len(JOINT_NAMES)), "idle")
     commands = [previous]
     for tick in range(ticks):
@@ -192,13 +194,19 @@ def _out_of_range_fsr(value: float) -> Feed:
     return feed
 
 
-def test_out_of_range_fsr_is_treated_as_missing() -> None:
-    """A reading no FSR can produce (1e300 N) must act like no reading (NaN), not steer the balance."""
+def test_fsr_beyond_its_range_reads_as_saturated() -> None:
+    """A reading above the FSR's 25 N means "at least 25 N": used at the range (not dropped), and flagged."""
     e = engine(0.5)
-    impossible = run_kick_open(e, 0.0, [], feed=_out_of_range_fsr(1e300))
+    beyond = run_kick_open(e, 0.0, [], feed=_out_of_range_fsr(1e300))
+    flagged = [c.telemetry.fsr_saturated if getattr(c, "telemetry", None) is not None else 0 for c in beyond]
+    at_range = run_kick_open(e, 0.0, [], feed=_out_of_range_fsr(e.robot.fsr_max_n))
     missing = run_kick_open(e, 0.0, [], feed=_out_of_range_fsr(math.nan))
-    for a, b in zip(impossible, missing, strict=True):
+    for a, b in zip(beyond, at_range, strict=True):
         np.testing.assert_allclose(a.positions_rad, b.positions_rad, atol=1e-12)
+    assert max(flagged) == 2 and sum(f > 0 for f in flagged) == 10  # the 10 ticks of two sensors at the rail
+    differs = max(float(np.max(np.abs(a.positions_rad - b.positions_rad))) for a, b in zip(beyond, missing,
+                                                                                          strict=True))
+    assert differs > 1e-6  # a saturated sensor is a measurement, a missing one is not
 
 
 def test_guard_sensors_keeps_plausible_readings() -> None:
@@ -208,11 +216,12 @@ def test_guard_sensors_keeps_plausible_readings() -> None:
     out = guard_sensors(reading, e.robot)
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(out, name), getattr(reading, name))
-    broken = SensorReadings(0.5, e.stand_q + 3.0, np.array([1.0, -1.0, np.inf, 26.0]), None,  # type: ignore[arg-type]
+    broken = SensorReadings(0.5, e.stand_q + 3.0, np.array([-5.0, -0.5, np.inf, 26.0]), None,  # type: ignore[arg-type]
                             np.zeros(2), np.array([0.0, np.nan, 9.81]))
     out = guard_sensors(broken, e.robot)
     assert np.all(np.isnan(out.joint_positions_rad))
-    np.testing.assert_array_equal(np.isnan(out.fsr_left_n), [False, True, True, True])
+    # beyond the noise below 0: dropped; within it: unloaded; infinite: dropped; above the range: at the range
+    np.testing.assert_array_equal(out.fsr_left_n, [np.nan, 0.0, np.nan, e.robot.fsr_max_n])
     assert out.fsr_right_n.shape == (4,) and np.all(np.isnan(out.fsr_right_n))
     assert out.gyro_radps.shape == (3,) and np.all(np.isnan(out.gyro_radps))
     np.testing.assert_array_equal(np.isnan(out.accel_mps2), [False, True, False])

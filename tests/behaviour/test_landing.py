@@ -4,6 +4,10 @@ The support leg's sag sets the kick foot down a few millimetres off its planned 
 engine measures the landing through the encoders (its own forward kinematics); MuJoCo's site
 positions are the independent reference. A stand pose that ignored the landing would squeeze the
 feet against the floor's friction: they creep apart for seconds.
+
+The engine's sag compensation (``balance.sag_compensation_s``) takes most of the sag out (the foot
+lands within about 0.5 mm of its spot with it); these tests turn it off, so that the foot lands
+off its spot as it does on a servo that sags more than the compensation can take out.
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ from omnikick.sim.simulation import Simulation
 
 def _kick(hold: str, direction_deg: float) -> dict[str, object]:
     """One kick closed loop, then ``STAND_AFTER_S`` holding the last command; what the tests look at."""
-    engine = KickEngine(params=with_overrides(default_parameters(), {"foot.hold_landing": hold}))
+    engine = KickEngine(params=with_overrides(default_parameters(), {"foot.hold_landing": hold,
+                                                                     "balance.sag_compensation_s": 0.0}))
     plan = engine.start(KickRequest(direction_deg))
     sim = Simulation(control_dt_s=engine.dt, ball_xy=(float(plan.ball_xy_m[0]), float(plan.ball_xy_m[1])))
     sim.reset(engine.stand_q)

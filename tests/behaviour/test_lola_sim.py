@@ -129,7 +129,7 @@ def test_faults_that_end_the_run(runner: LolaRunner, socket_path: str, fault: st
 
 
 def test_balance_after_kick_keeps_the_feedback_running() -> None:
-    """With balance_after_kick the engine says done and goes on balancing: the commands follow the sensors.
+    """By default (balance_after_kick) the engine says done and goes on balancing: the commands follow the sensors.
 
     Two engines kick identically; after done, one sees the true sensors and the other the same
     sensors with the FSR loads moved towards the toes. Their commands must differ (a hold would
@@ -140,7 +140,7 @@ def test_balance_after_kick_keeps_the_feedback_running() -> None:
     from omnikick.sim.simulation import Simulation
 
     engine = KickEngine(control_dt_s=LOLA_CYCLE_S)
-    engine.balance_after_kick = True
+    assert engine.balance_after_kick
     plan = engine.start(KickRequest(0.0))
     sim = Simulation(control_dt_s=LOLA_CYCLE_S, ball_xy=tuple(plan.ball_xy_m))
     sim.reset(engine.stand_q)
@@ -160,11 +160,12 @@ def test_balance_after_kick_keeps_the_feedback_running() -> None:
     moving = np.abs(np.diff(np.array(commands), axis=0)).max(axis=1)
     assert moving.max() > 1e-6  # not a frozen pose: the feedback acts on what the sensors read
     held = KickEngine(control_dt_s=LOLA_CYCLE_S)
+    held.balance_after_kick = False  # the open-loop hold of old, on request
     held.start(KickRequest(0.0))
     for _ in range(done_at + 5):
         out = held.step(sim.read_sensors())
     frozen = [held.step(sim.read_sensors()).positions_rad for _ in range(20)]
-    assert out.done and np.abs(np.diff(np.array(frozen), axis=0)).max() == 0.0  # the default holds
+    assert out.done and np.abs(np.diff(np.array(frozen), axis=0)).max() == 0.0  # a hold does not react
 
 
 def test_start_stand_balances_on_both_feet() -> None:

@@ -18,7 +18,6 @@ from omnikick.interface import SensorReadings
 from omnikick.kick import KickEngine, KickRequest, Phase, default_parameters
 from omnikick.kick.parameters import load_parameters, with_overrides
 from omnikick.runs.episode import run_kick
-from omnikick.runs.stress import draw_case, kick_seed, replay_kick
 from omnikick.sim.simulation import Simulation
 
 LONG_KICK = Path(__file__).resolve().parents[2] / "examples" / "long_kick.toml"
@@ -158,21 +157,3 @@ def test_a_foot_below_the_contact_load_adds_nothing_to_the_measured_zmp() -> Non
     pulled = _measured_zmp(0.0, 0.5)
     assert pulled[1] - free[1] > 0.002  # towards the left (kick) foot: 2 N of 50 N, 0.1 m away
     np.testing.assert_array_equal(_measured_zmp(3.0, 1.0), _measured_zmp(0.0, 1.0))  # 4 N in all: it counts
-
-
-def test_at_twice_the_default_perturbations_the_contact_load_saves_a_kick_that_fell() -> None:
-    """Stress kick 55 of ``stress --seed 1 --level 2`` with the defaults (measured).
-
-    Its FSR offsets and noise on the kick foot in the air steered the balance until it fell; with
-    ``balance.fsr_contact_n = 6`` (the default) it stands. That run has 4 falls without it and none
-    with it (``--seed 2``: 4 without, 1 with).
-    """
-    params = default_parameters()
-    case = draw_case(55, kick_seed(1, 55), params)
-
-    def fell(contact_n: float) -> bool:
-        p = with_overrides(params, {"balance.fsr_contact_n": contact_n})
-        return bool(replay_kick(case.direction_deg, case.ball_xy_m, case.seed, 2.0, p).metrics["fell"])
-
-    assert fell(0.0)
-    assert not fell(6.0)

@@ -48,6 +48,8 @@ from omnikick.kick.stages.foot_aids import LandingAid, UnloadAid
 from omnikick.kick.stages.limits import JointLimits
 from omnikick.kick.stages.measurement import Measurement
 from omnikick.kick.stages.placement import ComPlacement, PlacementInputs, Posture
+from omnikick.kick.stages.sag import SagCompensation
+from omnikick.kick.stages.stillness import Stillness
 from omnikick.kick.telemetry import KickCommand, Telemetry
 from omnikick.kinematics import tick
 from omnikick.kinematics.forward import Kinematics
@@ -71,11 +73,12 @@ class KickEngine:
         fused: run steps 2–5 as one compiled call where it applies (:mod:`omnikick.kick.control`);
             False runs every tick stage by stage (the same results: the fused call's test oracle).
 
-    ``balance_after_kick`` (attribute, default False): after the kick's last phase, ``step`` goes on
+    ``balance_after_kick`` (attribute, default True): after the kick's last phase, ``step`` goes on
     running the stand phase's feedback (observer, preview, CoM–ZMP feedback, ankle control, gyro
-    damping) with both feet where they landed, and says ``done``, instead of holding the last
-    pose open loop (:class:`omnikick.kick.phases.PostKickStand`). The LoLA runner
-    (:mod:`omnikick.lola.runner`) turns it on; the simulated episodes keep the hold.
+    damping, sag compensation) with both feet where they landed, and says ``done``
+    (:class:`omnikick.kick.phases.PostKickStand`), for as long as it is called. False: the engine
+    holds the last pose open loop after the kick instead (the behaviour before; a robot that is
+    still rocking may then fall).
 
     """
 
@@ -107,7 +110,7 @@ class KickEngine:
         self._targets: list[tuple[Phase, np.ndarray, float]] = []  # the dry run's kick-foot targets per tick
         self._tick = 0
         self.last: Telemetry | None = None  # the last tick's telemetry (also in its command)
-        self.balance_after_kick = False
+        self.balance_after_kick = True
         self._make_stages()
 
     def _make_stages(self) -> None:
@@ -130,7 +133,10 @@ class KickEngine:
         self.landing = LandingAid(self.params.foot, self.kin, self.stand)
         self.push = push_recovery.PushDetector(dt, omega, self.params.recovery)
         self.posture = Posture(self.kin, self.model, self.stand_q.copy())
-        self._sent = self.posture.q.copy()  # the command last sent: the posture plus the ankle offsets
+        self.sag = SagCompensation(dt, b.sag_compensation_s, b.sag_max_offset_rad)
+        self.stillness = Stillness(b, dt)
+        self._sent = self.posture.q.copy()  # the command meant last: the posture plus the ankle offsets
+        self._command = self._sent.copy()  # the command last sent: that plus the sag offsets
         self._fused_tick = FusedTick(BalanceStages(self.measurement, self.observer, self.preview, self.feedback,
                                                    self.placement), self.model, self.stand, b, dt)
         self._use_fused = False
@@ -153,6 +159,7 @@ class KickEngine:
         plan = self.start(KickRequest(0.0))
         self._tick = int(math.ceil(self.motion_of().timeline.total_s / self.dt))
         self.balance_after_kick = True
+        self.stillness.settled = True  # no kick to wait for
         return plan
 
     def start(self, request: KickRequest) -> KickPlan:
@@ -231,6 +238,7 @@ class KickEngine:
             return self._hold()
         sensors = self._guard(sensors)
         refs, plan = self.references, self.plan
+        sag = self.sag.step(self._sent, sensors.joint_positions_rad, plan.support_side)
         k, t = refs.tick_index(self._tick), clock.t_s
         # 1. the kick foot's target
         phase.sense(clock, sensors)  # the recovery step's floor seek
@@ -254,12 +262,18 @@ class KickEngine:
         self._tick += 1
         self.last = Telemetry(t, phase.kind, zmp_desired.copy(), result.zmp_measured, result.zmp_model,
                               result.com_target, self.observer.com_xy, result.com_commanded, kick_sole,
-                              result.reachable)
+                              result.reachable, self._guard.saturated)
         # 6. the support ankle's offsets in the command sent
         offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
         self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent)
-        return KickCommand(self._sent.copy(), np.ones_like(self._sent), phase.command_phase, done=phase.done,
-                           telemetry=self.last)
+        # 7. the support leg's sag compensation, within the joint and speed limits from the command last sent
+        command = self._sent + sag
+        self.limits.step(command, self._command)
+        self._command = command
+        # 8. past the timetable, done once the robot is still (it stands balanced until then, and after)
+        done = phase.done and self.stillness.step(self.observer.com_vel_xy, result.zmp_measured, zmp_desired)
+        name = phase.command_phase if done or not phase.done else Phase.STAND.value
+        return KickCommand(command.copy(), np.ones_like(command), name, done=done, telemetry=self.last)
 
     def _target(self, phase: KickPhase, t: float) -> tuple[np.ndarray, float]:
         """The phase's kick-sole target at kick time ``t``: the dry run's, for a planned phase at that very t."""
@@ -291,9 +305,9 @@ class KickEngine:
         """The last pose, within the speed limits from the command last sent; the kick counts as done."""
         self._tick += 1
         out = self.posture.q.copy()
-        self.limits.step(out, self._sent)
-        self._sent = out
-        return KickCommand(self._sent.copy(), np.ones_like(self._sent), Phase.DONE.value, done=True)
+        self.limits.step(out, self._command)
+        self._sent, self._command = out, out.copy()
+        return KickCommand(out.copy(), np.ones_like(out), Phase.DONE.value, done=True)
 
     def _start_recovery(self, k: int, direction: push_recovery.StepDirection,
                         target: tuple[np.ndarray, float]) -> Recover:

@@ -160,6 +160,14 @@ class BalanceParams(_Section):
         feedback_leak_s: Time constant [s] with which the balance feedback's CoM offset
             decays; the longer, the more of a steady error the feedback removes.
         ankle_leak_s: Time constant [s] with which the ankle ZMP control's offsets decay.
+        sag_compensation_s: Time constant [s] of the support leg's sag compensation: the integral of
+            each support-leg joint's error (command meant − angle measured) added to its command
+            (:mod:`omnikick.kick.stages.sag`); 0 = off.
+        sag_max_offset_rad: The largest offset [rad] the sag compensation adds to a joint.
+        still_com_speed_mps, still_zmp_error_m, still_for_s: After the kick the engine says done once
+            the observer's CoM speed [m/s] and the ZMP error [m] stay under these for this long [s]
+            (:mod:`omnikick.kick.stages.stillness`).
+        still_wait_max_s: ... or this long [s] after the timetable's end at the latest.
 
     """
 
@@ -189,6 +197,12 @@ class BalanceParams(_Section):
     gyro_damping_hip_pitch_s: Annotated[float, Range(-0.1, 0.1)]
     feedback_leak_s: Annotated[float, Range(0.05, 5.0)]
     ankle_leak_s: Annotated[float, Range(0.05, 10.0)]
+    sag_compensation_s: Annotated[float, Range(0.0, 5.0)]
+    sag_max_offset_rad: Annotated[float, Range(0.0, 0.5)]
+    still_com_speed_mps: Annotated[float, Range(0.0, 1.0)]
+    still_zmp_error_m: Annotated[float, Range(0.0, 0.1)]
+    still_for_s: Annotated[float, Range(0.0, 5.0)]
+    still_wait_max_s: Annotated[float, Range(0.0, 30.0)]
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,12 @@ as "no measurement" (the observer then runs on the model alone, and
 :func:`~omnikick.balance.zmp.fsr_zmp` drops the sensor), so the guard turns
 *implausible* readings into *missing* ones:
 
-* an FSR outside ``[0, fsr_max_n]`` (the NAO's FSRs read 0–25 N) or not finite →
-  that sensor NaN; an FSR array of the wrong shape → 4 NaNs;
+* an FSR at or above its range (the NAO's FSRs read 0–25 N, ``fsr_max_n``) means "at
+  least the range": it is kept, at the range, and counted in
+  :attr:`SensorGuard.saturated` (the engine's telemetry reports it); a slightly
+  negative one (down to −:data:`FSR_NOISE_N`, an offset's noise) reads 0; one more
+  negative than that, or not finite → that sensor NaN; an FSR array of the wrong
+  shape → 4 NaNs;
 * joint angles of the wrong shape, not finite, or more than
   :data:`JOINT_SLACK_RAD` outside a joint's limits → all 26 NaN (one bad encoder
   makes the leg's forward kinematics, and so the CoM measurement, meaningless);
@@ -37,6 +41,8 @@ ACCEL_RANGE_MPS2 = 2.0 * 9.81
 RANGE_SLACK = 1.5
 #: The torso angles' range [rad].
 TILT_RANGE_RAD = math.pi
+#: How far below 0 an FSR may read from its offset's noise and still mean "unloaded" [N].
+FSR_NOISE_N = 1.0
 
 
 def _vector(value: object, size: int) -> np.ndarray:
@@ -61,11 +67,18 @@ class SensorGuard:
         #: (4,): the largest plausible FSR [N], |gyro| [rad/s], |accel| [m/s²], |tilt| [rad]
         self.ranges = np.array([robot.fsr_max_n, RANGE_SLACK * GYRO_RANGE_RADPS, RANGE_SLACK * ACCEL_RANGE_MPS2,
                                 TILT_RANGE_RAD])
+        #: How many of the 8 FSRs read at or above their range at the last call (kept, at the range).
+        self.saturated = 0
 
     def __call__(self, sensors: SensorReadings) -> SensorReadings:
         if self._plausible(sensors):  # the usual case, checked cheaply: pass the readings through
+            self.saturated = int(np.count_nonzero(sensors.fsr_left_n >= self.fsr_max_n)
+                                 + np.count_nonzero(sensors.fsr_right_n >= self.fsr_max_n))
             return sensors
-        return _guard(sensors, self.lower, self.upper, self.ranges)
+        guarded = _guard(sensors, self.lower, self.upper, self.ranges)
+        self.saturated = int(np.count_nonzero(guarded.fsr_left_n >= self.fsr_max_n)
+                             + np.count_nonzero(guarded.fsr_right_n >= self.fsr_max_n))
+        return guarded
 
     def _plausible(self, s: SensorReadings) -> bool:
         arrays = (s.joint_positions_rad, s.fsr_left_n, s.fsr_right_n, s.gyro_radps, s.accel_mps2,
@@ -117,7 +130,9 @@ def _guard(sensors: SensorReadings, lower: np.ndarray, upper: np.ndarray, ranges
     for reading in (sensors.fsr_left_n, sensors.fsr_right_n):
         f = _vector(reading, 4)
         with np.errstate(invalid="ignore"):
-            f[~((f >= 0.0) & (f <= ranges[0]))] = np.nan
+            f[~(np.isfinite(f) & (f >= -FSR_NOISE_N))] = np.nan
+            f[f < 0.0] = 0.0  # an offset's noise: unloaded
+            f[f > ranges[0]] = ranges[0]  # saturated: at least the range
         fsr.append(f)
     time_s = float(sensors.time_s) if isinstance(sensors.time_s, int | float) else math.nan
     return SensorReadings(

@@ -24,6 +24,7 @@ class Telemetry:
     com_commanded: np.ndarray  # CoM of the commanded joints (3,), model
     kick_sole_target: np.ndarray  # (3,)
     ik_reachable: bool
+    fsr_saturated: int = 0  # FSRs (of 8) at or above their range this tick, used at the range
 
 
 @dataclass

@@ -130,15 +130,18 @@ def test_ramp_from_where_the_robot_is_then_stand_then_soft(runner: LolaRunner, s
     q, k = _check_packets(lola.replies)
     step = SETTINGS.ramp_speed_radps * SETTINGS.cycle_s
     assert np.abs(q[0] - np.float32(measured)).max() <= step + 1e-6  # no jump at the start
-    assert np.abs(np.diff(q[:-1], axis=0)).max() <= step + 1e-5  # the ramp's bounded speed (the stand holds still)
+    stand = runner.stand_q
+    reach = int(np.ceil(np.abs(to_lola_joints(stand) - np.float32(measured)).max() / step))
+    assert np.abs(np.diff(q[:reach], axis=0)).max() <= step + 1e-5  # the ramp's bounded speed
     ramp = int(round(SETTINGS.stiffness_ramp_s / SETTINGS.cycle_s))
     expected = np.minimum(1.0, np.arange(ramp) * SETTINGS.cycle_s / SETTINGS.stiffness_ramp_s)
     np.testing.assert_allclose(k[:ramp, 0], expected, atol=1e-6)
-    stand = runner.stand_q
-    reach = int(np.ceil(np.abs(to_lola_joints(stand) - np.float32(measured)).max() / step))
     np.testing.assert_allclose(q[reach - 1], to_lola_joints(stand), atol=1e-6)  # the stand pose reached
     soft = int(np.ceil(SETTINGS.soft_ramp_s / SETTINGS.cycle_s))
-    assert np.abs(q[reach:-soft] - to_lola_joints(stand)).max() < 0.01  # then balancing about it
+    # then balancing about it: this scripted robot never moves, so the engine's sag compensation pulls the
+    # support leg's commands towards where it should be, by at most its largest offset
+    sag = runner.stand_engine.params.balance.sag_max_offset_rad
+    assert np.abs(q[reach:-soft] - to_lola_joints(stand)).max() < 0.01 + sag
     assert np.all(np.diff(k[-soft:, 0]) < 0) and k[-1].max() == 0.0  # down to limp at the exit
     assert report.stiffness_ramp_s == pytest.approx(reach * SETTINGS.cycle_s, abs=2 * SETTINGS.cycle_s)
 

@@ -172,9 +172,29 @@ def test_cmaes_improves_a_synthetic_quadratic(tmp_path: Path) -> None:
     assert (tmp_path / "study" / "summary.json").exists()
 
 
+def _study_in_flight(folder: Path, complete: int) -> tuple[Path, int, subprocess.Popen[bytes]]:
+    """A study process (folder, trials, process) caught with ``complete`` trials done and more to go.
+
+    On a loaded machine a short study may finish before the poll sees it at ``complete`` (reading the
+    journal takes a while there): it is then started again in a new folder with four times the trials.
+    """
+    for trials in (30, 120, 480):
+        study_dir = folder / f"{trials}-trials"
+        process = _study_process(study_dir, trials, complete)
+        if process.poll() is None and _trial_states(study_dir).get("COMPLETE", 0) < trials - 2:
+            return study_dir, trials, process
+        process.kill()
+        process.wait()
+    pytest.fail("the study always finished before it could be stopped")
+
+
 def _study_process(study_dir: Path, trials: int, complete: int) -> subprocess.Popen[bytes]:
     """A ``_quadratic_slow`` study on 2 workers in its own process, returned once it holds ``complete`` trials."""
+    # Python leaves SIGINT ignored in a process that inherits it ignored (as every child of a background job
+    # in a non-interactive shell does, e.g. a CI run started with `&`): the study must get its KeyboardInterrupt
     script = textwrap.dedent(f"""
+        import signal
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         from pathlib import Path
         from omnikick.optimize.config import StudyConfig
         from omnikick.optimize.study import run_study
@@ -191,8 +211,7 @@ def _study_process(study_dir: Path, trials: int, complete: int) -> subprocess.Po
 
 
 def test_resume_after_kill(tmp_path: Path) -> None:
-    study_dir, trials = tmp_path / "killed", 30
-    process = _study_process(study_dir, trials, complete=8)
+    study_dir, trials, process = _study_in_flight(tmp_path / "killed", complete=8)
     try:
         assert process.poll() is None, process.stderr.read().decode() if process.stderr else ""
         workers = _children(process.pid)
@@ -303,8 +322,7 @@ def test_cli_optimize_text_shows_the_score_of_a_study_that_is_not_on_distance(
 
 def test_interrupt_queues_the_trials_in_flight_again(tmp_path: Path) -> None:
     """Ctrl-C (SIGINT) mid-study: the trials in flight are failed and queued again; the resume runs them first."""
-    study_dir, trials = tmp_path / "interrupted", 30
-    process = _study_process(study_dir, trials, complete=4)
+    study_dir, trials, process = _study_in_flight(tmp_path / "interrupted", complete=4)
     try:
         process.send_signal(signal.SIGINT)
         process.wait(timeout=30)

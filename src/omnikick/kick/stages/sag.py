@@ -1,0 +1,58 @@
+"""Servo sag compensation: the support leg's joints brought to their commands against the load.
+
+A position servo holds a load only with an error: a NAO joint with a soft position
+loop (or a low stiffness) sags by τ_load / kp, and on one foot the support hip roll
+and ankle carry the whole body, so the torso tilts by that sag and the CoM the
+engine placed is not where it is. The joint encoders measure the sag (on the NAO they
+sit at the joint's output). This stage integrates, per support-leg joint, the error
+between the command it meant to send and the angle measured, and adds the integral
+to the command:
+
+    offset ← offset + (dt / τ) · (q_meant − q_measured),  |offset| ≤ max_offset,
+
+τ = ``balance.sag_compensation_s`` (0: off), ``max_offset`` =
+``balance.sag_max_offset_rad``. On a stiff servo the error, and so the offset, stays
+small; on a soft one the offset grows until the joint is where it was meant to be.
+The kick leg is left alone (its errors are the swing's lag, which an integral would
+turn into overshoot). The hip yaw-pitch is one motor for both legs: its error and offset
+are LHipYawPitch's, whichever leg supports. A tick without usable joint angles (NaN from the sensor guard)
+leaves the offsets as they are, and so does an error beyond twice ``max_offset``
+(:data:`PLAUSIBLE_FACTOR`): that is no sag but a joint that does not follow (blocked,
+unpowered, still ramping up its stiffness), which an integral would only wind up on.
+The support side changes only with a new plan, when the offsets start from 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from omnikick.robot.nao import COUPLED_JOINTS, JOINT_INDEX, LEG_JOINTS, Side
+
+#: An error beyond this many times the largest offset is not integrated (module doc).
+PLAUSIBLE_FACTOR = 2.0
+
+
+class SagCompensation:
+    """The support leg's sag offsets (26,) [rad], integrated tick by tick (module doc)."""
+
+    def __init__(self, dt: float, time_constant_s: float, max_offset_rad: float) -> None:
+        self.gain = dt / time_constant_s if time_constant_s > 0.0 else 0.0
+        self.max_offset_rad = max_offset_rad
+        self.offsets = np.zeros(len(JOINT_INDEX))
+        self._legs = {side: np.array([JOINT_INDEX[COUPLED_JOINTS.get(n, n)] for n in names])
+                      for side, names in LEG_JOINTS.items()}
+
+    def reset(self) -> None:
+        self.offsets[:] = 0.0
+
+    def step(self, meant: np.ndarray, measured: np.ndarray, support: Side) -> np.ndarray:
+        """The offsets after this tick's reading: ``meant`` is the command last sent without them (26,) [rad]."""
+        if self.gain == 0.0:
+            return self.offsets
+        joints = self._legs[support]
+        error = meant[joints] - measured[joints]
+        if np.all(np.isfinite(error)):
+            error[np.abs(error) > PLAUSIBLE_FACTOR * self.max_offset_rad] = 0.0
+            self.offsets[joints] = np.clip(self.offsets[joints] + self.gain * error, -self.max_offset_rad,
+                                           self.max_offset_rad)
+        return self.offsets
