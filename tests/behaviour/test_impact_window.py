@@ -55,7 +55,7 @@ def _recorded_kick(monkeypatch: pytest.MonkeyPatch, ball_offset_x_m: float) -> t
         return Recording(robot, ball_xy=(x + ball_offset_x_m, y), **kwargs)
 
     monkeypatch.setattr(KickEngine, "step", recording_step)
-    result = run_kick(KickRequest(0.0), params, sim_factory=factory,
+    result = run_kick(KickRequest(0.0), params, sim_factory=factory, servo="legacy",  # the example's own servos
                       on_tick=lambda sim: touched.append(sim.ball_foot_contact()))
     return result.metrics, engine_ticks, loads, touched
 

@@ -136,9 +136,15 @@ def test_model_error_changes_the_simulated_model_only() -> None:
     assert np.all(np.abs(ratio - 1.0) <= 0.05 + 1e-12) and np.std(ratio) > 0.01
     offset = sim.model.body_ipos[bodies] - clean.model.body_ipos[bodies]
     assert np.all(np.abs(offset) <= 0.005 + 1e-12) and np.abs(offset).max() > 0.002
-    gains = sim.model.actuator_gainprm[:, 0] / clean.model.actuator_gainprm[:, 0]
+    # the default servos are DC motors: their position loops' kp and kd (gainprm 4 and 6) are scaled alike
+    gains = sim.model.actuator_gainprm[:, 4] / clean.model.actuator_gainprm[:, 4]
     assert np.all(np.abs(gains - 1.0) <= 0.10 + 1e-12) and np.std(gains) > 0.02
-    np.testing.assert_allclose(sim.model.actuator_biasprm[:, 1], -sim.model.actuator_gainprm[:, 0])
+    np.testing.assert_allclose(sim.model.actuator_gainprm[:, 6] / clean.model.actuator_gainprm[:, 6], gains)
+    np.testing.assert_array_equal(sim.model.actuator_gainprm[:, :4], clean.model.actuator_gainprm[:, :4])  # motor
+    position = PerturbedSimulation(robot, seed=5, perturbations=Perturbations(), servo="legacy")
+    np.testing.assert_allclose(position.model.actuator_gainprm[:, 0] / Simulation(robot, seed=5, servo="legacy")
+                               .model.actuator_gainprm[:, 0], gains)  # a position servo's kp, the same draws
+    np.testing.assert_allclose(position.model.actuator_biasprm[:, 1], -position.model.actuator_gainprm[:, 0])
     ball = clean.model.body("ball").id
     assert sim.model.body_mass[ball] == clean.model.body_mass[ball]
     torso = sim.model.body("Torso").id

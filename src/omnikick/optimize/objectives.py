@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from omnikick.errors import OmnikickError, ParameterError
+from omnikick.robot.servos import DEFAULT_SERVO
 
 Metrics = dict[str, Any]
 
@@ -235,7 +236,7 @@ class EvalTask:
     direction_deg: float = 0.0
     seed: int = 0
     robust: int = 1
-    servos: tuple[Any, ...] = ("legacy",)
+    servos: tuple[Any, ...] = (DEFAULT_SERVO,)
 
 
 @dataclass(frozen=True)
@@ -343,7 +344,7 @@ def _episodes(task: EvalTask) -> list[Metrics]:
 
     params = _kick_parameters(task)
     request = KickRequest(task.direction_deg)
-    servos = task.servos or ("legacy",)
+    servos = task.servos or (DEFAULT_SERVO,)
     episodes = [dict(run_kick(request, params, seed=task.seed, servo=servos[0]).metrics)]
     for k in range(1, task.robust):
         offset = robust_ball_offset(task.seed, k)

@@ -219,8 +219,8 @@ SERVOS: dict[str, ServoProfile] = {
 }
 #: The profile names.
 SERVO_PROFILES: tuple[str, ...] = tuple(SERVOS)
-#: The profile a simulation runs when none is named.
-DEFAULT_SERVO = "legacy"
+#: The profile a simulation runs when none is named: the model from the motor data.
+DEFAULT_SERVO = "datasheet"
 
 _NUMBERS = ("gear_efficiency", "full_current_error_rad", "loop_damping_ratio", "coulomb_fraction", "viscous_fraction")
 
