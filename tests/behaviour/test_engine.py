@@ -308,8 +308,11 @@ def test_the_true_centre_of_pressure_error_is_measured_beside_the_fsr_one(forwar
 
 
 def test_the_forward_kick_keeps_the_zmp_within_1_5_cm(forward_kick: dict) -> None:
-    """FSR ZMP and true centre of pressure, the ball's impact included (measured on the datasheet servos: 1.39 cm,
-    1.08 cm outside the impact; the paper's 1 cm is not met at this kick's 3 m)."""
+    """FSR ZMP and true centre of pressure, the ball's impact included.
+
+    Measured on the datasheet servos: 1.39 cm, 1.08 cm outside the impact; the paper's 1 cm is not
+    met at this kick's 3 m.
+    """
     assert forward_kick["zmp_error_max_m"] < 0.015
     assert forward_kick["cop_error_max_m"] < 0.015
     assert forward_kick["zmp_error_max_outside_impact_m"] < 0.0115
