@@ -6,17 +6,25 @@ import argparse
 from typing import IO, Any
 
 from omnikick.cli.argtypes import finite_float
-from omnikick.cli.options import FRAME_HELP, add_json, add_params, add_seed, add_servo, add_workers, compile_notice
+from omnikick.cli.options import (
+    FRAME_HELP,
+    add_json,
+    add_params,
+    add_seed,
+    add_servo,
+    add_workers,
+    compile_notice,
+    load_params,
+)
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
     """The transfer run: 0, or a KeyboardInterrupt after saving (exit 130 in ``main``)."""
-    from omnikick.cli.options import load_params
     from omnikick.report.output import dumps_json
     from omnikick.robot.servos import SERVO_PROFILES
     from omnikick.runs.transfer import TRANSFER_DIRECTIONS_DEG, format_transfer, run_transfer, transfer_kicks
 
-    params = load_params(args.params) if args.params else None
+    params = load_params(args.params)
     if args.plot:
         from omnikick.report.plots import check_plot_path
 
