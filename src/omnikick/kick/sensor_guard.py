@@ -71,14 +71,11 @@ class SensorGuard:
         self.saturated = 0
 
     def __call__(self, sensors: SensorReadings) -> SensorReadings:
-        if self._plausible(sensors):  # the usual case, checked cheaply: pass the readings through
-            self.saturated = int(np.count_nonzero(sensors.fsr_left_n >= self.fsr_max_n)
-                                 + np.count_nonzero(sensors.fsr_right_n >= self.fsr_max_n))
-            return sensors
-        guarded = _guard(sensors, self.lower, self.upper, self.ranges)
-        self.saturated = int(np.count_nonzero(guarded.fsr_left_n >= self.fsr_max_n)
-                             + np.count_nonzero(guarded.fsr_right_n >= self.fsr_max_n))
-        return guarded
+        # the usual case, checked cheaply: the readings pass through
+        out = sensors if self._plausible(sensors) else _guard(sensors, self.lower, self.upper, self.ranges)
+        self.saturated = int(np.count_nonzero(out.fsr_left_n >= self.fsr_max_n)
+                             + np.count_nonzero(out.fsr_right_n >= self.fsr_max_n))
+        return out
 
     def _plausible(self, s: SensorReadings) -> bool:
         arrays = (s.joint_positions_rad, s.fsr_left_n, s.fsr_right_n, s.gyro_radps, s.accel_mps2,

@@ -119,6 +119,10 @@ LEGACY_ARMATURE_PER_TORQUE_S2 = 0.002
 LEGACY_FRICTIONLOSS_FRACTION = 0.01
 
 
+#: The simulators' settings a position-servo profile may name as its ``source``.
+POSITION_SOURCES: tuple[str, ...] = ("webots", "simrobot", "hulks", "legacy")
+
+
 @dataclass(frozen=True)
 class JointServo:
     """One joint's servo in a profile: what the simulator builds, and the ratings the metrics divide by.
@@ -199,7 +203,7 @@ class ServoProfile:
             speed = math.radians(speed_deg)
         else:
             raise ParameterError(f"servo profile {self.name!r}: unknown source {self.source!r}; "
-                                 "valid: webots, simrobot, hulks, legacy", field="source")
+                                 f"valid: {', '.join(POSITION_SOURCES)}", field="source")
         # the rotor's inertia is the robot's, not the simulator's: the datasheet value (the settings give none)
         armature = motor.rotor_inertia_kgm2[1] * reduction**2
         kp = tau / VELOCITY_SERVO_FULL_TORQUE_ERROR_RAD
@@ -266,7 +270,7 @@ def servo_profile(name: str | ServoProfile) -> ServoProfile:
                              field="servo")
     if values["rotor_inertia_end"] not in (0, 1, 2):
         raise ParameterError(f"servo file {name}: rotor_inertia_end must be 0, 1 or 2", field="servo")
-    profile = replace(SERVOS["datasheet"], name=path.stem, **values)
-    if profile.kind == "position":
-        profile.joint(Joint("HeadYaw", None, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), -1.0, 1.0, 1.0, 1.0))  # checks source
-    return profile
+    if values["kind"] == "position" and values["source"] not in POSITION_SOURCES:
+        raise ParameterError(f"servo file {name}: a position servo's source must be one of "
+                             f"{', '.join(POSITION_SOURCES)}, got {values['source']!r}", field="servo")
+    return replace(SERVOS["datasheet"], name=path.stem, **values)
