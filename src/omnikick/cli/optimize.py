@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from omnikick.cli.argtypes import finite_float, int_within
-from omnikick.cli.options import MAX_WORKERS, add_json, add_params, add_seed, add_servo, compile_notice
+from omnikick.cli.options import MAX_WORKERS, add_json, add_params, add_seed, add_servo, compile_notice, given_params
 from omnikick.errors import ParameterError
 
 #: The names of :data:`~omnikick.optimize.spaces.SPACES` and of the command-line objectives of
@@ -96,14 +96,13 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
     """``omnikick optimize``: run or resume a study and print its summary."""
-    from omnikick.kick.parameters import load_parameters
     from omnikick.optimize.config import StudyConfig
     from omnikick.optimize.study import run_study
     from omnikick.optimize.summary import SUMMARY_KEYS
     from omnikick.report.output import dumps_json, format_table
     from omnikick.robot.servos import DEFAULT_SERVO, servo_profile
 
-    params = load_parameters(args.params) if args.params else None
+    params = given_params(args.params)
     study_dir = Path(args.study) if args.study else Path("studies") / f"{args.space}-{args.objective}"
     compile_notice()
     summary = run_study(StudyConfig(args.space, args.trials, study_dir, objective=args.objective, seed=args.seed,

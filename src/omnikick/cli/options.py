@@ -90,11 +90,22 @@ def add_json(parser: argparse.ArgumentParser, keys: str = "") -> None:
                         help=f"print one JSON object{' ' + keys if keys else ''} (NaN as null)")
 
 
+def given_params(path: str | None) -> KickParameters | None:
+    """The kick parameters of ``--params FILE`` laid over the package defaults; None without the option.
+
+    None lets the library pick its defaults (and worker processes build them themselves).
+    """
+    from omnikick.kick.parameters import load_parameters
+
+    return None if path is None else load_parameters(path)
+
+
 def load_params(path: str | None) -> KickParameters:
     """The kick parameters of ``--params FILE`` laid over the package defaults (the defaults if None)."""
-    from omnikick.kick.parameters import default_parameters, load_parameters
+    from omnikick.kick.parameters import default_parameters
 
-    return default_parameters() if path is None else load_parameters(path)
+    params = given_params(path)
+    return default_parameters() if params is None else params
 
 
 def control_period(text: str) -> float:

@@ -15,6 +15,7 @@ from omnikick.cli.options import (
     add_servo,
     add_workers,
     compile_notice,
+    given_params,
 )
 
 #: The single-support phases a push can start in (the values of ``omnikick.kick.phases.Phase``; a test checks).
@@ -23,11 +24,10 @@ PUSH_PHASES: tuple[str, ...] = ("lift", "retract", "kick", "return", "put_down")
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
     """Bisect the survived impulse in the four directions and print it."""
-    from omnikick.kick.parameters import load_parameters
     from omnikick.report.output import dumps_json, format_value
     from omnikick.runs.push import push_recovery_all
 
-    params = load_parameters(args.params) if args.params else None
+    params = given_params(args.params)
     options = {"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
                "kick_direction_deg": args.kick_direction, "params": params, "seed": args.seed, "level": args.level, "servo": args.servo,
                "max_n_s": args.max_impulse, "tolerance_n_s": args.tolerance}

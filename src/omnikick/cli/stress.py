@@ -14,16 +14,16 @@ from omnikick.cli.options import (
     add_servo,
     add_workers,
     compile_notice,
+    given_params,
 )
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
     """The stress run: 0, or a KeyboardInterrupt after saving (exit 130 in ``main``)."""
-    from omnikick.kick.parameters import load_parameters
     from omnikick.report.output import dumps_json
     from omnikick.runs.stress import DIRECTION_TOLERANCE_DEG, format_stress, run_stress
 
-    params = load_parameters(args.params) if args.params else None
+    params = given_params(args.params)
     if args.plot:
         from omnikick.report.plots import check_plot_path
 

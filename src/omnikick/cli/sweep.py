@@ -6,16 +6,24 @@ import argparse
 from typing import IO, Any
 
 from omnikick.cli.argtypes import float_within
-from omnikick.cli.options import FRAME_HELP, add_json, add_params, add_seed, add_servo, add_workers, compile_notice
+from omnikick.cli.options import (
+    FRAME_HELP,
+    add_json,
+    add_params,
+    add_seed,
+    add_servo,
+    add_workers,
+    compile_notice,
+    given_params,
+)
 
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
     """The sweep: returns 0, or raises KeyboardInterrupt after saving (exit 130 in ``main``)."""
-    from omnikick.kick.parameters import load_parameters
     from omnikick.report.output import dumps_json
     from omnikick.runs.sweep import format_sweep_table, run_sweep, summarize
 
-    params = load_parameters(args.params) if args.params else None
+    params = given_params(args.params)
     if args.plot:
         from omnikick.report.plots import check_plot_path
 

@@ -8,6 +8,7 @@ otherwise wait for tasks for good. :func:`worker_init` is every pool's initializ
 from __future__ import annotations
 
 import ctypes
+import multiprocessing
 import os
 import signal
 import sys
@@ -58,8 +59,11 @@ def map_unordered(fn: Callable[..., R], arguments: Sequence[tuple[Any, ...]], wo
         for i, args in enumerate(arguments):
             yield i, fn(*args)
         return
+    # spawned, not forked: this process has threads (the pool's own, numba's), and a fork copies
+    # their locks in whatever state they are (Python 3.12+ warns of it); a spawned worker is its
+    # pool creator's child all the same, as worker_init requires
     pool = ProcessPoolExecutor(max_workers=min(workers, len(arguments)), initializer=worker_init,
-                               initargs=(os.getpid(),))
+                               initargs=(os.getpid(),), mp_context=multiprocessing.get_context("spawn"))
     try:
         futures: dict[Future[R], int] = {pool.submit(fn, *args): i for i, args in enumerate(arguments)}
         pending = set(futures)

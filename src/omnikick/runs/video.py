@@ -109,7 +109,12 @@ def _activate(backend: str) -> None:
 
 
 class KickCamera:
-    """A free camera that tracks the point midway between the torso and the ball, from the front left.
+    """A free camera that tracks the point midway between the torso and the ball.
+
+    Its heading turns with the kick (``azimuth_deg = FORWARD_AZIMUTH_DEG + direction``), so every
+    kick is seen as the forward kick is, from ahead of the ball's path and to its right: the
+    ball rolls towards the camera's side of the frame instead of behind the robot (a backward kick
+    seen from the front hid the ball behind the torso).
 
     Attributes:
         distance_m: camera distance from the tracked point while the ball is at the robot's feet [m].
@@ -118,7 +123,10 @@ class KickCamera:
 
     """
 
-    def __init__(self, distance_m: float = 1.3, azimuth_deg: float = 150.0, elevation_deg: float = -20.0) -> None:
+    FORWARD_AZIMUTH_DEG = 150.0  # the view of a forward kick [deg]
+
+    def __init__(self, distance_m: float = 1.3, azimuth_deg: float = FORWARD_AZIMUTH_DEG,
+                 elevation_deg: float = -20.0) -> None:
         import mujoco
 
         self.distance_m = distance_m
@@ -138,6 +146,13 @@ class KickCamera:
         target[2] = target[2] / 1.5
         self.camera.lookat[:] = target
         self.camera.distance = self.distance_m + _BACK_OFF * separation
+
+    def eye_m(self) -> np.ndarray:
+        """The camera's position (3,) [m]: ``distance`` back from ``lookat`` along the view's heading and elevation."""
+        azimuth, elevation = np.radians(self.camera.azimuth), np.radians(self.camera.elevation)
+        forward = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
+                            np.sin(elevation)])
+        return np.array(self.camera.lookat) - self.camera.distance * forward
 
 
 def _video_writer(path: Path, fps: float) -> Any:
@@ -187,7 +202,7 @@ def render_kick_video(request: KickRequest, params: KickParameters | None, path:
     from omnikick.sim.simulation import Simulation
 
     renderer: mujoco.Renderer | None = None
-    camera = KickCamera()
+    camera = KickCamera(azimuth_deg=KickCamera.FORWARD_AZIMUTH_DEG + request.direction_deg)
     period = 1.0 / fps
     state = {"next_frame_s": 0.0, "frames": 0}
     try:

@@ -89,3 +89,72 @@ def test_kick_video_gif_shows_the_robot_moving(tmp_path: Path) -> None:
     assert frames.mean() > 20.0, "frames are not black"
     moved = np.abs(frames[len(frames) // 3].astype(int) - frames[0].astype(int)).mean()
     assert moved > 0.5, "the robot or the ball moves between frames"
+
+
+def test_kick_camera_eye_is_where_mujoco_puts_it() -> None:
+    import mujoco
+
+    from omnikick.runs.video import KickCamera
+    from omnikick.sim.simulation import Simulation
+
+    sim = Simulation()
+    camera = KickCamera(azimuth_deg=KickCamera.FORWARD_AZIMUTH_DEG + 135.0)
+    camera.aim(np.array([0.01, 0.02, 0.33]), np.array([-0.6, 0.4, 0.05]))
+    scene = mujoco.MjvScene(sim.model, maxgeom=100)
+    mujoco.mjv_updateScene(sim.model, sim.data, mujoco.MjvOption(), None, camera.camera,
+                           mujoco.mjtCatBit.mjCAT_ALL, scene)
+    # MuJoCo keeps two eyes half the model's inter-pupil distance either side of the camera
+    np.testing.assert_allclose(camera.eye_m(), (scene.camera[0].pos + scene.camera[1].pos) / 2, atol=1e-6)
+
+
+def _ball_in_view_fraction(direction_deg: float, azimuth_deg: float, aspect: float = 4 / 3) -> float:
+    """Of ten views a second once the ball rolls, the share with the ball inside the frame and not hidden.
+
+    Inside the frame: the ball's centre within the camera's vertical field of view (the model's
+    ``fovy``) and the horizontal one of a frame of ``aspect``; not hidden: a ray from the camera's
+    eye to the ball's centre hits the ball first.
+    """
+    import mujoco
+
+    from omnikick.runs.episode import run_kick
+    from omnikick.runs.video import KickCamera
+    from omnikick.sim.simulation import Simulation
+
+    camera = KickCamera(azimuth_deg=azimuth_deg)
+    seen: list[bool] = []
+    ticks = [0]
+
+    def on_tick(sim: Simulation) -> None:
+        ticks[0] += 1
+        ball_id = sim.model.geom("ball").id
+        ball = sim.data.geom_xpos[ball_id].copy()
+        if ticks[0] % 10 or np.linalg.norm(ball[:2] - sim.model.body("ball").pos[:2]) < 0.05:
+            return
+        camera.aim(sim.truth().torso_pos_m, ball)
+        eye = camera.eye_m()
+        forward = np.array(camera.camera.lookat) - eye
+        forward /= np.linalg.norm(forward)
+        right = np.cross(forward, [0.0, 0.0, 1.0])
+        right /= np.linalg.norm(right)
+        up = np.cross(right, forward)
+        ray = ball - eye
+        half_v = math.radians(float(sim.model.vis.global_.fovy)) / 2
+        half_h = math.atan(math.tan(half_v) * aspect)
+        depth = float(ray @ forward)
+        framed = depth > 0 and abs(math.atan2(ray @ right, depth)) < half_h and abs(math.atan2(ray @ up, depth)) < half_v
+        hit = np.array([-1], dtype=np.int32)
+        mujoco.mj_ray(sim.model, sim.data, eye, ray, None, 1, -1, hit)
+        seen.append(framed and int(hit[0]) == ball_id)
+
+    run_kick(KickRequest(direction_deg), on_tick=on_tick)
+    assert len(seen) >= 10, "the ball did not roll"
+    return sum(seen) / len(seen)
+
+
+@pytest.mark.parametrize("direction_deg", [180.0, -135.0])
+def test_the_camera_turns_with_the_kick_so_a_backward_kick_keeps_the_ball_in_view(direction_deg: float) -> None:
+    from omnikick.runs.video import KickCamera
+
+    # the camera of a forward kick, kept for a kick towards 180°, loses the ball in 1 of 22 views (measured)
+    turned = _ball_in_view_fraction(direction_deg, KickCamera.FORWARD_AZIMUTH_DEG + direction_deg)
+    assert turned >= 0.99, f"ball in view in {turned:.0%} of the views"
