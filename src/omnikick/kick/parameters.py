@@ -249,6 +249,12 @@ class FootParams(_Section):
         follow_through_m: Distance of the end point past the ball's centre along the
             kick direction [m].
         max_foot_yaw_deg: Largest yaw of the kick foot relative to the support foot [deg].
+        turned_retraction_m: ``retraction_m`` of a kick with the foot turned by
+            ``max_foot_yaw_deg`` [m]; from a yaw of ``turned_from_deg`` the retraction goes
+            linearly from ``retraction_m`` to it. A front kick towards ±55–65° swings its turned
+            foot back and across, behind the support foot, and the long backward swing tips the
+            robot over its support foot's toe (true centre of pressure 11 cm off, measured).
+        turned_from_deg: The foot yaw [deg] from which the retraction shortens.
         contact_fraction: Where along the foot's free path the planner puts a ball
             it places itself (request without a ball), 0 = retraction end [-].
         side_aim_deg: Side (inner/outer) kicks aim this much towards the front to
@@ -291,6 +297,8 @@ class FootParams(_Section):
     retraction_m: Annotated[float, Range(0.02, 0.20)]
     follow_through_m: Annotated[float, Range(0.0, 0.25)]
     max_foot_yaw_deg: Annotated[float, Range(0.0, 60.0)]
+    turned_retraction_m: Annotated[float, Range(0.02, 0.20)]
+    turned_from_deg: Annotated[float, Range(0.0, 60.0)]
     contact_fraction: Annotated[float, Range(0.3, 0.9)]
     side_aim_deg: Annotated[float, Range(-20.0, 20.0)]
     side_aim_per_deg: Annotated[float, Range(-1.0, 1.0)]

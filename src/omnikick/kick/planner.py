@@ -406,6 +406,19 @@ class KickPlanner:
             return start[:2] + strike_offset[:2] + u[:2] * BALL_RADIUS_M, 0.0
         return best[1], best[0]
 
+    def _retraction(self, yaw_rad: float) -> float:
+        """How far behind its contact position the sole starts the strike [m], for a foot yaw [rad].
+
+        ``foot.retraction_m`` up to a yaw of ``foot.turned_from_deg``, then linearly to
+        ``foot.turned_retraction_m`` at ``foot.max_foot_yaw_deg``.
+        """
+        f = self.params.foot
+        span = f.max_foot_yaw_deg - f.turned_from_deg
+        if span <= 0.0:
+            return f.retraction_m
+        share = min(max((abs(math.degrees(yaw_rad)) - f.turned_from_deg) / span, 0.0), 1.0)
+        return f.retraction_m + share * (f.turned_retraction_m - f.retraction_m)
+
     def _kick_duration(self, surface: Surface, path_m: float) -> float:
         """T of a kick [s].
 
@@ -476,7 +489,7 @@ class KickPlanner:
                 f"ball at ({ball[0]:.2f}, {ball[1]:.2f}) m is {outside:.2f} m outside the {side} foot's kick limits"
                 f" for a kick towards {request.direction_deg:.0f}°", distance_m=outside)
         clipped: list[str] = []
-        retraction = contact - v * p.foot.retraction_m
+        retraction = contact - v * self._retraction(yaw)
         end = contact + v * (BALL_RADIUS_M + p.foot.follow_through_m)
         r_clip = limits.clip_segment(contact[:2], retraction[:2])
         if np.linalg.norm(r_clip - retraction[:2]) > 1e-9:

@@ -30,7 +30,11 @@ _ORPHAN_AGE = timedelta(minutes=10)  # an RDB trial RUNNING this long without a 
 def folder_lock(study_dir: Path) -> Iterator[None]:
     """Hold ``study_dir/study.lock`` exclusively, or raise :class:`OmnikickError` if another process does."""
     path = study_dir / LOCK_FILE
-    descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as error:
+        raise OmnikickError(f"cannot lock the study folder {study_dir}: {error.strerror or error}: {path}; "
+                            "it must be a folder omnikick can write in") from None
     try:
         try:
             fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -100,10 +104,19 @@ def open_storage(config: StudyConfig) -> Any:
             raise OmnikickError(f"cannot open the study storage {config.storage}: "
                                 f"{type(error).__name__}: {error}") from None
     journal = config.study_dir / JOURNAL_FILE
-    repair_journal(journal)
-    backend = optuna.storages.journal.JournalFileBackend(str(journal))
-    Path(str(journal) + ".lock").unlink(missing_ok=True)  # a writer killed inside append_logs left it
-    return optuna.storages.JournalStorage(backend)
+    try:
+        repair_journal(journal)
+        backend = optuna.storages.journal.JournalFileBackend(str(journal))
+        Path(str(journal) + ".lock").unlink(missing_ok=True)  # a writer killed inside append_logs left it
+        return optuna.storages.JournalStorage(backend)  # reads the whole journal
+    except Exception as error:  # OSError, or Optuna's json / assertion errors for a file not its journal
+        if isinstance(error, OSError) and error.strerror:
+            reason = f"{error.strerror}: {error.filename}"
+        else:
+            reason = f"{type(error).__name__}: {error}"
+        raise OmnikickError(f"cannot read the study journal {journal} ({reason}): it is damaged or not an "
+                            "omnikick study; move it away to start the study afresh, or choose another --study"
+                            ) from None
 
 
 def study_name(config: StudyConfig) -> str:

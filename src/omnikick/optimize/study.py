@@ -49,7 +49,7 @@ from omnikick._optional import require
 from omnikick.errors import OmnikickError
 from omnikick.kick.parameters import KickParameters, default_parameters, parameters_to_dict
 from omnikick.optimize.backends import Timing, make_backend
-from omnikick.optimize.config import StudyConfig
+from omnikick.optimize.config import BEST_PARAMS_FILE, SUMMARY_FILE, StudyConfig
 from omnikick.optimize.objectives import (
     EvalTask,
     Objective,
@@ -126,6 +126,11 @@ def run_study(config: StudyConfig) -> dict[str, Any]:
         config.study_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise OmnikickError(f"cannot create the study folder {config.study_dir}: {error}") from None
+    for name in (SUMMARY_FILE, BEST_PARAMS_FILE):  # found now, not after the last trial
+        result = config.study_dir / name
+        if result.exists() and not result.is_file():
+            raise OmnikickError(f"{result} is in the way of the study's {name} (it is not a file); "
+                                "move it away or choose another --study")
     verbosity = optuna.logging.get_verbosity()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     started = time.perf_counter()

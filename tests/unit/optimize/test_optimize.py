@@ -356,3 +356,44 @@ def test_local_workers_give_the_same_study_whichever_finishes_first(tmp_path: Pa
         return [t.params for t in sorted(trials, key=lambda t: t.number)]
 
     assert proposals(tmp_path / "a") == proposals(tmp_path / "b")
+
+
+def _in_the_way(folder: Path, name: str) -> None:
+    (folder / name).mkdir(parents=True)
+
+
+#: Damaged or blocked study folders: how each is made, and what the one error line must name.
+BROKEN_FOLDERS = {
+    "the folder is a file": (lambda d: d.write_text("x"), "cannot create the study folder"),
+    "the folder is under a file": (lambda d: (d.parent / "file").write_text("x"), "cannot create the study folder"),
+    "journal of random bytes": (lambda d: (d.mkdir(), (d / JOURNAL_FILE).write_bytes(bytes(range(256)) * 8)),
+                                "cannot read the study journal"),
+    "journal of text lines": (lambda d: (d.mkdir(), (d / JOURNAL_FILE).write_text("hello\nworld\n")),
+                              "cannot read the study journal"),
+    "journal of unknown records": (lambda d: (d.mkdir(), (d / JOURNAL_FILE).write_text('{"op_code": 99}\n')),
+                                   "cannot read the study journal"),
+    "journal is a folder": (lambda d: _in_the_way(d, JOURNAL_FILE), "cannot read the study journal"),
+    "journal lock is a folder": (lambda d: _in_the_way(d, JOURNAL_FILE + ".lock"), "journal.log.lock"),
+    "folder lock is a folder": (lambda d: _in_the_way(d, "study.lock"), "cannot lock the study folder"),
+    "summary is a folder": (lambda d: _in_the_way(d, "summary.json"), "in the way"),
+    "best parameters are a folder": (lambda d: _in_the_way(d, "best_params.toml"), "in the way"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BROKEN_FOLDERS))
+def test_a_broken_study_folder_is_one_error_line_and_nothing_runs(case: str, tmp_path: Path,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    make, words = BROKEN_FOLDERS[case]
+    study = tmp_path / "study"
+    make(study)
+    if case == "the folder is under a file":
+        study = tmp_path / "file" / "study"
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    code = cli.main(["optimize", "--space", "run3", "--trials", "1", "--study", str(study)])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("omnikick: error: ") and err.count("\n") == 1 and words in err, err
+    assert "Traceback" not in err
+    # nothing evaluated: no journal record, summary or parameters written
+    new = [p for p in tmp_path.rglob("*") if p.name not in before]
+    assert all(p.name == "study.lock" or (p.name == JOURNAL_FILE and p.stat().st_size == 0) for p in new), new
