@@ -94,6 +94,23 @@ def test_path_is_clipped_to_the_kick_limits(engine: KickEngine) -> None:
     assert abs(d[1]) < 1e-9 and d[0] > 0.0
 
 
+@pytest.mark.parametrize("direction", [30.0, 52.5, -60.0])
+def test_a_turned_kick_foot_retracts_less(engine: KickEngine, direction: float) -> None:
+    foot = default_parameters().foot
+    plan = engine.planner.plan(KickRequest(direction))
+    yaw = abs(math.degrees(plan.foot_yaw_rad))
+    share = min(max((yaw - foot.turned_from_deg) / (foot.max_foot_yaw_deg - foot.turned_from_deg), 0.0), 1.0)
+    expected = foot.retraction_m + share * (foot.turned_retraction_m - foot.retraction_m)
+    if "retraction" not in plan.clipped:  # the limits may cut it shorter still, never longer
+        assert np.linalg.norm(plan.contact_m[:2] - plan.retraction_m[:2]) == pytest.approx(expected, abs=1e-9)
+    assert np.linalg.norm(plan.contact_m[:2] - plan.retraction_m[:2]) <= expected + 1e-9
+    if direction == -60.0:  # the foot at its largest yaw, and the ±55-65° front kicks that tipped the robot
+        assert plan.surface == "front" and yaw == pytest.approx(foot.max_foot_yaw_deg)
+        assert expected == pytest.approx(foot.turned_retraction_m)
+        m = sim.run_kick(KickRequest(direction)).metrics
+        assert m["fell"] is False and m["cop_error_max_m"] < 0.05 and m["direction_error_deg"] <= 5.0
+
+
 def test_kick_limits_come_from_the_kinematics(engine: KickEngine) -> None:
     limits = engine.planner.limits("left", 0.0)
     gx, gy = np.meshgrid(limits.xs, limits.ys, indexing="ij")

@@ -56,6 +56,7 @@ from omnikick.kinematics.forward import Kinematics
 from omnikick.kinematics.leg_ik import LegIK
 from omnikick.robot.nao import RobotModel, nao_h25
 from omnikick.robot.posture import bent_knee_stand
+from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 __all__ = ["KickCommand", "KickEngine", "Telemetry"]
@@ -72,6 +73,8 @@ class KickEngine:
         com_iterations: torso corrections per tick of the exact CoM method.
         fused: run steps 2–5 as one compiled call where it applies (:mod:`omnikick.kick.control`);
             False runs every tick stage by stage (the same results: the fused call's test oracle).
+        servo: the robot's servo profile (name or :class:`~omnikick.robot.servos.ServoProfile`): the planner
+            checks each strike against its torque–speed envelope (:mod:`omnikick.kick.envelope`).
 
     ``balance_after_kick`` (attribute, default True): after the kick's last phase, ``step`` goes on
     running the stand phase's feedback (observer, preview, CoM–ZMP feedback, ankle control, gyro
@@ -84,7 +87,7 @@ class KickEngine:
 
     def __init__(self, robot: RobotModel | None = None, params: KickParameters | None = None,
                  control_dt_s: float = 0.01, stand_q: np.ndarray | None = None, com_iterations: int = 1,
-                 fused: bool = True) -> None:
+                 fused: bool = True, servo: str | ServoProfile = DEFAULT_SERVO) -> None:
         if not (math.isfinite(control_dt_s) and 0.001 <= control_dt_s <= 0.05):
             raise ParameterError(f"control period {control_dt_s} s is outside [0.001, 0.05] s", field="control_dt_s")
         if com_iterations < 1:
@@ -97,7 +100,7 @@ class KickEngine:
         self.kin = Kinematics(self.robot)
         self.ik = LegIK(self.kin)
         self.stand_q = np.array(bent_knee_stand() if stand_q is None else stand_q, dtype=float)
-        self.planner = KickPlanner(self.robot, self.kin, self.ik, self.stand_q, self.params)
+        self.planner = KickPlanner(self.robot, self.kin, self.ik, self.stand_q, self.params, servo)
         self.stand = self.planner.stand
         self.stand_com_g = self.stand.torso_xyz + self.stand.com_in_torso
         self.model = LegModel.of(self.robot, self.kin, self.ik, self.dt)

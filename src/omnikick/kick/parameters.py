@@ -356,12 +356,20 @@ class LimitParams(_Section):
     Attributes:
         margin_m: Clearance kept between the kick foot and the support leg [m].
         reach_margin_m: Distance kept inside the kinematic reach of the kick leg [m].
+        envelope_margin: The least margin of the planned strike in the kick leg's
+            torque–speed envelope (:mod:`omnikick.kick.envelope`: 0 on it, 1 at rest without load,
+            negative beyond it) [-]; a strike below it is stretched in time until it meets
+            it. Negative values let the plan ask more than the drives give, which they then
+            clip: the default strike asks 1.31 × the no-load speed of the datasheet drives
+            (margin about −0.5), and a forward strike planned inside the envelope with a margin
+            of 0.1 goes 0.61 m instead of 3.03 m (measured).
 
     """
 
     section: ClassVar[str] = "limits"
     margin_m: Annotated[float, Range(0.0, 0.05)]
     reach_margin_m: Annotated[float, Range(0.0, 0.05)]
+    envelope_margin: Annotated[float, Range(-2.0, 0.5)]
 
 
 @dataclass(frozen=True)

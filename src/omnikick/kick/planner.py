@@ -15,6 +15,7 @@ on a grid and cached per (side, yaw, height).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -22,11 +23,14 @@ from typing import Literal
 import numpy as np
 
 from omnikick.errors import OutOfReachError, ParameterError
+from omnikick.kick.envelope import EnvelopeReport, LegRatings, envelope, least_stretch, strike_motion
 from omnikick.kick.parameters import KickParameters
 from omnikick.kinematics.forward import Kinematics, leg_angles
 from omnikick.kinematics.leg_ik import LegIK
 from omnikick.kinematics.transforms import rot_z
-from omnikick.robot.nao import RobotModel, Side, Sole, mirror_side
+from omnikick.robot.nao import LEG_JOINTS, RobotModel, Side, Sole, mirror_side
+from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile, servo_profile
+from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 BALL_RADIUS_M = 0.05  # SPL ball, 100 mm diameter
 Surface = Literal["front", "inner", "outer", "heel"]
@@ -34,6 +38,7 @@ FootChoice = Literal["left", "right", "auto"]
 _GRID_STEP_M = 0.005
 _SURFACES: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
 AIM_WINDOW = math.radians(8.0)  # surfaces aimed up to this much beyond the yaw limit are tried
+ENVELOPE_STEP_S = 0.005  # the strike's sample period for its envelope check [s]
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
 SIDE_PATH_REF_M = 0.10  # side or heel kick path length that takes its duration factor · T [m]
 MIN_RUN_UP_M = 0.03  # the foot needs this much path before the ball to gather speed
@@ -162,6 +167,7 @@ class KickPlan:
     free_path_m: float = 0.0  # reachable path length along the direction (natural ball placement)
     duration_s: float = 0.0  # T of this kick's two cubics [s]
     aim_error_rad: float = 0.0  # how far the yaw limit leaves the striking surface off the direction [rad]
+    envelope: EnvelopeReport | None = None  # the strike in the kick leg's torque-speed envelope
 
     @property
     def foot_rotation(self) -> np.ndarray:
@@ -207,8 +213,10 @@ class KickPlanner:
     """Plans kicks for one robot, stand pose and parameter set."""
 
     def __init__(self, robot: RobotModel, kin: Kinematics, ik: LegIK, stand_q: np.ndarray,
-                 params: KickParameters) -> None:
+                 params: KickParameters, servo: str | ServoProfile = DEFAULT_SERVO) -> None:
         self.robot = robot
+        self.servo = servo if isinstance(servo, ServoProfile) else servo_profile(servo)
+        self._ratings = {side: LegRatings.of(robot, self.servo, side) for side in ("left", "right")}
         self.kin = kin
         self.ik = ik
         self.params = params
@@ -331,7 +339,29 @@ class KickPlanner:
                 raise OutOfReachError(f"no foot and striking surface can kick towards {request.direction_deg:.0f}°",
                                       distance_m=math.inf)
             raise nearest
-        return best
+        return self.fit_envelope(best)
+
+    def fit_envelope(self, plan: KickPlan) -> KickPlan:
+        """``plan`` with its :class:`EnvelopeReport`, its strike stretched in time if below ``limits.envelope_margin``.
+
+        The strike's kick-leg joints come from the leg IK along the via-point path with the torso
+        where the kick limits put it (:mod:`omnikick.kick.envelope`).
+        """
+        p = self.params
+        side = plan.kick_side
+        spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s, p.kick.percent,
+                                                   p.via_fractions)
+        times = np.linspace(0.0, plan.duration_s, max(int(round(plan.duration_s / ENVELOPE_STEP_S)), 8) + 1)
+        zmp = self.support_zmp(plan.support_side)
+        torso = np.array([zmp[0] - self.stand.com_in_torso[0], zmp[1] - self.stand.com_in_torso[1],
+                          self.stand.torso_xyz[2]])
+        ratings = self._ratings[side]
+        motion = strike_motion(self.kin, self.ik, side, spline.position(times), plan.foot_yaw_rad, torso,
+                               torso_yaw(plan.foot_yaw_rad), ratings.armature_kgm2, self.robot.gravity_mps2,
+                               float(times[1] - times[0]))
+        stretch = least_stretch(motion, ratings, p.limits.envelope_margin)
+        report = envelope(motion, ratings, stretch, LEG_JOINTS[side], self.servo.name)
+        return dataclasses.replace(plan, duration_s=plan.duration_s * stretch, envelope=report)
 
     def _max_yaw(self, surface: Surface) -> float:
         """Largest foot yaw [rad] for a striking surface (``foot.heel_max_yaw_deg`` caps the heel's)."""

@@ -98,6 +98,10 @@ class EpisodeMetrics(Mapping[str, float | bool | str]):
         peak_speed_ratio: the largest |q̇| of any servo ÷ its no-load speed, over the same time [-].
         rms_torque_ratio: the RMS torque of the support leg's HipRoll from the kick's start until the engine is
             done ÷ its motor's continuous rating [-] (above 1: the motor heats up).
+        envelope_margin_ratio: the planned strike's least margin in the kick leg's torque–speed envelope, by the
+            planner's inverse dynamics (:mod:`omnikick.kick.envelope`: 0 on it, negative beyond it) [-].
+        planned_speed_ratio: the planned strike's largest kick-leg joint speed ÷ that drive's no-load speed [-].
+        envelope_stretch_ratio: the factor the planner stretched the strike's duration by to keep the margin (1: none) [-].
         servo: the name of the simulated servo profile (:mod:`omnikick.robot.servos`).
         ground_strike: the kick foot pressed on the floor (more than 2 N) during the retract, strike or return phase,
             where it should be in the air.
@@ -128,6 +132,9 @@ class EpisodeMetrics(Mapping[str, float | bool | str]):
     peak_torque_ratio: float
     peak_speed_ratio: float
     rms_torque_ratio: float
+    envelope_margin_ratio: float
+    planned_speed_ratio: float
+    envelope_stretch_ratio: float
     servo: str
     ground_strike: bool
     recovery_step: str
@@ -188,7 +195,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
 
     """
     robot = robot or nao_h25()
-    engine = KickEngine(robot, params, control_dt_s=control_dt_s)  # it balances on after the kick
+    engine = KickEngine(robot, params, control_dt_s=control_dt_s, servo=servo)  # it balances on after the kick
     plan = engine.start(request)
     factory = sim_factory or Simulation
     sim = factory(sim_robot or robot, control_dt_s=engine.dt, ball_xy=tuple(plan.ball_xy_m), seed=seed,
@@ -335,6 +342,9 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         peak_torque_ratio=load.peak_torque_ratio,
         peak_speed_ratio=load.peak_speed_ratio,
         rms_torque_ratio=load.rms_torque_ratio,
+        envelope_margin_ratio=plan.envelope.margin if plan.envelope is not None else float("nan"),
+        planned_speed_ratio=plan.envelope.peak_speed_ratio if plan.envelope is not None else float("nan"),
+        envelope_stretch_ratio=plan.envelope.stretch if plan.envelope is not None else 1.0,
         servo=sim.servo.name,
         ground_strike=bool(ground_strike),
         recovery_step=engine.recovery.direction if engine.recovery is not None else "none",

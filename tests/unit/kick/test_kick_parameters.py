@@ -201,4 +201,4 @@ def test_with_overrides_returns_a_new_validated_object() -> None:
 
 def test_direct_construction_is_validated_too() -> None:
     with pytest.raises(ParameterError, match=r"limits\.margin_m = 0\.5 is out of range \[0, 0\.05\]"):
-        type(default_parameters().limits)(margin_m=0.5, reach_margin_m=0.0)
+        type(default_parameters().limits)(margin_m=0.5, reach_margin_m=0.0, envelope_margin=-1.0)

@@ -1,0 +1,218 @@
+"""The kick leg's planned strike against its servos' torque–speed envelope.
+
+The planner knows a servo profile's ratings per joint (:mod:`omnikick.robot.servos`): the
+stall torque τ_s and the no-load speed ω₀ of each drive. For a plan it computes the kick leg's
+joints along the strike (the via-point path from the retraction point to the end point, T
+seconds), solved by the leg IK with the torso where the kick limits assume it (over the
+support foot's ZMP, at the stand height, turned by the torso yaw), and from them the torques
+the strike needs: inverse dynamics of the leg as a chain fixed at the torso (Newton–Euler,
+link masses, CoMs and inertias of the robot table, each drive's reflected rotor inertia), the
+derivatives by central differences at the control period.
+
+Available torque at speed ω is the DC motor's line τ_s (1 − |ω|/ω₀) while the motor drives
+the motion (τ ω > 0) and τ_s, its current limit, while it brakes. The **envelope margin** is
+the smallest, over the strike's ticks and the kick leg's joints, of the margin of (ω, τ) in
+that drive's envelope (:func:`margins`): 0 on it, 1 at rest without load, negative beyond it. The planner stretches a strike
+whose margin is below ``limits.envelope_margin`` in time (its path unchanged: speeds scale
+with 1/s, accelerations with 1/s²) by the least factor that meets it, at most
+:data:`MAX_STRETCH`, and reports the margin of the plan it keeps.
+
+The torso is taken as fixed during the strike (it moves a few centimetres per second
+over the support foot); the support leg is not checked (it holds the robot, slowly).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omnikick.kinematics.forward import Kinematics
+from omnikick.kinematics.leg_ik import LegIK
+from omnikick.kinematics.transforms import rot_z
+from omnikick.robot.nao import LEG_JOINTS, RobotModel, Side
+from omnikick.robot.servos import ServoProfile
+
+#: The largest factor a strike is stretched by to meet the margin [-].
+MAX_STRETCH = 3.0
+
+
+@dataclass(frozen=True)
+class LegRatings:
+    """The kick leg's drive ratings, leg order HipYawPitch … AnkleRoll (6,) each.
+
+    Attributes:
+        stall_torque_nm: torque at rest [N·m] (a position servo's ceiling).
+        no_load_speed_radps: speed at which the torque reaches 0 [rad/s] (a position servo's speed limit).
+        armature_kgm2: reflected rotor inertia [kg·m²].
+        torque_speed_line: True for a DC motor's line; False for a position servo's flat ceiling.
+
+    """
+
+    stall_torque_nm: np.ndarray
+    no_load_speed_radps: np.ndarray
+    armature_kgm2: np.ndarray
+    torque_speed_line: bool
+
+    @classmethod
+    def of(cls, robot: RobotModel, profile: ServoProfile, side: Side) -> LegRatings:
+        servos = [profile.joint(robot.joint(name)) for name in LEG_JOINTS[side]]
+        if side == "right" and profile.kind == "dcmotor":  # RHipYawPitch has no motor: the left one's ratings
+            servos[0] = profile.joint(robot.joint("LHipYawPitch"))
+        return cls(np.array([s.stall_torque_nm for s in servos]), np.array([s.no_load_speed_radps for s in servos]),
+                   np.array([s.armature for s in servos]), profile.kind == "dcmotor")
+
+
+@dataclass(frozen=True)
+class StrikeMotion:
+    """The kick leg's joints along the planned strike at the control period.
+
+    Attributes:
+        dt_s: sample period [s].
+        q: joint angles (n, 6) [rad], leg order.
+        qd: speeds (n, 6) [rad/s]; qdd: accelerations (n, 6) [rad/s²] (central differences).
+        torque_nm: inverse-dynamics torques (n, 6) [N·m] of the strike as planned (stretch 1).
+        gravity_nm: their gravity part (n, 6) [N·m] (independent of the stretch).
+
+    """
+
+    dt_s: float
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    torque_nm: np.ndarray
+    gravity_nm: np.ndarray
+
+    def torques(self, stretch: float) -> np.ndarray:
+        """Torques (n, 6) [N·m] of the same path run ``stretch`` times slower: inertial part / stretch²."""
+        return self.gravity_nm + (self.torque_nm - self.gravity_nm) / (stretch * stretch)
+
+
+@dataclass(frozen=True)
+class EnvelopeReport:
+    """How a plan's strike sits in the kick leg's torque–speed envelope.
+
+    Attributes:
+        margin: the envelope margin of the kept strike [-] (see the module doc).
+        joint: the joint that sets it.
+        peak_speed_ratio: largest planned |ω| ÷ ω₀ over the kick leg [-].
+        peak_torque_ratio: largest planned |τ| ÷ τ_s over the kick leg [-].
+        stretch: the factor the strike's duration was multiplied by (1: as planned).
+        servo: the profile the ratings are of.
+
+    """
+
+    margin: float
+    joint: str
+    peak_speed_ratio: float
+    peak_torque_ratio: float
+    stretch: float
+    servo: str
+
+
+def inverse_dynamics(kin: Kinematics, side: Side, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                     armature: np.ndarray, gravity_mps2: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joint torques (n, 6) [N·m] of a leg fixed at the torso moving along q, q̇, q̈ (n, 6), and their gravity part.
+
+    Newton–Euler, outwards for the links' motion and inwards for the wrenches: for joint j,
+    ``τ_j = a_j · Σ_{i ≥ j} [(c_i − p_j) × m_i (c̈_i − g) + I_i α_i + ω_i × I_i ω_i] + armature_j q̈_j``
+    with the links' CoM accelerations c̈_i and angular accelerations α_i from the chain's
+    velocity recursion (exact, no differencing of positions).
+    """
+    robot = kin.robot
+    names = LEG_JOINTS[side]
+    links = [robot.link(name) for name in names]
+    mass = np.array([link.mass_kg for link in links])
+    com_local = np.array([link.com_m for link in links])
+    inertia_local = []
+    for link in links:
+        ixx, iyy, izz, ixy, ixz, iyz = link.inertia_kgm2
+        inertia_local.append(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+    axis_local = np.array([robot.joint(name).axis for name in names], dtype=float)
+    axis_local /= np.linalg.norm(axis_local, axis=1, keepdims=True)
+    g = np.array([0.0, 0.0, -gravity_mps2])
+    n = len(q)
+    pos, rot = np.empty((n, 6, 3)), np.empty((n, 6, 3, 3))
+    for k in range(n):
+        pos[k], rot[k] = kin.leg_link_poses(side, q[k])
+    axes = np.einsum("knij,nj->kni", rot, axis_local)  # joint axes in the torso frame (n, 6, 3)
+    com = pos + np.einsum("knij,nj->kni", rot, com_local)
+    w, wd, a = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))  # link i's ω, α; joint i's origin's acceleration
+    force, moment = np.empty((n, 6, 3)), np.empty((n, 6, 3))
+    for i in range(6):
+        if i > 0:  # the origin of joint i rides on link i − 1
+            r = pos[:, i] - pos[:, i - 1]
+            a = a + np.cross(wd, r) + np.cross(w, np.cross(w, r))
+        wd = wd + axes[:, i] * qdd[:, i, None] + np.cross(w, axes[:, i] * qd[:, i, None])
+        w = w + axes[:, i] * qd[:, i, None]
+        rc = com[:, i] - pos[:, i]
+        acc = a + np.cross(wd, rc) + np.cross(w, np.cross(w, rc))
+        inertia = rot[:, i] @ inertia_local[i] @ np.swapaxes(rot[:, i], 1, 2)
+        force[:, i] = mass[i] * (acc - g)
+        moment[:, i] = np.einsum("kij,kj->ki", inertia, wd) + np.cross(w, np.einsum("kij,kj->ki", inertia, w))
+    tau, tau_g = np.empty((n, 6)), np.empty((n, 6))
+    for j in range(6):
+        lever = com[:, j:] - pos[:, j, None]
+        total = (np.cross(lever, force[:, j:]) + moment[:, j:]).sum(axis=1)
+        total_g = np.cross(lever, -mass[j:, None] * g).sum(axis=1)
+        tau[:, j] = np.einsum("ki,ki->k", axes[:, j], total) + armature[j] * qdd[:, j]
+        tau_g[:, j] = np.einsum("ki,ki->k", axes[:, j], total_g)
+    return tau, tau_g
+
+
+def strike_motion(kin: Kinematics, ik: LegIK, side: Side, sole_positions: np.ndarray, sole_yaw_rad: float,
+                  torso: np.ndarray, torso_yaw_rad: float, armature: np.ndarray, gravity_mps2: float,
+                  dt_s: float) -> StrikeMotion:
+    """The kick leg's joints and torques along kick-sole positions (n, 3) in G at ``dt_s``, the torso fixed."""
+    r_torso = rot_z(torso_yaw_rad)
+    r_sole = r_torso.T @ rot_z(sole_yaw_rad)
+    q = np.array([ik.solve_sole(side, r_sole, r_torso.T @ (p - torso)).angles_rad for p in sole_positions])
+    qd = np.gradient(q, dt_s, axis=0)
+    qdd = np.gradient(qd, dt_s, axis=0)
+    tau, tau_g = inverse_dynamics(kin, side, q, qd, qdd, armature, gravity_mps2)
+    return StrikeMotion(dt_s, q, qd, qdd, tau, tau_g)
+
+
+def margins(motion: StrikeMotion, ratings: LegRatings, stretch: float) -> np.ndarray:
+    """Per tick and joint (n, 6): the margin of (ω, τ) in the drive's envelope, the motion ``stretch`` times slower.
+
+    A DC motor driving the motion (τ ω > 0) has ``1 − |τ|/τ_s − |ω|/ω₀`` (its torque–speed
+    line), braking ``1 − max(|τ|/τ_s, |ω|/ω₀)`` (the current limit); a position servo
+    ``1 − max(|τ|/τ_s, |ω|/ω₀)`` (its ceiling and speed limit). 0 on the envelope, negative beyond.
+    """
+    omega = motion.qd / stretch
+    tau = motion.torques(stretch)
+    speed = np.abs(omega) / ratings.no_load_speed_radps
+    torque = np.abs(tau) / ratings.stall_torque_nm
+    outside = np.maximum(torque, speed)
+    if ratings.torque_speed_line:
+        outside = np.where(tau * omega > 0.0, torque + speed, outside)
+    return np.asarray(1.0 - outside)
+
+
+def envelope(motion: StrikeMotion, ratings: LegRatings, stretch: float, names: tuple[str, ...],
+             servo: str) -> EnvelopeReport:
+    """The :class:`EnvelopeReport` of ``motion`` run ``stretch`` times slower."""
+    margin = margins(motion, ratings, stretch)
+    joint = int(np.unravel_index(np.argmin(margin), margin.shape)[1])
+    return EnvelopeReport(margin=float(margin.min()), joint=names[joint],
+                          peak_speed_ratio=float((np.abs(motion.qd) / stretch / ratings.no_load_speed_radps).max()),
+                          peak_torque_ratio=float((np.abs(motion.torques(stretch)) / ratings.stall_torque_nm).max()),
+                          stretch=float(stretch), servo=servo)
+
+
+def least_stretch(motion: StrikeMotion, ratings: LegRatings, target: float) -> float:
+    """The smallest factor in [1, MAX_STRETCH] (to 0.001) whose margin is at least ``target`` (MAX_STRETCH if none).
+
+    Slower, the speeds fall as 1/s and the inertial torques as 1/s²: the margin grows with s.
+    """
+    if float(margins(motion, ratings, 1.0).min()) >= target:
+        return 1.0
+    if float(margins(motion, ratings, MAX_STRETCH).min()) < target:
+        return MAX_STRETCH
+    low, high = 1.0, MAX_STRETCH
+    while high - low > 1e-3:
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if float(margins(motion, ratings, mid).min()) >= target else (mid, high)
+    return math.ceil(high * 1000.0) / 1000.0
