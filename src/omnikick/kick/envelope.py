@@ -12,10 +12,11 @@ derivatives by central differences at the control period.
 Available torque at speed ω is the DC motor's line τ_s (1 − |ω|/ω₀) while the motor drives
 the motion (τ ω > 0) and τ_s, its current limit, while it brakes. The **envelope margin** is
 the smallest, over the strike's ticks and the kick leg's joints, of the margin of (ω, τ) in
-that drive's envelope (:func:`margins`): 0 on it, 1 at rest without load, negative beyond it. The planner stretches a strike
-whose margin is below ``limits.envelope_margin`` in time (its path unchanged: speeds scale
-with 1/s, accelerations with 1/s²) by the least factor that meets it, at most
-:data:`MAX_STRETCH`, and reports the margin of the plan it keeps.
+that drive's envelope (:func:`margins`): 0 on it, 1 at rest without load, negative beyond
+it. The planner stretches a strike whose margin is below ``limits.envelope_margin`` in
+time (its path unchanged: speeds scale with 1/s, accelerations with 1/s²) by the least
+factor that meets it, at most :data:`MAX_STRETCH`, and reports the margin of the plan it
+keeps.
 
 The torso is taken as fixed during the strike (it moves a few centimetres per second
 over the support foot); the support leg is not checked (it holds the robot, slowly).
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -161,17 +163,32 @@ def inverse_dynamics(kin: Kinematics, side: Side, q: np.ndarray, qd: np.ndarray,
     return tau, tau_g
 
 
-def strike_motion(kin: Kinematics, ik: LegIK, side: Side, sole_positions: np.ndarray, sole_yaw_rad: float,
-                  torso: np.ndarray, torso_yaw_rad: float, armature: np.ndarray, gravity_mps2: float,
-                  dt_s: float) -> StrikeMotion:
-    """The kick leg's joints and torques along kick-sole positions (n, 3) in G at ``dt_s``, the torso fixed."""
-    r_torso = rot_z(torso_yaw_rad)
-    r_sole = r_torso.T @ rot_z(sole_yaw_rad)
-    q = np.array([ik.solve_sole(side, r_sole, r_torso.T @ (p - torso)).angles_rad for p in sole_positions])
-    qd = np.gradient(q, dt_s, axis=0)
-    qdd = np.gradient(qd, dt_s, axis=0)
+class StrikePath(NamedTuple):
+    """The planned strike: kick-sole positions (n, 3) in G [m] every ``dt_s`` [s], at yaw ``sole_yaw_rad`` [rad]."""
+
+    sole_positions: np.ndarray
+    sole_yaw_rad: float
+    dt_s: float
+
+
+class TorsoPose(NamedTuple):
+    """The torso held still: its origin (3,) in G [m] and its yaw [rad]."""
+
+    position: np.ndarray
+    yaw_rad: float
+
+
+def strike_motion(kin: Kinematics, ik: LegIK, side: Side, path: StrikePath, torso: TorsoPose,
+                  armature: np.ndarray, gravity_mps2: float) -> StrikeMotion:
+    """The kick leg's joints and torques along ``path``, the torso fixed at ``torso``."""
+    r_torso = rot_z(torso.yaw_rad)
+    r_sole = r_torso.T @ rot_z(path.sole_yaw_rad)
+    q = np.array([ik.solve_sole(side, r_sole, r_torso.T @ (p - torso.position)).angles_rad
+                  for p in path.sole_positions])
+    qd = np.gradient(q, path.dt_s, axis=0)
+    qdd = np.gradient(qd, path.dt_s, axis=0)
     tau, tau_g = inverse_dynamics(kin, side, q, qd, qdd, armature, gravity_mps2)
-    return StrikeMotion(dt_s, q, qd, qdd, tau, tau_g)
+    return StrikeMotion(path.dt_s, q, qd, qdd, tau, tau_g)
 
 
 def margins(motion: StrikeMotion, ratings: LegRatings, stretch: float) -> np.ndarray:

@@ -23,7 +23,15 @@ from typing import Literal
 import numpy as np
 
 from omnikick.errors import OutOfReachError, ParameterError
-from omnikick.kick.envelope import EnvelopeReport, LegRatings, envelope, least_stretch, strike_motion
+from omnikick.kick.envelope import (
+    EnvelopeReport,
+    LegRatings,
+    StrikePath,
+    TorsoPose,
+    envelope,
+    least_stretch,
+    strike_motion,
+)
 from omnikick.kick.parameters import KickParameters
 from omnikick.kinematics.forward import Kinematics, leg_angles
 from omnikick.kinematics.leg_ik import LegIK
@@ -356,9 +364,9 @@ class KickPlanner:
         torso = np.array([zmp[0] - self.stand.com_in_torso[0], zmp[1] - self.stand.com_in_torso[1],
                           self.stand.torso_xyz[2]])
         ratings = self._ratings[side]
-        motion = strike_motion(self.kin, self.ik, side, spline.position(times), plan.foot_yaw_rad, torso,
-                               torso_yaw(plan.foot_yaw_rad), ratings.armature_kgm2, self.robot.gravity_mps2,
-                               float(times[1] - times[0]))
+        path = StrikePath(spline.position(times), plan.foot_yaw_rad, float(times[1] - times[0]))
+        motion = strike_motion(self.kin, self.ik, side, path, TorsoPose(torso, torso_yaw(plan.foot_yaw_rad)),
+                               ratings.armature_kgm2, self.robot.gravity_mps2)
         stretch = least_stretch(motion, ratings, p.limits.envelope_margin)
         report = envelope(motion, ratings, stretch, LEG_JOINTS[side], self.servo.name)
         return dataclasses.replace(plan, duration_s=plan.duration_s * stretch, envelope=report)
