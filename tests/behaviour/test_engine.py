@@ -379,6 +379,17 @@ def test_other_directions_stand_and_go_where_asked(direction: float) -> None:
     assert m["ball_distance_m"] >= 0.5
 
 
+@pytest.mark.parametrize("direction", [90.0, -90.0])
+def test_a_side_kick_does_not_jump_when_the_ball_moves_2_mm(direction: float) -> None:
+    """The LoLA robot starts a kick a few cycles earlier or later than run_kick: a side kick on the edge
+    of a contact mode (measured with the side aim at 11°: 1.25 m, 2 mm further 1.14 m) then differs by
+    more than the lock-step test's 5 cm. The default side aim keeps it off that edge."""
+    spot = KickEngine(control_dt_s=0.012).natural_ball(direction)
+    distances = [sim.run_kick(KickRequest(direction, (float(spot[0]) + dx, float(spot[1]))),
+                              control_dt_s=0.012).metrics["ball_distance_m"] for dx in (-0.002, 0.0, 0.002)]
+    assert max(distances) - min(distances) < 0.02, distances
+
+
 @pytest.mark.parametrize("direction", [180.0, 165.0, -165.0])
 def test_heel_swings_inwards_with_its_back_face_square_to_the_kick(engine: KickEngine, direction: float) -> None:
     plan = engine.planner.plan(KickRequest(direction))
