@@ -256,6 +256,12 @@ class KickPlanner:
         p = self.stand.sole_xyz[support]
         return np.array([p[0] + b.zmp_offset_x_m, p[1] - inward * b.zmp_offset_y_m])
 
+    def single_support_torso(self, support: Side) -> np.ndarray:
+        """Where the kick limits and the envelope check put the torso origin (3,) in G: its CoM over the ZMP."""
+        zmp = self.support_zmp(support)
+        return np.array([zmp[0] - self.stand.com_in_torso[0], zmp[1] - self.stand.com_in_torso[1],
+                         self.stand.torso_xyz[2]])
+
     def limits(self, side: Side, yaw_rad: float, height_m: float | None = None) -> KickLimits:
         """The kick limits for a kick foot, yaw, sole height (default ``foot.strike_height_m``) and this parameter set.
 
@@ -278,9 +284,7 @@ class KickPlanner:
     def compute_limits(self, side: Side, yaw_rad: float, height_m: float) -> KickLimits:
         """Grid test of reachability and clearance for kick-sole positions (see module docstring)."""
         support = mirror_side(side)
-        zmp = self.support_zmp(support)
-        torso = np.array([zmp[0] - self.stand.com_in_torso[0], zmp[1] - self.stand.com_in_torso[1],
-                          self.stand.torso_xyz[2]])
+        torso = self.single_support_torso(support)
         sup = self.stand.sole_xyz[support]
         xs = np.arange(-0.20, 0.30 + 1e-9, _GRID_STEP_M)
         ys = np.arange(-0.25, 0.25 + 1e-9, _GRID_STEP_M)
@@ -360,9 +364,7 @@ class KickPlanner:
         spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s, p.kick.percent,
                                                    p.via_fractions)
         times = np.linspace(0.0, plan.duration_s, max(int(round(plan.duration_s / ENVELOPE_STEP_S)), 8) + 1)
-        zmp = self.support_zmp(plan.support_side)
-        torso = np.array([zmp[0] - self.stand.com_in_torso[0], zmp[1] - self.stand.com_in_torso[1],
-                          self.stand.torso_xyz[2]])
+        torso = self.single_support_torso(plan.support_side)
         ratings = self._ratings[side]
         path = StrikePath(spline.position(times), plan.foot_yaw_rad, float(times[1] - times[0]))
         motion = strike_motion(self.kin, self.ik, side, path, TorsoPose(torso, torso_yaw(plan.foot_yaw_rad)),
