@@ -110,7 +110,9 @@ def test_faults_the_client_survives(runner: LolaRunner, socket_path: str, fault:
     _check_wire(server)
     assert report.exit_reason == "done" and not server["fell"] and server["ball_distance_m"] > 2.0
     if fault == "backlog":  # a burst of 6 stale packets every 2 s: drained to the newest, counted
-        bursts = server["cycles"] // int(round(2.0 / LOLA_CYCLE_S))
+        # the burst goes out with the packet after every 167th: (cycles − 1) // 167 of them, not
+        # cycles // 167 (a run that ends on a 167th packet has not had its next burst)
+        bursts = (server["cycles"] - 1) // int(round(2.0 / LOLA_CYCLE_S))
         assert bursts >= 3 and report.skipped_packets == 6 * bursts
     else:
         assert report.skipped_packets == 0
