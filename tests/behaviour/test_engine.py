@@ -381,9 +381,12 @@ def test_other_directions_stand_and_go_where_asked(direction: float) -> None:
 
 @pytest.mark.parametrize("direction", [90.0, -90.0])
 def test_a_side_kick_does_not_jump_when_the_ball_moves_2_mm(direction: float) -> None:
-    """The LoLA robot starts a kick a few cycles earlier or later than run_kick: a side kick on the edge
+    """A side kick 2 mm of ball offset apart goes as far, within 2 cm.
+
+    The LoLA robot starts a kick a few cycles earlier or later than run_kick: a side kick on the edge
     of a contact mode (measured with the side aim at 11°: 1.25 m, 2 mm further 1.14 m) then differs by
-    more than the lock-step test's 5 cm. The default side aim keeps it off that edge."""
+    more than the lock-step test's 5 cm. The default side aim keeps it off that edge.
+    """
     spot = KickEngine(control_dt_s=0.012).natural_ball(direction)
     distances = [sim.run_kick(KickRequest(direction, (float(spot[0]) + dx, float(spot[1]))),
                               control_dt_s=0.012).metrics["ball_distance_m"] for dx in (-0.002, 0.0, 0.002)]
