@@ -44,10 +44,10 @@ def test_a_sole_rolled_onto_its_heel_reads_toe_up() -> None:
 
 
 def test_push_watch_adds_the_measured_velocity_error_over_omega() -> None:
-    watch = recovery.PushWatch(DT, OMEGA)
+    watch = recovery.PushWatch(DT, OMEGA, default_parameters().recovery.watch_ticks)
     plan = np.array([0.01, -0.02])
     velocity = np.array([-0.3, 0.1])  # the measured CoM runs away from the plan at this speed
-    for k in range(recovery.WATCH_TICKS + 1):
+    for k in range(watch.watch_ticks + 1):
         assert watch.capture_point_error(plan, plan) is None  # not enough ticks yet
         watch.observe(plan + 0.002 + velocity * k * DT, plan)
     observer = plan + np.array([-0.004, 0.003])
@@ -82,10 +82,11 @@ def test_landing_spot_and_time() -> None:
     rest = np.array([0.0, 0.05, 0.0])
     np.testing.assert_allclose(recovery.landing_spot(rest, "back", 1.0, p), [-p.step_back_m, 0.05, 0.0])
     np.testing.assert_allclose(recovery.landing_spot(rest, "out", -1.0, p), [0.0, 0.05 - p.step_out_m, 0.0])
-    near = recovery.landing_ticks(rest, rest + [0.01, 0.0, 0.0], DT)
-    assert near == round(recovery.LAND_S[0] / DT)  # never faster than the shortest step
-    assert recovery.landing_ticks(rest, rest + [1.0, 0.0, 0.0], DT) == round(recovery.LAND_S[1] / DT)
-    assert recovery.landing_ticks(rest, rest + [0.25, 0.0, 0.0], DT) == 25  # at STEP_SPEED_MPS
+    near = recovery.landing_ticks(rest, rest + [0.01, 0.0, 0.0], DT, p)
+    assert near == round(p.land_min_s / DT)  # never faster than the shortest step
+    assert recovery.landing_ticks(rest, rest + [1.0, 0.0, 0.0], DT, p) == round(p.land_max_s / DT)
+    way = 0.5 * (p.land_min_s + p.land_max_s) * p.step_speed_mps  # a step between the two bounds
+    assert recovery.landing_ticks(rest, rest + [way, 0.0, 0.0], DT, p) == round(way / p.step_speed_mps / DT)
 
 
 LONG_KICK = Path(__file__).resolve().parents[2] / "examples" / "long_kick.toml"

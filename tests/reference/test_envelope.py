@@ -82,13 +82,14 @@ def test_the_margin_is_the_distance_to_the_torque_speed_line() -> None:
 def test_the_least_stretch_meets_the_margin_and_no_less_would() -> None:
     ratings = LegRatings(np.full(6, 2.0), np.full(6, 10.0), np.zeros(6), torque_speed_line=True)
     motion = _motion(12.0, 1.0)  # 1.2 × no-load speed, half the stall torque (all inertial)
-    s = least_stretch(motion, ratings, 0.1)
+    s = least_stretch(motion, ratings, 0.1, 3.0)
     assert float(margins(motion, ratings, s).min()) >= 0.1
     assert float(margins(motion, ratings, s - 0.002).min()) < 0.1
     # exactly: 1 − 0.5/s² − 1.2/s = 0.1
     root = max(np.roots([0.9, -1.2, -0.5]).real)
     assert s == pytest.approx(root, abs=2e-3)
-    assert least_stretch(_motion(1.0, 0.1), ratings, 0.1) == 1.0
+    assert least_stretch(_motion(1.0, 0.1), ratings, 0.1, 3.0) == 1.0
+    assert least_stretch(motion, ratings, 0.1, 1.2) == 1.2  # capped: the margin is not met by 1.2
 
 
 def test_the_planner_reports_the_envelope_and_stretches_a_strike_below_its_margin() -> None:

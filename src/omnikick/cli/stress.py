@@ -23,14 +23,14 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
     from omnikick.report.output import dumps_json
     from omnikick.runs.stress import DIRECTION_TOLERANCE_DEG, format_stress, run_stress
 
-    params = given_params(args.params)
+    given_params(args.params)  # a bad file is one error line before anything runs
     if args.plot:
         from omnikick.report.plots import check_plot_path
 
         check_plot_path(args.plot)
     compile_notice()
-    result = run_stress(args.kicks, seed=args.seed, level=args.level, params=params, params_path=args.params,
-                        workers=args.workers, out=args.out, servo=args.servo)
+    result = run_stress(args.kicks, seed=args.seed, level=args.level, params=args.params, workers=args.workers,
+                        out=args.out, servo=args.servo)
     if args.plot:
         from omnikick.report.plots import plot_stress
 

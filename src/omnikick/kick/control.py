@@ -27,7 +27,7 @@ from omnikick.kick.model import LegModel, pack
 from omnikick.kick.parameters import BalanceParams
 from omnikick.kick.planner import KickPlan, StandGeometry
 from omnikick.kick.references import ZmpReferences
-from omnikick.kick.stages.feedback import MAX_OFFSET_M, ComZmpFeedback
+from omnikick.kick.stages.feedback import ComZmpFeedback
 from omnikick.kick.stages.measurement import SIDE_CODE, Measurement
 from omnikick.kick.stages.placement import ComPlacement, Posture
 from omnikick.kinematics import tick
@@ -230,7 +230,7 @@ class FusedTick:
             "r_zmp": r_zmp, "pre_a": pre_a, "pre_b": pre_b, "pre_k": pre_k, "pre_c": pre_c,
             "feedback_gain": b.zmp_feedback_gain, "com_gain": fb.com_gain, "zmp_gain": fb.zmp_gain,
             "com_x_fraction": b.com_feedback_x_fraction, "zmp_x_fraction": b.zmp_feedback_x_fraction,
-            "leak_s": b.feedback_leak_s, "dt": self.dt, "max_offset": MAX_OFFSET_M})
+            "leak_s": b.feedback_leak_s, "dt": self.dt, "max_offset": b.feedback_max_offset_m})
 
     def step(self, k: int, refs: ZmpReferences, target: tuple[np.ndarray, float, float], sensors: SensorReadings,
              posture: Posture) -> BalanceResult | None:

@@ -28,7 +28,6 @@ from omnikick.kick.parameters import BalanceParams
 from omnikick.kick.phases import Phase
 from omnikick.kick.planner import KickPlan, StandGeometry, torso_yaw
 from omnikick.kick.references import finite_reference
-from omnikick.kick.stages.feedback import MAX_OFFSET_M
 from omnikick.kick.stages.limits import JointLimits
 from omnikick.kick.stages.measurement import SIDE_CODE
 from omnikick.kick.stages.placement import ComPlacement, PlacementInputs
@@ -106,7 +105,8 @@ class DryRun:
         kernel = np.hanning(7)
         kernel /= kernel.sum()
         smooth = np.column_stack([np.convolve(despiked[:, i], kernel, mode="same") for i in range(2)])
-        return np.clip(smooth, -MAX_OFFSET_M, MAX_OFFSET_M), psi
+        bound = self.balance.feedback_max_offset_m
+        return np.clip(smooth, -bound, bound), psi
 
     def servo_lag(self, links: np.ndarray, dt: float) -> np.ndarray:
         """Link positions (n, links, 3) as the servos would follow them: a critically damped lag.

@@ -136,7 +136,7 @@ class KickEngine:
         self.landing = LandingAid(self.params.foot, self.kin, self.stand)
         self.push = push_recovery.PushDetector(dt, omega, self.params.recovery)
         self.posture = Posture(self.kin, self.model, self.stand_q.copy())
-        self.sag = SagCompensation(dt, b.sag_compensation_s, b.sag_max_offset_rad)
+        self.sag = SagCompensation(dt, b.sag_compensation_s, b.sag_max_offset_rad, b.sag_plausible_factor)
         self.stillness = Stillness(b, dt)
         self._sent = self.posture.q.copy()  # the command meant last: the posture plus the ankle offsets
         self._command = self._sent.copy()  # the command last sent: that plus the sag offsets
@@ -317,11 +317,12 @@ class KickEngine:
         """Give the kick up: the kick foot steps from ``target`` to :func:`~omnikick.kick.recovery.landing_spot`.
 
         The ZMP reference holds while the foot steps, then moves to the middle of the two
-        soles in :data:`~omnikick.kick.recovery.SHIFT_S` and stays there; both feet then hold.
+        soles in ``recovery.shift_s`` and stays there; both feet then hold.
         """
         motion = self.motion_of()
         step = self.push.plan_step(motion.plan, self._tick, direction, target, self.dt)
         middle = 0.5 * (self.stand.sole_xyz[motion.plan.support_side][:2] + step.land[:2])
-        self.references.hold_for_step(k, step.land_ticks, step.end_tick, middle, self.dt)
-        self._phase = Recover(motion, step, self.dt)
+        self.references.hold_for_step(k, (step.land_ticks, step.end_tick), middle, self.dt,
+                                      self.params.recovery.shift_s)
+        self._phase = Recover(motion, step, self.dt, self.params.recovery)
         return self._phase

@@ -15,7 +15,7 @@ the smallest, over the strike's ticks and the kick leg's joints, of the margin o
 that drive's envelope (:func:`margins`): 0 on it, 1 at rest without load, negative beyond
 it. The planner stretches a strike whose margin is below ``limits.envelope_margin`` in
 time (its path unchanged: speeds scale with 1/s, accelerations with 1/s²) by the least
-factor that meets it, at most :data:`MAX_STRETCH`, and reports the margin of the plan it
+factor that meets it, at most ``limits.envelope_max_stretch``, and reports the margin of the plan it
 keeps.
 
 The torso is taken as fixed during the strike (it moves a few centimetres per second
@@ -35,9 +35,6 @@ from omnikick.kinematics.leg_ik import LegIK
 from omnikick.kinematics.transforms import rot_z
 from omnikick.robot.nao import LEG_JOINTS, RobotModel, Side
 from omnikick.robot.servos import ServoProfile
-
-#: The largest factor a strike is stretched by to meet the margin [-].
-MAX_STRETCH = 3.0
 
 
 @dataclass(frozen=True)
@@ -219,16 +216,16 @@ def envelope(motion: StrikeMotion, ratings: LegRatings, stretch: float, names: t
                           stretch=float(stretch), servo=servo)
 
 
-def least_stretch(motion: StrikeMotion, ratings: LegRatings, target: float) -> float:
-    """The smallest factor in [1, MAX_STRETCH] (to 0.001) whose margin is at least ``target`` (MAX_STRETCH if none).
+def least_stretch(motion: StrikeMotion, ratings: LegRatings, target: float, max_stretch: float) -> float:
+    """The smallest factor in [1, max_stretch] (to 0.001) whose margin is at least ``target`` (max_stretch if none).
 
     Slower, the speeds fall as 1/s and the inertial torques as 1/s²: the margin grows with s.
     """
     if float(margins(motion, ratings, 1.0).min()) >= target:
         return 1.0
-    if float(margins(motion, ratings, MAX_STRETCH).min()) < target:
-        return MAX_STRETCH
-    low, high = 1.0, MAX_STRETCH
+    if float(margins(motion, ratings, max_stretch).min()) < target:
+        return max_stretch
+    low, high = 1.0, max_stretch
     while high - low > 1e-3:
         mid = 0.5 * (low + high)
         low, high = (low, mid) if float(margins(motion, ratings, mid).min()) >= target else (mid, high)

@@ -133,8 +133,12 @@ class BalanceParams(_Section):
         zmp_feedback_gain: ZMP gain k_p of the CoM–ZMP balance feedback as a fraction of ω = √(g/z_c) [-]; 0 = open loop.
         zmp_feedback_x_fraction: Share of the feedback's ZMP term applied fore-aft (x);
             the lateral axis (y) always gets all of it [-].
-        com_feedback_x_fraction: Share of the feedback's CoM term (k_c = 1.2 ω, on while
-            ``zmp_feedback_gain`` > 0) applied fore-aft (x); y always gets all of it [-].
+        com_feedback_gain: The feedback's CoM gain k_c as a multiple of ω [-] (on while
+            ``zmp_feedback_gain`` > 0); the law is stable only for k_c > ω.
+        com_feedback_x_fraction: Share of the feedback's CoM term applied fore-aft (x); y always
+            gets all of it [-].
+        feedback_max_offset_m: Bound of the balance feedbacks' CoM offsets and of the planned
+            whole-body ZMP correction, per axis [m].
         multibody_compensation: Fraction of the whole-body ZMP deviation from the
             cart-table model (mostly the swinging leg) subtracted from the preview
             reference at planning time [-]; 0 is the paper's plain cart-table method.
@@ -160,10 +164,13 @@ class BalanceParams(_Section):
         feedback_leak_s: Time constant [s] with which the balance feedback's CoM offset
             decays; the longer, the more of a steady error the feedback removes.
         ankle_leak_s: Time constant [s] with which the ankle ZMP control's offsets decay.
+        ankle_max_offset_rad: Bound of the ankle ZMP control's pitch and roll offsets [rad].
         sag_compensation_s: Time constant [s] of the support leg's sag compensation: the integral of
             each support-leg joint's error (command meant − angle measured) added to its command
             (:mod:`omnikick.kick.stages.sag`); 0 = off.
         sag_max_offset_rad: The largest offset [rad] the sag compensation adds to a joint.
+        sag_plausible_factor: A joint error above this multiple of ``sag_max_offset_rad`` is no
+            sag but a joint that does not follow (blocked, or a bad encoder): it is not integrated [-].
         still_com_speed_mps, still_zmp_error_m, still_for_s: After the kick the engine says done once
             the observer's CoM speed [m/s] and the ZMP error [m] stay under these for this long [s]
             (:mod:`omnikick.kick.stages.stillness`).
@@ -185,7 +192,9 @@ class BalanceParams(_Section):
     fsr_contact_n: Annotated[float, Range(0.0, 20.0)]
     zmp_feedback_gain: Annotated[float, Range(0.0, 1.0)]
     zmp_feedback_x_fraction: Annotated[float, Range(0.0, 1.0)]
+    com_feedback_gain: Annotated[float, Range(1.01, 5.0)]
     com_feedback_x_fraction: Annotated[float, Range(0.0, 1.0)]
+    feedback_max_offset_m: Annotated[float, Range(0.0, 0.1)]
     multibody_compensation: Annotated[float, Range(0.0, 1.0)]
     ankle_zmp_gain: Annotated[float, Range(0.0, 200.0)]
     dcm_feedback_x: Annotated[float, Range(0.0, 3.0)]
@@ -197,8 +206,10 @@ class BalanceParams(_Section):
     gyro_damping_hip_pitch_s: Annotated[float, Range(-0.1, 0.1)]
     feedback_leak_s: Annotated[float, Range(0.05, 5.0)]
     ankle_leak_s: Annotated[float, Range(0.05, 10.0)]
+    ankle_max_offset_rad: Annotated[float, Range(0.0, 0.3)]
     sag_compensation_s: Annotated[float, Range(0.0, 5.0)]
     sag_max_offset_rad: Annotated[float, Range(0.0, 0.5)]
+    sag_plausible_factor: Annotated[float, Range(1.0, 10.0)]
     still_com_speed_mps: Annotated[float, Range(0.0, 1.0)]
     still_zmp_error_m: Annotated[float, Range(0.0, 0.1)]
     still_for_s: Annotated[float, Range(0.0, 5.0)]
@@ -262,6 +273,13 @@ class FootParams(_Section):
         side_aim_per_deg: ... plus this much per degree the kick points further to the
             front than ±90° (less behind it) [deg/deg]: the drift grows as the foot turns
             towards the front.
+        aim_window_deg: A striking surface is tried for a direction up to this much beyond
+            the largest yaw its foot may turn to [deg].
+        min_run_up_m: The foot needs at least this much path before the ball to gather speed [m] ...
+        min_follow_front_m: ... and this much past it with the front or the heel [m]: the servos
+            lag a fore-aft swing by 2–3 cm (measured) ...
+        min_follow_side_m: ... and this much with the inner or outer side [m] (a sideways swing,
+            hip roll under a lighter load, lags much less).
         heel_strike_height_m: ``strike_height_m`` of heel kicks [m] (the heel's back face
             is lower than the toe, and a backward swing needs its own height).
         heel_contact_fraction: ``contact_fraction`` of heel kicks [-].
@@ -288,6 +306,9 @@ class FootParams(_Section):
             forward kick, measured); a stand pose that ignores it squeezes the feet
             against the floor's friction and they creep apart for seconds. ``"off"``: back
             to the planned spot, as the paper.
+        landing_blend_s: The time [s] within which that target moves to where the foot landed
+            (at most the shift back's duration).
+        landing_max_offset_m: Bound of that move [m]: a foot measured further off keeps this much of it.
 
     """
 
@@ -302,6 +323,10 @@ class FootParams(_Section):
     contact_fraction: Annotated[float, Range(0.3, 0.9)]
     side_aim_deg: Annotated[float, Range(-20.0, 20.0)]
     side_aim_per_deg: Annotated[float, Range(-1.0, 1.0)]
+    aim_window_deg: Annotated[float, Range(0.0, 30.0)]
+    min_run_up_m: Annotated[float, Range(0.0, 0.1)]
+    min_follow_front_m: Annotated[float, Range(0.0, 0.1)]
+    min_follow_side_m: Annotated[float, Range(0.0, 0.1)]
     heel_strike_height_m: Annotated[float, Range(0.0, 0.06)]
     heel_contact_fraction: Annotated[float, Range(0.3, 0.9)]
     heel_swing_deg: Annotated[float, Range(0.0, 40.0)]
@@ -310,6 +335,8 @@ class FootParams(_Section):
     unload_gain: Annotated[float, Range(0.0, 0.05)]
     unload_max_m: Annotated[float, Range(0.0, 0.03)]
     hold_landing: Annotated[str, Choice(("on", "off"))]
+    landing_blend_s: Annotated[float, Range(0.0, 2.0)]
+    landing_max_offset_m: Annotated[float, Range(0.0, 0.1)]
 
 
 @dataclass(frozen=True)
@@ -326,6 +353,8 @@ class SplineParams(_Section):
             as a fraction of ``duration_s`` (their paths are shorter than a front
             kick's) [-].
         heel_duration_factor: ``T`` of heel kicks as a fraction of ``duration_s`` [-].
+        side_path_ref_m: The path length [m] of a side or heel kick that takes its duration
+            factor × ``duration_s``; a longer or shorter one scales it by √(path / this), within 0.6–1.2.
 
     """
 
@@ -337,6 +366,7 @@ class SplineParams(_Section):
     via_z: Annotated[float, Range(0.0, 1.0)]
     side_duration_factor: Annotated[float, Range(0.3, 1.5)]
     heel_duration_factor: Annotated[float, Range(0.3, 3.0)]
+    side_path_ref_m: Annotated[float, Range(0.02, 0.3)]
 
     @property
     def via_fractions(self) -> np.ndarray:
@@ -363,6 +393,8 @@ class LimitParams(_Section):
             clip: the default strike asks 1.31 × the no-load speed of the datasheet drives
             (margin about −0.5), and a forward strike planned inside the envelope with a margin
             of 0.1 goes 0.61 m instead of 3.03 m (measured).
+        envelope_max_stretch: The largest factor a strike is stretched by in time to meet
+            ``envelope_margin`` [-]; a strike that does not meet it so keeps this stretch.
 
     """
 
@@ -370,6 +402,7 @@ class LimitParams(_Section):
     margin_m: Annotated[float, Range(0.0, 0.05)]
     reach_margin_m: Annotated[float, Range(0.0, 0.05)]
     envelope_margin: Annotated[float, Range(-2.0, 0.5)]
+    envelope_max_stretch: Annotated[float, Range(1.0, 10.0)]
 
 
 @dataclass(frozen=True)
@@ -387,6 +420,18 @@ class RecoveryParams(_Section):
             edge [rad], that makes the kick foot step out.
         step_back_m: How far behind its rest spot the kick foot lands in a step back [m].
         step_out_m: How far outside its rest spot it lands in a step out [m].
+        behind_m: A step back is taken only while the kick foot is at least this far behind its
+            rest spot [m]: from beside or in front of the support foot it could not get behind in time.
+        watch_ticks: The measured CoM's velocity in the capture-point error is differenced over
+            this many ticks [-] (the Kalman filter's own velocity lags a push by about 0.1 s).
+        step_speed_mps: The stepping foot moves to its landing spot at this speed [m/s] ...
+        land_min_s, land_max_s: ... taking at least and at most this long [s].
+        contact_n: The stepping foot is down once its FSRs read this much in all [N]; until then
+            it goes on down ...
+        seek_mps: ... at this speed [m/s] ...
+        seek_depth_m: ... to at most this far below the model's floor (a pushed robot is tilted) [m].
+        shift_s: Once the foot is down, the ZMP reference moves to the middle of the feet in this time [s] ...
+        hold_s: ... and the robot holds on both feet this much longer before the kick counts as done [s].
 
     """
 
@@ -398,6 +443,22 @@ class RecoveryParams(_Section):
     tilt_out_rad: Annotated[float, Range(0.0, 0.5)]
     step_back_m: Annotated[float, Range(0.0, 0.15)]
     step_out_m: Annotated[float, Range(0.0, 0.1)]
+    behind_m: Annotated[float, Range(0.0, 0.1)]
+    watch_ticks: Annotated[int, Range(1, 20)]
+    step_speed_mps: Annotated[float, Range(0.1, 5.0)]
+    land_min_s: Annotated[float, Range(0.02, 1.0)]
+    land_max_s: Annotated[float, Range(0.02, 2.0)]
+    contact_n: Annotated[float, Range(0.0, 100.0)]
+    seek_mps: Annotated[float, Range(0.0, 1.0)]
+    seek_depth_m: Annotated[float, Range(0.0, 0.1)]
+    shift_s: Annotated[float, Range(0.05, 3.0)]
+    hold_s: Annotated[float, Range(0.0, 5.0)]
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.land_min_s > self.land_max_s:
+            raise ParameterError(f"recovery.land_min_s = {self.land_min_s!r} is above recovery.land_max_s = "
+                                 f"{self.land_max_s!r}", field="recovery.land_min_s")
 
 
 _SECTIONS: tuple[type[_Section], ...] = (BalanceParams, PhaseParams, FootParams, SplineParams, LimitParams,

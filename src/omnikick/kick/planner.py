@@ -45,15 +45,9 @@ Surface = Literal["front", "inner", "outer", "heel"]
 FootChoice = Literal["left", "right", "auto"]
 _GRID_STEP_M = 0.005
 _SURFACES: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
-AIM_WINDOW = math.radians(8.0)  # surfaces aimed up to this much beyond the yaw limit are tried
 ENVELOPE_STEP_S = 0.005  # the strike's sample period for its envelope check [s]
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
-SIDE_PATH_REF_M = 0.10  # side or heel kick path length that takes its duration factor · T [m]
-MIN_RUN_UP_M = 0.03  # the foot needs this much path before the ball to gather speed
 CLIP_STEPS = 40  # KickLimits.clip_segment samples a segment in this many steps
-#: ... and room to go on into the ball: the servos lag a fore-aft swing by 2–3 cm (measured), a
-#: sideways one (hip roll, lighter load) much less
-MIN_FOLLOW_M: dict[str, float] = {"front": 0.04, "heel": 0.04, "inner": 0.012, "outer": 0.012}
 
 
 @dataclass(frozen=True)
@@ -324,18 +318,19 @@ class KickPlanner:
         """Plan a kick; raises :class:`OutOfReachError` if the ball cannot be reached.
 
         Every foot (or the requested one) and striking surface whose outward normal
-        is within ``AIM_WINDOW`` of the direction is planned, and the plan with the
+        is within its largest yaw plus ``foot.aim_window_deg`` of the direction is planned, and the plan with the
         best :func:`plan_score` wins: small aiming error, small yaw, long free path
         (a longer path lets the torque-limited leg reach a higher speed).
         """
         sides: tuple[Side, ...] = ("left", "right") if request.foot == "auto" else (request.foot,)  # type: ignore[assignment]
+        window = math.radians(self.params.foot.aim_window_deg)
         best: KickPlan | None = None
         best_score = math.inf
         nearest: OutOfReachError | None = None
         for side in sides:
             for surface in _SURFACES:
                 aim = abs(math.remainder(request.direction_rad - _surface_normal(surface, side), 2 * math.pi))
-                if aim > self._max_yaw(surface) + AIM_WINDOW:
+                if aim > self._max_yaw(surface) + window:
                     continue
                 try:
                     plan = self._plan_side(request, side, surface)
@@ -369,7 +364,7 @@ class KickPlanner:
         path = StrikePath(spline.position(times), plan.foot_yaw_rad, float(times[1] - times[0]))
         motion = strike_motion(self.kin, self.ik, side, path, TorsoPose(torso, torso_yaw(plan.foot_yaw_rad)),
                                ratings.armature_kgm2, self.robot.gravity_mps2)
-        stretch = least_stretch(motion, ratings, p.limits.envelope_margin)
+        stretch = least_stretch(motion, ratings, p.limits.envelope_margin, p.limits.envelope_max_stretch)
         report = envelope(motion, ratings, stretch, LEG_JOINTS[side], self.servo.name)
         return dataclasses.replace(plan, duration_s=plan.duration_s * stretch, envelope=report)
 
@@ -404,11 +399,12 @@ class KickPlanner:
         foot meets the ball ``fraction`` of the way along it (``foot.contact_fraction``, or
         ``foot.heel_contact_fraction`` for the heel), where the planned foot is fast (the
         servos lag the plan), but never closer to either end of it than the ``surface``'s
-        ``MIN_RUN_UP_M`` and ``MIN_FOLLOW_M``. ``swing`` is the foot's path direction (3,)
+        ``foot.min_run_up_m`` and :meth:`min_follow` of it. ``swing`` is the foot's path direction (3,)
         when it differs from the kick direction ``u`` (heel kicks).
         """
         # with room to spare for the 5 mm grid and for clip_segment's 1/40 steps of a ≤ 0.2 m segment
-        follow = MIN_FOLLOW_M[surface] + 0.006
+        follow = self.min_follow(surface) + 0.006
+        run_up = self.params.foot.min_run_up_m
         path = u if swing is None else swing
         normal = np.array([-path[1], path[0]])
         steps = np.arange(-0.25, 0.2501, _GRID_STEP_M)
@@ -428,9 +424,9 @@ class KickPlanner:
             if best_run[1] < best_run[0]:
                 continue
             s_min, s_max = steps[best_run[0]], steps[best_run[1]]
-            if s_max - s_min < MIN_RUN_UP_M + follow:
+            if s_max - s_min < run_up + follow:
                 continue
-            s = min(max(s_min + fraction * (s_max - s_min), s_min + MIN_RUN_UP_M), s_max - follow)
+            s = min(max(s_min + fraction * (s_max - s_min), s_min + run_up), s_max - follow)
             ball = start[:2] + w * normal + s * path[:2] + strike_offset[:2] + u[:2] * BALL_RADIUS_M
             overlap = self.ball_clearance(ball, side)
             if overlap > 0.0:  # too close to the feet: slide the ball along the path until it clears them
@@ -445,6 +441,11 @@ class KickPlanner:
         if best is None:
             return start[:2] + strike_offset[:2] + u[:2] * BALL_RADIUS_M, 0.0
         return best[1], best[0]
+
+    def min_follow(self, surface: Surface) -> float:
+        """The least path the foot needs past the ball with ``surface`` [m] (``foot.min_follow_front_m``, ``_side_m``)."""
+        f = self.params.foot
+        return f.min_follow_front_m if surface in ("front", "heel") else f.min_follow_side_m
 
     def _retraction(self, yaw_rad: float) -> float:
         """How far behind its contact position the sole starts the strike [m], for a foot yaw [rad].
@@ -464,13 +465,13 @@ class KickPlanner:
 
         ``kick.duration_s`` for the front; side kicks take ``kick.side_duration_factor``
         of it and heel kicks ``kick.heel_duration_factor``, scaled by
-        √(path / SIDE_PATH_REF_M): a torque-limited swing covers a path in a time that
+        √(path / ``kick.side_path_ref_m``): a torque-limited swing covers a path in a time that
         grows with its square root.
         """
         p = self.params.kick
         if surface == "front":
             return p.duration_s
-        scale = min(max(math.sqrt(max(path_m, 1e-6) / SIDE_PATH_REF_M), 0.6), 1.2)
+        scale = min(max(math.sqrt(max(path_m, 1e-6) / p.side_path_ref_m), 0.6), 1.2)
         factor = p.heel_duration_factor if surface == "heel" else p.side_duration_factor
         return p.duration_s * factor * scale
 
@@ -539,13 +540,13 @@ class KickPlanner:
             clipped.append("end")
         run_up = float(np.linalg.norm(r_clip - contact[:2]))
         follow = float(np.linalg.norm(e_clip - contact[:2]))
-        min_follow = MIN_FOLLOW_M[surface]
+        min_follow, min_run_up = self.min_follow(surface), p.foot.min_run_up_m
         # clip_segment falls short of the boundary by up to one of its steps: a room short by less
-        # than that is its sampling (a natural ball leaves MIN_RUN_UP_M on the 5 mm grid)
+        # than that is its sampling (a natural ball leaves foot.min_run_up_m on the 5 mm grid)
         run_up_tol = p.foot.retraction_m / CLIP_STEPS
         follow_tol = (BALL_RADIUS_M + p.foot.follow_through_m) / CLIP_STEPS
-        if run_up < MIN_RUN_UP_M - run_up_tol or follow < min_follow - follow_tol:
-            short = max(MIN_RUN_UP_M - run_up_tol - run_up, min_follow - follow_tol - follow)
+        if run_up < min_run_up - run_up_tol or follow < min_follow - follow_tol:
+            short = max(min_run_up - run_up_tol - run_up, min_follow - follow_tol - follow)
             raise OutOfReachError(
                 f"ball at ({ball[0]:.2f}, {ball[1]:.2f}) m leaves the {side} foot's {surface} kick towards "
                 f"{request.direction_deg:.0f}° {short:.3f} m too little room to swing inside the kick limits",

@@ -7,7 +7,7 @@ signals that the kick's own motion leaves small:
 
 - the **capture-point error** against the plan, ``ξ̂ − ξ_plan`` with ``ξ = c + ċ / ω``:
   the observer's CoM error, plus the error of the measured CoM's velocity (finite
-  differences over :data:`WATCH_TICKS` ticks of forward kinematics of the encoders and
+  differences over ``recovery.watch_ticks`` ticks of forward kinematics of the encoders and
   the inertial unit's tilt; the Kalman filter's own velocity lags a push by about
   0.1 s);
 - the **tilt of the support sole** in the world, from the inertial unit's tilt and
@@ -21,7 +21,7 @@ kick foot steps behind, or out to the side, of its rest spot
 taken in the phases of :data:`STEP_PHASES`. Forward
 pushes are left to the ankle and the gyro damping (the kick's swing carries the foot
 forward anyway), and a backward step is taken only while the kick foot is behind its
-rest spot (by :data:`BEHIND_M`): from beside or in front of the support foot it could not
+rest spot (by ``recovery.behind_m``): from beside or in front of the support foot it could not
 get behind in time, and a robot rocking back after a forward push, which the ankle
 holds, would only be thrown.
 """
@@ -46,15 +46,6 @@ if TYPE_CHECKING:
 #: back from the end point, turned and fast, and a step from there threw the robot in
 #: stress runs at twice the perturbations (2 of 200 kicks, with no push).
 STEP_PHASES = frozenset({Phase.LIFT, Phase.RETRACT, Phase.KICK, Phase.PUT_DOWN})
-WATCH_TICKS = 3  # the measured CoM's velocity is differenced over this many ticks
-LAND_S = (0.15, 0.35)  # shortest and longest time the kick foot takes to step down [s]
-STEP_SPEED_MPS = 1.0  # ... at this speed over its way to the landing spot [m/s]
-SHIFT_S = 0.5  # then the ZMP reference moves to the middle of the feet in this time [s]
-HOLD_S = 0.8  # and the robot holds on both feet this long before the kick counts as done [s]
-CONTACT_N = 10.0  # the stepping foot is down when its FSRs read this much in all [N]
-SEEK_MPS = 0.2  # until then it goes on down at this speed ... [m/s]
-BEHIND_M = 0.02  # a step back only while the kick foot is at least this far behind its rest spot [m]
-SEEK_DEPTH_M = 0.04  # ... to at most this far below the model's floor (the robot is tilted) [m]
 
 StepDirection = Literal["back", "out"]
 CaptureError = tuple[float, float] | np.ndarray  # fore-aft and sideways, G [m]
@@ -83,13 +74,15 @@ class PushWatch:
     Args:
         dt: control period [s].
         omega: ``√(g / z_c)`` of the cart-table model [1/s].
+        watch_ticks: the measured CoM's velocity is differenced over this many ticks (``recovery.watch_ticks``).
 
     """
 
-    def __init__(self, dt: float, omega: float) -> None:
+    def __init__(self, dt: float, omega: float, watch_ticks: int) -> None:
         self.dt = dt
         self.omega = omega
-        self._errors: deque[tuple[float, float]] = deque(maxlen=WATCH_TICKS + 1)  # measured − planned CoM
+        self.watch_ticks = watch_ticks
+        self._errors: deque[tuple[float, float]] = deque(maxlen=watch_ticks + 1)  # measured − planned CoM
 
     def reset(self) -> None:
         self._errors.clear()
@@ -109,12 +102,12 @@ class PushWatch:
     def capture_point_error(self, observer_com_xy: np.ndarray, planned_com_xy: np.ndarray) -> CaptureError | None:
         """``ξ̂ − ξ_plan`` (2,) [m]: the observer's CoM error plus the measured velocity error over ω.
 
-        None until :data:`WATCH_TICKS` + 1 measurements in a row were observed.
+        None until ``watch_ticks`` + 1 measurements in a row were observed.
         """
-        if len(self._errors) <= WATCH_TICKS:
+        if len(self._errors) <= self.watch_ticks:
             return None
         (x0, y0), (x1, y1) = self._errors[0], self._errors[-1]
-        scale = 1.0 / (WATCH_TICKS * self.dt * self.omega)
+        scale = 1.0 / (self.watch_ticks * self.dt * self.omega)
         return (float(observer_com_xy[0]) - float(planned_com_xy[0]) + (x1 - x0) * scale,
                 float(observer_com_xy[1]) - float(planned_com_xy[1]) + (y1 - y0) * scale)
 
@@ -155,7 +148,7 @@ def push_direction(capture_error: CaptureError | None, tilt: tuple[float, float]
         capture_error: :meth:`PushWatch.capture_point_error` (None: not known).
         tilt: :func:`sole_tilt` of the support sole (None: not known).
         towards_kick: +1 if the kick foot is the left one, −1 if the right one.
-        kick_foot_behind: the kick foot is behind its rest spot (by :data:`BEHIND_M`).
+        kick_foot_behind: the kick foot is behind its rest spot (by ``params.behind_m``).
         params: the thresholds (``recovery`` section).
 
     """
@@ -182,10 +175,10 @@ def landing_spot(rest_m: np.ndarray, direction: StepDirection, towards_kick: flo
     return land
 
 
-def landing_ticks(start_m: np.ndarray, land_m: np.ndarray, dt: float) -> int:
-    """Ticks the kick foot takes from ``start_m`` to ``land_m``: at :data:`STEP_SPEED_MPS`, within :data:`LAND_S`."""
+def landing_ticks(start_m: np.ndarray, land_m: np.ndarray, dt: float, params: RecoveryParams) -> int:
+    """Ticks the kick foot takes from ``start_m`` to ``land_m``: at ``step_speed_mps``, within ``land_min_s``…``land_max_s``."""
     way = float(np.linalg.norm(np.asarray(land_m) - np.asarray(start_m)))
-    seconds = min(max(way / STEP_SPEED_MPS, LAND_S[0]), LAND_S[1])
+    seconds = min(max(way / params.step_speed_mps, params.land_min_s), params.land_max_s)
     return max(1, int(round(seconds / dt)))
 
 
@@ -211,7 +204,7 @@ class PushDetector:
 
     def __init__(self, dt: float, omega: float, params: RecoveryParams) -> None:
         self.params = params
-        self.watch = PushWatch(dt, omega)
+        self.watch = PushWatch(dt, omega, params.watch_ticks)
 
     def step(self, inputs: PushInputs) -> StepDirection | None:
         """:func:`push_direction` of this tick, or None."""
@@ -222,7 +215,7 @@ class PushDetector:
             return None
         plan = inputs.plan
         towards_kick = 1.0 if plan.kick_side == "left" else -1.0
-        behind = float(inputs.kick_sole[0]) <= float(plan.kick_start_m[0]) - BEHIND_M
+        behind = float(inputs.kick_sole[0]) <= float(plan.kick_start_m[0]) - self.params.behind_m
         if not beyond_capture(error, towards_kick, behind, self.params):
             return None  # the usual tick: no need for the sole's tilt
         return push_direction(error, inputs.sole_tilt(), towards_kick, behind, self.params)
@@ -233,6 +226,6 @@ class PushDetector:
         towards_kick = 1.0 if plan.kick_side == "left" else -1.0
         start = np.asarray(target[0], dtype=float).copy()
         land = landing_spot(plan.kick_start_m, direction, towards_kick, self.params)
-        land_ticks = landing_ticks(start, land, dt)
-        end_tick = tick + land_ticks + int(round((SHIFT_S + HOLD_S) / dt))
+        land_ticks = landing_ticks(start, land, dt, self.params)
+        end_tick = tick + land_ticks + int(round((self.params.shift_s + self.params.hold_s) / dt))
         return RecoveryStep(direction, tick, start, float(target[1]), land, land_ticks, end_tick)

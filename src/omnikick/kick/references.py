@@ -13,7 +13,6 @@ import numpy as np
 
 from omnikick.balance.preview import PreviewController, PreviewGains
 from omnikick.kick.phases import Phase, PhaseTimeline, smoothstep
-from omnikick.kick.recovery import SHIFT_S
 from omnikick.kick.stages.foot_aids import shift_progress
 
 
@@ -120,12 +119,14 @@ class ZmpReferences:
             return None
         return preview.feedforward(ref)
 
-    def hold_for_step(self, k: int, land_ticks: int, end_tick: int, middle: np.ndarray, dt: float) -> None:
-        """From row ``k``: hold while the kick foot steps (``land_ticks``), then move to ``middle`` (2,) [m].
+    def hold_for_step(self, k: int, ticks: tuple[int, int], middle: np.ndarray, dt: float, shift_s: float) -> None:
+        """From row ``k``: hold while the kick foot steps, then move to ``middle`` (2,) [m].
 
-        The move takes :data:`omnikick.kick.recovery.SHIFT_S`; the plan's whole-body correction
+        ``ticks``: the step's ``(land_ticks, end_tick)``. The move takes ``shift_s`` [s]
+        (``recovery.shift_s``); the plan's whole-body correction
         ends, and the references reach past ``end_tick`` by the preview's horizon.
         """
+        land_ticks, end_tick = ticks
         n_total = max(len(self.tracked), end_tick + self.gains.n_preview + 2)
         if n_total > len(self.tracked):
             pad = n_total - len(self.tracked)
@@ -134,7 +135,7 @@ class ZmpReferences:
         if n_total > len(self.yaw):
             self.yaw = np.concatenate([self.yaw, np.repeat(self.yaw[-1:], n_total - len(self.yaw))])
         now = self.tracked[k].copy()
-        s = np.array([smoothstep(((j - k) * dt - land_ticks * dt) / SHIFT_S) for j in range(k, n_total)])
+        s = np.array([smoothstep(((j - k) * dt - land_ticks * dt) / shift_s) for j in range(k, n_total)])
         self.tracked[k:] = self.desired[k:] = now + s[:, None] * (middle - now)
         self.yaw[k:] = self.yaw[min(k, len(self.yaw) - 1)]
         self._update(k)

@@ -135,14 +135,17 @@ def _violation(angles: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> floa
 
 
 @jit
-def leg_ik(left: bool, r: np.ndarray, ankle: np.ndarray, hip: np.ndarray, l1: float, l2: float,
-           min_reach: float, max_reach: float, fixed_q0: float, lower: np.ndarray, upper: np.ndarray,
-           out: np.ndarray) -> float:
+def leg_ik(left: bool, r: np.ndarray, ankle: np.ndarray, hip: np.ndarray, leg: tuple[float, float, float, float],
+           fixed_q0: float, bounds: tuple[np.ndarray, np.ndarray], out: np.ndarray) -> float:
     """Analytic leg IK (see :mod:`omnikick.kinematics.leg_ik`); angles into ``out`` (6,), unclipped.
 
-    Returns how far the ankle target lay outside the reach [m] (inf for a non-finite
-    target). ``fixed_q0`` is NaN for a free HipYawPitch.
+    ``r`` (3, 3) and ``ankle`` (3,) are the AnkleRoll frame's pose and ``hip`` (3,) the hip in the
+    torso frame; ``leg`` = (thigh l1, tibia l2, least and largest reach) [m]; ``bounds`` = the
+    joints' (lower, upper) limits (6,) each [rad]. Returns how far the ankle target lay outside
+    the reach [m] (inf for a non-finite target). ``fixed_q0`` is NaN for a free HipYawPitch.
     """
+    l1, l2, min_reach, max_reach = leg
+    lower, upper = bounds
     tx, ty, tz = hip[0] - ankle[0], hip[1] - ankle[1], hip[2] - ankle[2]
     dist = math.sqrt(tx * tx + ty * ty + tz * tz)
     clamped = 0.0

@@ -87,7 +87,7 @@ class LegIK:
         fixed = math.nan if hip_yaw_pitch_rad is None else float(hip_yaw_pitch_rad)
         clamped = leg_ik(side == "left", np.ascontiguousarray(foot_rotation, dtype=float),
                          np.ascontiguousarray(ankle_position, dtype=float), self.kin.hip_in_torso(side),
-                         self.l1, self.l2, self.min_reach_m, self.max_reach_m, fixed, lower, upper, angles)
+                         (self.l1, self.l2, self.min_reach_m, self.max_reach_m), fixed, (lower, upper), angles)
         if np.any((angles < lower - 1e-12) | (angles > upper + 1e-12)):
             limited = tuple(name for name, x, lo, hi in zip(names, angles, lower, upper, strict=True)
                             if x < lo - 1e-12 or x > hi + 1e-12)

@@ -180,8 +180,8 @@ def _solve_sole(r: np.ndarray, sole: np.ndarray, side: int, model: np.ndarray, f
     ankle = np.empty(3)
     for a in range(3):
         ankle[a] = sole[a] + r[a, 2] * m.foot_height_m
-    clamped = leg_ik(side == LEFT, r, ankle, m.hips[side], m.l1, m.l2, m.min_reach_m, m.max_reach_m, fixed_q0,
-                     lower, upper, out)
+    clamped = leg_ik(side == LEFT, r, ankle, m.hips[side], (m.l1, m.l2, m.min_reach_m, m.max_reach_m), fixed_q0,
+                     (lower, upper), out)
     limited = False
     for j in range(6):
         if out[j] < lower[j] - LIMIT_TOLERANCE_RAD or out[j] > upper[j] + LIMIT_TOLERANCE_RAD:

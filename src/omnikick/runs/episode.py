@@ -19,7 +19,7 @@ from omnikick.kick.engine import KickEngine, Telemetry
 from omnikick.kick.parameters import KickParameters
 from omnikick.kick.phases import Phase
 from omnikick.kick.planner import KickPlan, KickRequest
-from omnikick.robot.nao import RobotModel, Side, nao_h25
+from omnikick.robot.nao import Side, nao_h25
 from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile, servo_profile
 from omnikick.sim.ball import BallRollout
 from omnikick.sim.simulation import GroundTruth, Simulation
@@ -174,8 +174,7 @@ def wrap_deg(a: float) -> float:
     return -math.remainder(-a, 360.0)
 
 
-def run_kick(request: KickRequest, params: KickParameters | None = None, robot: RobotModel | None = None,
-             sim_robot: RobotModel | None = None, seed: int = 0, record: bool = False,
+def run_kick(request: KickRequest, params: KickParameters | None = None, seed: int = 0, record: bool = False,
              on_tick: Callable[[Simulation], None] | None = None,
              sim_factory: Callable[..., Simulation] | None = None, control_dt_s: float = 0.01,
              servo: str | ServoProfile = DEFAULT_SERVO) -> EpisodeResult:
@@ -184,21 +183,22 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
     Args:
         request: the kick to make.
         params: kick parameters (package defaults if None).
-        robot: the controller's robot table.
-        sim_robot: the simulator's robot table (may differ from ``robot``: model error).
         seed: seed of the simulator.
         record: keep a per-tick :class:`Trace` for plots.
         on_tick: called after every control tick (e.g. to render video frames).
-        sim_factory: builds the :class:`Simulation` (for perturbed simulators); same arguments.
+        sim_factory: builds the :class:`Simulation`, with its arguments: the robot table (the NAO H25's,
+            :func:`~omnikick.robot.nao.nao_h25`, which the engine uses too) and the keywords
+            ``control_dt_s``, ``ball_xy``, ``seed``, ``servo``. A simulator of another body (model error,
+            :mod:`omnikick.sim.perturbations`) is one that builds its own robot table from it.
         control_dt_s: the engine's and the simulator's control period [s] (0.012: the NAO V6's LoLA cycle).
         servo: the simulated servo profile, or its name (``sim_factory`` gets it as ``servo=``).
 
     """
-    robot = robot or nao_h25()
+    robot = nao_h25()
     engine = KickEngine(robot, params, control_dt_s=control_dt_s, servo=servo)  # it balances on after the kick
     plan = engine.start(request)
     factory = sim_factory or Simulation
-    sim = factory(sim_robot or robot, control_dt_s=engine.dt, ball_xy=tuple(plan.ball_xy_m), seed=seed,
+    sim = factory(robot, control_dt_s=engine.dt, ball_xy=tuple(plan.ball_xy_m), seed=seed,
                   servo=servo_profile(servo))
     sim.reset(engine.stand_q)
     stand = JointCommand(engine.stand_q.copy(), np.ones_like(engine.stand_q), Phase.IDLE.value)
@@ -210,7 +210,7 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, robot: 
         raise SimulationError("the kick episode's simulator has no ball")
     trace = Trace() if record else None
     if trace is not None:
-        ratings = [sim.servo.joint(j) for j in (sim_robot or robot).joints]
+        ratings = [sim.servo.joint(j) for j in robot.joints]
         trace.servo_kind = sim.servo.kind
         trace.stall_torque_nm = np.array([r.stall_torque_nm for r in ratings])
         trace.no_load_speed_radps = np.array([r.no_load_speed_radps for r in ratings])

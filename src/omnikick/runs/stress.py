@@ -224,17 +224,17 @@ def worst_cases(records: Sequence[Record], level: float, params_path: str | None
 
 
 # -- running ----------------------------------------------------------------------------------------
-def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParameters | None = None,
-               params_path: str | None = None, workers: int | None = None, out: str | Path | None = None,
-               progress: bool = True, servo: str | ServoProfile = DEFAULT_SERVO) -> dict[str, Any]:
+def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParameters | str | Path | None = None,
+               workers: int | None = None, out: str | Path | None = None, progress: bool = True,
+               servo: str | ServoProfile = DEFAULT_SERVO) -> dict[str, Any]:
     """Run a stress test and return ``{"summary", "worst", "kicks", …}`` (the ``--out`` file's content).
 
     Args:
         kicks: number of kicks, ≥ 1.
         seed: run seed (≥ 0); kick ``i`` uses :func:`kick_seed` ``(seed, i)``.
         level: perturbation level, a multiple of the defaults of :class:`~omnikick.sim.perturbations.Perturbations`.
-        params: kick parameters (package defaults if None).
-        params_path: the file ``params`` came from, for the replay commands.
+        params: kick parameters (package defaults if None), or a parameter file (TOML, laid over the
+            defaults; its path goes into the replay commands).
         workers: worker processes (default ``os.cpu_count()``).
         out: JSON file rewritten atomically after every finished kick; an existing one made with the same seed,
             level and parameters is resumed (its kicks are kept and not run again; ``kicks`` may be more than
@@ -252,6 +252,11 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
 
     if kicks < 1:
         raise ParameterError(f"kicks must be >= 1, got {kicks}", field="kicks")
+    params_path = None
+    if isinstance(params, str | Path):
+        from omnikick.kick.parameters import load_parameters
+
+        params_path, params = str(params), load_parameters(params)
     if seed < 0:
         raise ParameterError(f"stress seed must be >= 0, got {seed}", field="seed")
     perturbations = Perturbations().scaled(level)  # validates the level

@@ -196,14 +196,19 @@ def _robot_floor_sign(g1: int, g2: int, efc_address: int, floor: int, is_robot_g
 
 
 @jit
-def _foot_loads(geom: np.ndarray, efc_address: np.ndarray, frame: np.ndarray, pos: np.ndarray,
-                efc_force: np.ndarray, floor: int, is_robot_geom: np.ndarray, side_code: np.ndarray,
-                foot_body: np.ndarray, xmat: np.ndarray, xpos: np.ndarray, out: np.ndarray) -> None:
+def _foot_loads(contacts: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], efc_force: np.ndarray, floor: int,
+                is_robot_geom: np.ndarray, feet: tuple[np.ndarray, np.ndarray], bodies: tuple[np.ndarray, np.ndarray],
+                out: np.ndarray) -> None:
     """Per foot (columns left, right) the floor contacts' total sole-normal force and its moments into ``out`` (3, 2).
 
     Rows: Σ f_n [N], Σ f_n · x and Σ f_n · y [N m] with x, y the contact point in the ankle frame (the
-    robot–floor contacts of :func:`_robot_floor_sign`).
+    robot–floor contacts of :func:`_robot_floor_sign`). ``contacts``: MuJoCo's contact fields
+    ``(geom, efc_address, frame, pos)``; ``feet``: each geom's foot (0 left, 1 right, −1 none) and each
+    foot's ankle body; ``bodies``: the bodies' ``(xmat, xpos)``.
     """
+    geom, efc_address, frame, pos = contacts
+    side_code, foot_body = feet
+    xmat, xpos = bodies
     out[:] = 0.0
     fw = np.empty(3)
     for k in range(geom.shape[0]):
@@ -567,8 +572,8 @@ class Simulation:
         d = self.data
         con = d.contact
         loads = self._loads
-        _foot_loads(con.geom, con.efc_address, con.frame, con.pos, d.efc_force, self._floor, self._is_robot_geom,
-                    self._geom_side_code, self._foot_body_ids, d.xmat, d.xpos, loads)
+        _foot_loads((con.geom, con.efc_address, con.frame, con.pos), d.efc_force, self._floor, self._is_robot_geom,
+                    (self._geom_side_code, self._foot_body_ids), (d.xmat, d.xpos), loads)
         return loads
 
     def fsr_forces(self) -> dict[str, np.ndarray]:

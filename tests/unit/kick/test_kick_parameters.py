@@ -201,4 +201,14 @@ def test_with_overrides_returns_a_new_validated_object() -> None:
 
 def test_direct_construction_is_validated_too() -> None:
     with pytest.raises(ParameterError, match=r"limits\.margin_m = 0\.5 is out of range \[0, 0\.05\]"):
-        type(default_parameters().limits)(margin_m=0.5, reach_margin_m=0.0, envelope_margin=-1.0)
+        type(default_parameters().limits)(margin_m=0.5, reach_margin_m=0.0, envelope_margin=-1.0,
+                                          envelope_max_stretch=3.0)
+
+
+def test_the_recovery_steps_shortest_time_may_not_exceed_its_longest() -> None:
+    base = default_parameters()
+    with pytest.raises(ParameterError, match=r"recovery\.land_min_s = 0\.5 is above recovery\.land_max_s = 0\.3") as error:
+        with_overrides(base, {"recovery.land_min_s": 0.5, "recovery.land_max_s": 0.3})
+    assert error.value.field == "recovery.land_min_s"
+    equal = with_overrides(base, {"recovery.land_min_s": 0.3, "recovery.land_max_s": 0.3}).recovery
+    assert equal.land_min_s == equal.land_max_s == 0.3

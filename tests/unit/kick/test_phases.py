@@ -68,7 +68,7 @@ def test_the_recovery_step_lands_then_holds(engine: KickEngine) -> None:
     assert engine.motion is not None
     start, land = np.array([0.0, 0.1, 0.03]), np.array([-0.06, 0.1, 0.0])
     step = RecoveryStep("back", 100, start, 0.2, land, 20, 150)
-    phase = Recover(engine.motion, step, DT)
+    phase = Recover(engine.motion, step, DT, engine.params.recovery)
     np.testing.assert_allclose(phase.target(100 * DT)[0], start)
     sole, yaw = phase.target(120 * DT)
     np.testing.assert_allclose(sole, land, atol=1e-15)

@@ -7,11 +7,16 @@ then holds both feet.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from omnikick.interface import SensorReadings
 from omnikick.kick import recovery
 from omnikick.kick.phases.base import Clock, KickMotion, KickPhase, Phase, smoothstep
+
+if TYPE_CHECKING:
+    from omnikick.kick.parameters import RecoveryParams
 
 
 class Recover(KickPhase):
@@ -21,14 +26,16 @@ class Recover(KickPhase):
         motion: the kick that was given up.
         step: the step (:func:`omnikick.kick.recovery.landing_spot`, ticks).
         dt: control period [s].
+        params: the ``recovery`` section (the floor seek's contact load, speed and depth).
 
     """
 
     kind = Phase.RECOVER
 
-    def __init__(self, motion: KickMotion, step: recovery.RecoveryStep, dt: float) -> None:
+    def __init__(self, motion: KickMotion, step: recovery.RecoveryStep, dt: float, params: RecoveryParams) -> None:
         super().__init__(motion)
         self.step = step
+        self.params = params
         self.recovery = step
         self.dt = dt
         self.seek_m = 0.0  # how far the stepping foot went below the model's floor [m]
@@ -52,8 +59,8 @@ class Recover(KickPhase):
         """Once the stepping foot should be down, lower it further until its FSRs feel the floor.
 
         A pushed robot is tilted, so the model's floor may lie above the real one; the foot
-        goes on down at :data:`recovery.SEEK_MPS` (at most :data:`recovery.SEEK_DEPTH_M`) while
-        its FSRs read less than :data:`recovery.CONTACT_N` in all, and stays where it met the floor.
+        goes on down at ``recovery.seek_mps`` (at most ``recovery.seek_depth_m``) while
+        its FSRs read less than ``recovery.contact_n`` in all, and stays where it met the floor.
         """
         r = self.step
         if clock.tick < r.tick0 + r.land_ticks or self.seek_done:
@@ -61,10 +68,11 @@ class Recover(KickPhase):
         kick_left = self.motion.plan.kick_side == "left"
         forces = np.asarray(sensors.fsr_left_n if kick_left else sensors.fsr_right_n, dtype=float)
         load = float(np.nansum(forces)) if forces.shape == (4,) else 0.0
-        if load >= recovery.CONTACT_N:
+        p = self.params
+        if load >= p.contact_n:
             self.seek_done = True
             return
-        self.seek_m = min(self.seek_m + recovery.SEEK_MPS * self.dt, recovery.SEEK_DEPTH_M)
+        self.seek_m = min(self.seek_m + p.seek_mps * self.dt, p.seek_depth_m)
 
 
 class Recovered(KickPhase):

@@ -11,7 +11,6 @@ from omnikick.kick.stages.limits import JointLimits
 from omnikick.kinematics.kernels import np_clip
 from omnikick.robot.nao import JOINT_INDEX, Side
 
-MAX_ANKLE_OFFSET_RAD = 0.08  # bound of the ZMP control's offsets [rad]
 ANKLES = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
           for side in ("left", "right")}
 HIP_PITCH = {side: JOINT_INDEX[f"{side[0].upper()}HipPitch"] for side in ("left", "right")}
@@ -26,7 +25,7 @@ class AnkleZmpControl:
     A ZMP ahead of the desired one (too much pressure on the toes) turns the ankle
     pitch command back, one outside of it turns the roll command in:
     ``Δq̇ = ∓ balance.ankle_zmp_gain · (p − p_des) − Δq / balance.ankle_leak_s``, bounded by
-    :data:`MAX_ANKLE_OFFSET_RAD`. Outside single support, or without an FSR ZMP, the
+    ``balance.ankle_max_offset_rad``. Outside single support, or without an FSR ZMP, the
     offsets only leak away.
     """
 
@@ -50,8 +49,9 @@ class AnkleZmpControl:
         if gain > 0.0 and single_support and zmp_measured is not None:
             r_pitch -= gain * (float(zmp_measured[0]) - float(zmp_desired[0]))
             r_roll += gain * (float(zmp_measured[1]) - float(zmp_desired[1]))
-        self.offsets = (np_clip(a_pitch + self.dt * r_pitch, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD),
-                        np_clip(a_roll + self.dt * r_roll, -MAX_ANKLE_OFFSET_RAD, MAX_ANKLE_OFFSET_RAD))
+        bound = self.balance.ankle_max_offset_rad
+        self.offsets = (np_clip(a_pitch + self.dt * r_pitch, -bound, bound),
+                        np_clip(a_roll + self.dt * r_roll, -bound, bound))
         return self.offsets
 
 

@@ -9,9 +9,6 @@ import numpy as np
 from omnikick.kick.parameters import BalanceParams
 from omnikick.kinematics.kernels import np_clip
 
-MAX_OFFSET_M = 0.03  # bound of the feedback offsets (and of the whole-body ZMP correction) [m]
-FEEDBACK_COM_GAIN = 1.2  # k_c / ω of the CoM–ZMP feedback (stability needs k_c > ω)
-
 
 class FeedbackInputs(NamedTuple):
     """One tick's inputs of :class:`ComZmpFeedback`, G (2,) [m]."""
@@ -32,7 +29,8 @@ class ComZmpFeedback:
     the CoM error term keeps δ from running away. ĉ is the observer's CoM estimate
     (FK of the encoders fused with the FSR ZMP; the model alone when the sensors are
     unusable, so the CoM term vanishes); p the FSR ZMP, and without one the ZMP term
-    is left out. δ leaks away over ``balance.feedback_leak_s`` and is bounded by :data:`MAX_OFFSET_M`.
+    is left out. k_c is ``balance.com_feedback_gain`` · ω. δ leaks away over ``balance.feedback_leak_s``
+    and is bounded by ``balance.feedback_max_offset_m``.
 
     Args:
         balance: the gains (``balance`` section).
@@ -44,7 +42,7 @@ class ComZmpFeedback:
     def __init__(self, balance: BalanceParams, omega: float, dt: float) -> None:
         self.balance = balance
         self.dt = dt
-        self.com_gain = FEEDBACK_COM_GAIN * omega  # k_c [1/s]
+        self.com_gain = balance.com_feedback_gain * omega  # k_c [1/s]
         self.zmp_gain = balance.zmp_feedback_gain * omega  # k_p [1/s]
         self.offset = np.zeros(2)  # δ, the state [m]
 
@@ -68,9 +66,8 @@ class ComZmpFeedback:
             mx, my = np.asarray(inputs.zmp_measured, dtype=float).tolist()
             zx, zy = np.asarray(inputs.zmp_desired, dtype=float).tolist()
             rx, ry = rx + self.zmp_gain * (mx - zx) * b.zmp_feedback_x_fraction, ry + self.zmp_gain * (my - zy)
-        dt = self.dt
-        self.offset = np.array([np_clip(dx + dt * rx, -MAX_OFFSET_M, MAX_OFFSET_M),
-                                np_clip(dy + dt * ry, -MAX_OFFSET_M, MAX_OFFSET_M)])
+        dt, bound = self.dt, b.feedback_max_offset_m
+        self.offset = np.array([np_clip(dx + dt * rx, -bound, bound), np_clip(dy + dt * ry, -bound, bound)])
         return self.offset
 
 
@@ -83,7 +80,7 @@ class CapturePointFeedback:
     ``K`` times the part of ``ξ̂ − ξ_plan`` beyond ``balance.dcm_deadband_m`` (the kick's
     own motion leaves errors up to about 2 cm), which tilts the support ankle's servo target
     against the fall and so puts the ZMP where the capture point needs it (the ankle strategy).
-    Bounded by :data:`MAX_OFFSET_M`; zero when the sensors are unusable. No state.
+    Bounded by ``balance.feedback_max_offset_m``; zero when the sensors are unusable. No state.
     """
 
     def __init__(self, balance: BalanceParams, omega: float) -> None:
@@ -104,4 +101,4 @@ class CapturePointFeedback:
         error = (est[0] + est[1] / omega) - (planned_state[0] + planned_state[1] / omega)
         excess = np.sign(error) * np.maximum(np.abs(error) - b.dcm_deadband_m, 0.0)
         offset = -np.array([b.dcm_feedback_x, b.dcm_feedback_y]) * excess
-        return np.clip(offset, -MAX_OFFSET_M, MAX_OFFSET_M)
+        return np.clip(offset, -b.feedback_max_offset_m, b.feedback_max_offset_m)

@@ -15,9 +15,6 @@ from omnikick.kick.phases import Phase, PhaseTimeline, smoothstep
 from omnikick.kick.planner import KickPlan, StandGeometry
 from omnikick.kinematics.forward import Kinematics, leg_angles
 
-MAX_LANDING_OFFSET_M = 0.03  # bound of the kick foot's landing offset that foot.hold_landing follows [m]
-#: ... which blends in over this much of the shift back [s]: the sooner, the shorter the feet are squeezed
-LANDING_BLEND_S = 0.2
 _LANDED_PHASES = (Phase.SHIFT_BACK, Phase.STAND)
 
 
@@ -76,8 +73,8 @@ class LandingAid:
     At the first tick of the shift back the foot is down and bears weight: the encoders'
     forward kinematics of both legs give its place relative to the support sole, which
     friction then holds. The horizontal offset from the planned spot (bounded by
-    :data:`MAX_LANDING_OFFSET_M`; none without finite encoders) blends in over the first
-    :data:`LANDING_BLEND_S` of the shift back and stays.
+    ``foot.landing_max_offset_m``; none without finite encoders) blends in over the first
+    ``foot.landing_blend_s`` of the shift back and stays.
     """
 
     def __init__(self, foot: FootParams, kin: Kinematics, stand: StandGeometry) -> None:
@@ -99,7 +96,7 @@ class LandingAid:
             return kick_sole
         if self.offset_m is None:
             self.offset_m = self._measured(plan, sensors)
-        blend = min(LANDING_BLEND_S, tl.duration_of(Phase.SHIFT_BACK))
+        blend = min(self.foot.landing_blend_s, tl.duration_of(Phase.SHIFT_BACK))
         s = smoothstep((t - tl.start_of(Phase.SHIFT_BACK)) / blend) if phase is Phase.SHIFT_BACK and blend > 0.0 else 1.0
         out = kick_sole.copy()
         out[:2] += s * self.offset_m
@@ -115,4 +112,5 @@ class LandingAid:
         _, p_kick = self.kin.sole_in_torso(kick, leg_angles(q, kick))
         offset = (self.stand.sole_xyz[sup] + r_sup.T @ (p_kick - p_sup))[:2] - plan.kick_start_m[:2]
         size = float(np.linalg.norm(offset))
-        return offset if size <= MAX_LANDING_OFFSET_M else offset * (MAX_LANDING_OFFSET_M / size)
+        bound = self.foot.landing_max_offset_m
+        return offset if size <= bound else offset * (bound / size)

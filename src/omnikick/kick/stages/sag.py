@@ -16,8 +16,8 @@ small; on a soft one the offset grows until the joint is where it was meant to b
 The kick leg is left alone (its errors are the swing's lag, which an integral would
 turn into overshoot). The hip yaw-pitch is one motor for both legs: its error and offset
 are LHipYawPitch's, whichever leg supports. A tick without usable joint angles (NaN from the sensor guard)
-leaves the offsets as they are, and so does an error beyond twice ``max_offset``
-(:data:`PLAUSIBLE_FACTOR`): that is no sag but a joint that does not follow (blocked,
+leaves the offsets as they are, and so does an error beyond ``plausible_factor`` × ``max_offset``
+(``balance.sag_plausible_factor``, 2 by default): that is no sag but a joint that does not follow (blocked,
 unpowered, still ramping up its stiffness), which an integral would only wind up on.
 The support side changes only with a new plan, when the offsets start from 0.
 """
@@ -28,16 +28,22 @@ import numpy as np
 
 from omnikick.robot.nao import COUPLED_JOINTS, JOINT_INDEX, LEG_JOINTS, Side
 
-#: An error beyond this many times the largest offset is not integrated (module doc).
-PLAUSIBLE_FACTOR = 2.0
-
 
 class SagCompensation:
-    """The support leg's sag offsets (26,) [rad], integrated tick by tick (module doc)."""
+    """The support leg's sag offsets (26,) [rad], integrated tick by tick (module doc).
 
-    def __init__(self, dt: float, time_constant_s: float, max_offset_rad: float) -> None:
+    Args:
+        dt: control period [s].
+        time_constant_s: ``balance.sag_compensation_s`` (0 = off).
+        max_offset_rad: ``balance.sag_max_offset_rad``.
+        plausible_factor: ``balance.sag_plausible_factor``: errors above it × ``max_offset_rad`` are not integrated.
+
+    """
+
+    def __init__(self, dt: float, time_constant_s: float, max_offset_rad: float, plausible_factor: float = 2.0) -> None:
         self.gain = dt / time_constant_s if time_constant_s > 0.0 else 0.0
         self.max_offset_rad = max_offset_rad
+        self.plausible_rad = plausible_factor * max_offset_rad
         self.offsets = np.zeros(len(JOINT_INDEX))
         self._legs = {side: np.array([JOINT_INDEX[COUPLED_JOINTS.get(n, n)] for n in names])
                       for side, names in LEG_JOINTS.items()}
@@ -52,7 +58,7 @@ class SagCompensation:
         joints = self._legs[support]
         error = meant[joints] - measured[joints]
         if np.all(np.isfinite(error)):
-            error[np.abs(error) > PLAUSIBLE_FACTOR * self.max_offset_rad] = 0.0
+            error[np.abs(error) > self.plausible_rad] = 0.0
             self.offsets[joints] = np.clip(self.offsets[joints] + self.gain * error, -self.max_offset_rad,
                                            self.max_offset_rad)
         return self.offsets
