@@ -100,13 +100,15 @@ def _pushed_kick(impulse: float, heading: float, step: str, base: KickParameters
 
 
 @pytest.mark.parametrize(("impulse", "heading", "direction", "params_file"),
-                         [(1.1, 90.0, "out", None), (2.1, 180.0, "back", LONG_KICK), (1.6, 90.0, "out", LONG_KICK)])
+                         [(1.1, 90.0, "out", None), (1.5, 90.0, "out", None), (2.1, 180.0, "back", LONG_KICK),
+                          (1.6, 90.0, "out", LONG_KICK)])
 def test_a_step_catches_a_push_the_support_foot_cannot_hold(impulse: float, heading: float, direction: str,
                                                             params_file: Path | None) -> None:
     """Pushed at the start of the kick phase: the kick is given up and the robot stays up; without the step it falls.
 
-    On the datasheet servos the defaults' step out catches 1.1, 1.2 and 1.4 N s that fell without it, but not
-    0.8-1.0, 1.3 or 1.5 (measured; on the legacy servos with the strike of before it caught 0.9-1.16 N s).
+    On the datasheet servos the defaults' step out catches 0.8, 1.1-1.6 N s that fell without it, but not 0.9, 1.0
+    or 1.8 (measured). 1.5 N s fell after the step while the engine held its last pose open loop; it stands
+    now that the stand's feedback goes on after the step (:class:`~omnikick.kick.phases.recover.RecoveredStand`).
     The back step is tested with examples/long_kick.toml, which falls at 2.1 N s without the step and stands
     with it.
     """

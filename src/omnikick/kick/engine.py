@@ -76,10 +76,11 @@ class KickEngine:
         servo: the robot's servo profile (name or :class:`~omnikick.robot.servos.ServoProfile`): the planner
             checks each strike against its torque–speed envelope (:mod:`omnikick.kick.envelope`).
 
-    ``balance_after_kick`` (attribute, default True): after the kick's last phase, ``step`` goes on
-    running the stand phase's feedback (observer, preview, CoM–ZMP feedback, ankle control, gyro
-    damping, sag compensation) with both feet where they landed, and says ``done``
-    (:class:`omnikick.kick.phases.PostKickStand`), for as long as it is called. False: the engine
+    ``balance_after_kick`` (attribute, default True): after the kick's last phase, or a push-recovery
+    step, ``step`` goes on running the stand phase's feedback (observer, preview, CoM–ZMP feedback,
+    ankle control, gyro damping, sag compensation) with both feet where they landed, and says ``done``
+    (:class:`omnikick.kick.phases.PostKickStand`, :class:`omnikick.kick.phases.recover.RecoveredStand`),
+    for as long as it is called. False: the engine
     holds the last pose open loop after the kick instead (the behaviour before; a robot that is
     still rocking may then fall).
 

@@ -8,7 +8,7 @@ import pytest
 from omnikick.kick.engine import KickEngine
 from omnikick.kick.parameters import default_parameters
 from omnikick.kick.phases import ORDER, Clock, Done, Phase, PhaseTimeline, PostKickStand, Shift, Stand
-from omnikick.kick.phases.recover import Recover, Recovered
+from omnikick.kick.phases.recover import Recover, Recovered, RecoveredStand
 from omnikick.kick.planner import KickRequest
 from omnikick.kick.recovery import RecoveryStep
 
@@ -74,5 +74,11 @@ def test_the_recovery_step_lands_then_holds(engine: KickEngine) -> None:
     np.testing.assert_allclose(sole, land, atol=1e-15)
     assert yaw == 0.0 and phase.recovery is step
     assert phase.advanced(Clock(149, 1.49, False)) is phase
-    held = phase.advanced(Clock(150, 1.50, True))  # the post-kick stand does not follow a recovery
+    balancing = phase.advanced(Clock(150, 1.50, True))  # the stand's feedback goes on after the step
+    assert isinstance(balancing, RecoveredStand) and not balancing.holds and balancing.done
+    assert balancing.kind is Phase.STAND and balancing.recovery is step
+    np.testing.assert_allclose(balancing.target(2.0)[0], land, atol=1e-15)  # the foot stays where it landed
+    held = phase.advanced(Clock(150, 1.50, False))  # the open-loop hold of old, on request
     assert isinstance(held, Recovered) and held.holds and held.recovery is step
+    assert isinstance(held.advanced(Clock(151, 1.51, True)), RecoveredStand)
+    assert isinstance(balancing.advanced(Clock(151, 1.51, False)), Recovered)

@@ -1,8 +1,8 @@
 """The push-recovery step as a phase: the kick is given up and the kick foot steps to catch the robot.
 
 :mod:`omnikick.kick.recovery` decides when and where; :class:`Recover` moves the foot there and,
-once it should be down, lowers it until its force sensors feel the floor; :class:`Recovered`
-then holds both feet.
+once it should be down, lowers it until its force sensors feel the floor; :class:`RecoveredStand`
+then balances on both feet (:class:`Recovered` holds them, if ``balance_after_kick`` is off).
 """
 
 from __future__ import annotations
@@ -76,7 +76,10 @@ class Recover(KickPhase):
 
 
 class Recovered(KickPhase):
-    """After the recovery step: the kick is over and the engine holds the last pose."""
+    """After the recovery step, with ``balance_after_kick`` off: the kick is over and the engine holds the last pose.
+
+    With it on (the default) :class:`RecoveredStand` follows at once: the robot goes on balancing.
+    """
 
     kind = Phase.DONE
     holds = True
@@ -90,7 +93,34 @@ class Recovered(KickPhase):
         return self.stepped.target(t_s)
 
     def ended(self, clock: Clock) -> bool:
-        return False
+        return clock.balance_after_kick
+
+    def next(self) -> RecoveredStand:
+        return RecoveredStand(self.stepped)
+
+
+class RecoveredStand(KickPhase):
+    """After the recovery step: the stand's feedback goes on, both feet where the step put them.
+
+    The kick foot's target stays where the step ended (on the floor its FSRs found); the ZMP
+    reference stays between the feet (:meth:`omnikick.kick.references.ZmpReferences.hold_for_step`).
+    Telemetry names it ``stand``; its commands say ``done``. No pose is ever held open loop after a
+    push unless ``balance_after_kick`` is turned off.
+    """
+
+    kind = Phase.STAND
+    reported = Phase.DONE
+
+    def __init__(self, stepped: Recover) -> None:
+        super().__init__(stepped.motion)
+        self.stepped = stepped
+        self.recovery = stepped.step
+
+    def target(self, t_s: float) -> tuple[np.ndarray, float]:
+        return self.stepped.target(t_s)
+
+    def ended(self, clock: Clock) -> bool:
+        return not clock.balance_after_kick
 
     def next(self) -> Recovered:
-        return self
+        return Recovered(self.stepped)
