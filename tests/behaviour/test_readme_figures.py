@@ -89,9 +89,17 @@ CHECKS: dict[str, Callable[[Output], list[str]]] = {
     "sweep, 24 directions ‡": _sweep,
 }
 
+SERVO_ROW = "forward kick on each servo ‡"
+
+
+def _on_servo(name: str, m: Output) -> str:
+    distance = f"`{name}` {m['ball_distance_m']:.2f} m"
+    return distance if name == "datasheet" else f"{distance} (ZMP error max {_cm(m['zmp_error_max_m'])} cm)"
+
 
 def test_the_checked_rows_are_in_the_readme() -> None:
-    assert set(CHECKS) <= set(measured_rows()), sorted(set(CHECKS) - set(measured_rows()))
+    checked = {*CHECKS, SERVO_ROW}
+    assert checked <= set(measured_rows()), sorted(checked - set(measured_rows()))
 
 
 @pytest.mark.parametrize("what", sorted(CHECKS))
@@ -99,3 +107,12 @@ def test_a_readme_figure_is_what_its_command_prints(what: str) -> None:
     figure, command = measured_rows()[what]
     missing = [phrase for phrase in CHECKS[what](_run(command)) if phrase not in figure]
     assert not missing, f"the README's row {what!r} does not say {missing}; it says: {figure}"
+
+
+@pytest.mark.parametrize("servo", ["datasheet", "soft", "stiff", "legacy"])
+def test_the_forward_kick_on_each_servo_is_what_its_command_prints(servo: str) -> None:
+    """The row's first sentence, one profile at a time: its command with NAME replaced by the profile."""
+    figure, command = measured_rows()[SERVO_ROW]
+    assert "--servo NAME" in command, command
+    phrase = _on_servo(servo, _run(command.replace("NAME", servo)))
+    assert phrase in figure.split(";")[0], f"the README's row {SERVO_ROW!r} does not say {phrase!r}; it says: {figure}"
