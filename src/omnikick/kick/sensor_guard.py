@@ -69,24 +69,41 @@ class SensorGuard:
                                 TILT_RANGE_RAD])
         #: How many of the 8 FSRs read at or above their range at the last call (kept, at the range).
         self.saturated = 0
+        self._shapes = (self.lower.shape, (4,), (4,), (3,), (3,), (2,))
 
     def __call__(self, sensors: SensorReadings) -> SensorReadings:
         # the usual case, checked cheaply: the readings pass through
         out = sensors if self._plausible(sensors) else _guard(sensors, self.lower, self.upper, self.ranges)
-        self.saturated = int(np.count_nonzero(out.fsr_left_n >= self.fsr_max_n)
-                             + np.count_nonzero(out.fsr_right_n >= self.fsr_max_n))
+        # both paths give float64 (4,) FSR arrays: the checked readings, or the guard's own
+        self.saturated = _at_or_above(out.fsr_left_n, out.fsr_right_n, self.fsr_max_n)
         return out
 
     def _plausible(self, s: SensorReadings) -> bool:
         arrays = (s.joint_positions_rad, s.fsr_left_n, s.fsr_right_n, s.gyro_radps, s.accel_mps2,
                   s.torso_roll_pitch_rad)
-        shapes = (self.lower.shape, (4,), (4,), (3,), (3,), (2,))
-        for a, shape in zip(arrays, shapes, strict=True):
-            if not isinstance(a, np.ndarray) or a.shape != shape or a.dtype != np.float64:
+        for a, shape in zip(arrays, self._shapes, strict=True):
+            # the native float64 dtype object itself: any other (a byte-swapped one too) takes the slow path
+            if type(a) is not np.ndarray or a.shape != shape or a.dtype is not _FLOAT64:
                 return False
         return bool(isinstance(s.time_s, int | float) and math.isfinite(s.time_s)
                     and _plausible_values(s.joint_positions_rad, self.joint_range, s.fsr_left_n, s.fsr_right_n,
                                           self.ranges, s.gyro_radps, s.accel_mps2, s.torso_roll_pitch_rad))
+
+
+_FLOAT64 = np.dtype(np.float64)
+
+
+@jit
+def _at_or_above(left: np.ndarray, right: np.ndarray, limit: float) -> int:
+    """How many of both feet's FSR readings are at or above ``limit`` (NaN is not)."""
+    count = 0
+    for i in range(left.shape[0]):
+        if left[i] >= limit:
+            count += 1
+    for i in range(right.shape[0]):
+        if right[i] >= limit:
+            count += 1
+    return count
 
 
 @jit

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from omnikick.kick.parameters import default_parameters
-from omnikick.kick.stages.sag import SagCompensation
+from omnikick.kick.stages.sag import SagCompensation, integrate
 from omnikick.kick.stages.stillness import Stillness
 from omnikick.robot.nao import JOINT_INDEX, LEG_JOINTS
 
@@ -52,6 +52,25 @@ def test_a_joint_that_does_not_follow_is_not_integrated() -> None:
     offsets = sag.step(np.zeros(26), measured, "right")
     assert offsets[JOINT_INDEX["RKneePitch"]] == 0.0
     assert offsets[JOINT_INDEX["RHipRoll"]] == pytest.approx(-0.015)
+
+
+def test_the_compiled_integral_is_the_numpy_expression() -> None:
+    """``integrate`` against the module doc's law in NumPy, on random errors (some implausible, some not finite)."""
+    rng = np.random.default_rng(7)
+    joints = np.array([JOINT_INDEX[n] for n in LEG_JOINTS["right"]])
+    gain, max_offset, plausible = 0.02, 0.1, 0.2
+    for trial in range(200):
+        offsets = rng.uniform(-0.1, 0.1, 26)
+        meant, measured = rng.normal(0.0, 0.15, 26), rng.normal(0.0, 0.15, 26)
+        if trial % 10 == 0:
+            measured[joints[trial % 6]] = np.nan
+        error = meant[joints] - measured[joints]
+        expected = offsets.copy()
+        if np.all(np.isfinite(error)):
+            error[np.abs(error) > plausible] = 0.0
+            expected[joints] = np.clip(offsets[joints] + gain * error, -max_offset, max_offset)
+        integrate(offsets, meant, measured, joints, (gain, max_offset, plausible))
+        np.testing.assert_array_equal(offsets, expected)
 
 
 def test_sag_off_is_zero() -> None:

@@ -24,9 +24,34 @@ The support side changes only with a new plan, when the offsets start from 0.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from omnikick._jit import jit
+from omnikick.kinematics.kernels import np_clip
 from omnikick.robot.nao import COUPLED_JOINTS, JOINT_INDEX, LEG_JOINTS, Side
+
+
+@jit
+def integrate(offsets: np.ndarray, meant: np.ndarray, measured: np.ndarray, joints: np.ndarray,
+              bounds: tuple[float, float, float]) -> None:
+    """One tick of the integral on ``offsets[joints]``, in place (module doc).
+
+    ``bounds`` = (gain dt/τ, the largest offset, the largest plausible error) [-, rad, rad].
+    Nothing changes if any of the joints' errors is not finite; an error beyond the plausible
+    one adds nothing.
+    """
+    gain, max_offset, plausible = bounds
+    for i in range(joints.shape[0]):
+        if not math.isfinite(meant[joints[i]] - measured[joints[i]]):
+            return
+    for i in range(joints.shape[0]):
+        j = joints[i]
+        error = meant[j] - measured[j]
+        if abs(error) > plausible:
+            error = 0.0
+        offsets[j] = np_clip(offsets[j] + gain * error, -max_offset, max_offset)
 
 
 class SagCompensation:
@@ -45,7 +70,7 @@ class SagCompensation:
         self.max_offset_rad = max_offset_rad
         self.plausible_rad = plausible_factor * max_offset_rad
         self.offsets = np.zeros(len(JOINT_INDEX))
-        self._legs = {side: np.array([JOINT_INDEX[COUPLED_JOINTS.get(n, n)] for n in names])
+        self._legs = {side: np.array([JOINT_INDEX[COUPLED_JOINTS.get(n, n)] for n in names], dtype=np.int64)
                       for side, names in LEG_JOINTS.items()}
 
     def reset(self) -> None:
@@ -55,10 +80,6 @@ class SagCompensation:
         """The offsets after this tick's reading: ``meant`` is the command last sent without them (26,) [rad]."""
         if self.gain == 0.0:
             return self.offsets
-        joints = self._legs[support]
-        error = meant[joints] - measured[joints]
-        if np.all(np.isfinite(error)):
-            error[np.abs(error) > self.plausible_rad] = 0.0
-            self.offsets[joints] = np.clip(self.offsets[joints] + self.gain * error, -self.max_offset_rad,
-                                           self.max_offset_rad)
+        integrate(self.offsets, meant, measured, self._legs[support],
+                  (self.gain, self.max_offset_rad, self.plausible_rad))
         return self.offsets
