@@ -26,7 +26,7 @@ from omnikick.optimize.objectives import (
     EvalTask,
     evaluate,
 )
-from omnikick.runs.parallel import worker_init
+from omnikick.runs.parallel import shut_down, worker_init
 
 _MAX_POOL_RESTARTS = 3  # a worker process that dies breaks the pool; rebuild it at most this often
 
@@ -126,7 +126,7 @@ class PoolBackend:
         return out
 
     def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        shut_down(self._pool)
 
 
 class DaskBackend:

@@ -50,6 +50,22 @@ def worker_init(parent: int) -> None:
     threading.Thread(target=_watch_parent, args=(parent,), name="omnikick-parent-watch", daemon=True).start()
 
 
+def shut_down(pool: ProcessPoolExecutor) -> None:
+    """Let the calls in flight finish (those not started are cancelled); interrupted, end the workers now.
+
+    A second Ctrl-C while the first one's calls finish would otherwise cut the shutdown short: the
+    workers would wait for work that never comes and this process, at exit, for them, for good.
+    Killed, they take their calls with them; what they had finished is the caller's already.
+    """
+    try:
+        pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            process.kill()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+
+
 def map_unordered(fn: Callable[..., R], arguments: Sequence[tuple[Any, ...]], workers: int) -> Iterator[tuple[int, R]]:
     """``(i, fn(*arguments[i]))`` as each finishes, in ``workers`` processes (1: in this process).
 
@@ -72,4 +88,4 @@ def map_unordered(fn: Callable[..., R], arguments: Sequence[tuple[Any, ...]], wo
             for future in done:
                 yield futures[future], future.result()
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        shut_down(pool)
