@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import IO, Any
 
-from omnikick.cli.argtypes import finite_float, float_within, int_within
+from omnikick.cli.argtypes import direction, float_within, int_within
 from omnikick.cli.options import (
     FRAME_HELP,
     MAX_BALL_M,
@@ -58,7 +58,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
     kick = sub.add_parser(name, help=help_text, description="Run one kick episode in the simulator and print "
                           "its metrics (ball distance and direction, fall, ZMP and CoM errors, duration, foot "
                           "speed, energy). " + FRAME_HELP)
-    kick.add_argument("--direction", type=finite_float, required=True, metavar="DEG",
+    kick.add_argument("--direction", type=direction, required=True, metavar="DEG",
                       help="kick direction [deg]: 0 ahead, +90 left, ±180 backwards")
     kick.add_argument("--ball", type=float_within(-MAX_BALL_M, MAX_BALL_M, "m"), nargs=2, metavar=("X", "Y"),
                       help="ball position in the ground frame [m], each within ±1 (default: the planner's spot for the "

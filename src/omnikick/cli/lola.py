@@ -10,7 +10,7 @@ import argparse
 import sys
 from typing import IO, Any
 
-from omnikick.cli.argtypes import finite_float, float_within, int_within, positive_float, positive_int
+from omnikick.cli.argtypes import direction, float_within, int_within, positive_float, positive_int
 from omnikick.cli.options import MAX_BALL_M, add_json, add_params, add_seed, add_servo, compile_notice, load_params
 from omnikick.lola.faults import FAULT_NAMES
 from omnikick.lola.protocol import DEFAULT_SOCKET
@@ -136,7 +136,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
             client.add_argument("--seconds", type=_seconds, required=True, metavar="S",
                                 help="time to stand after the ramp [s]")
         else:
-            client.add_argument("--direction", type=finite_float, required=True, metavar="DEG",
+            client.add_argument("--direction", type=direction, required=True, metavar="DEG",
                                 help="kick direction [deg]: 0 ahead, +90 left, ±180 backwards")
             client.add_argument("--ball", type=_ball, nargs=2, metavar=("X", "Y"),
                                 help="ball position, ground frame [m] (default: the planner's spot)")

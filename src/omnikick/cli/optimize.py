@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 from typing import IO, Any
 
-from omnikick.cli.argtypes import finite_float, int_within
+from omnikick.cli.argtypes import direction, int_within
 from omnikick.cli.options import MAX_WORKERS, add_json, add_params, add_seed, add_servo, compile_notice, given_params
 from omnikick.errors import ParameterError
 
@@ -86,7 +86,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
     add_servo(optimize, many=True, default_help="the nominal episode runs the first, robust episode k the k-th, "
               "cycling (default: the default profile)")
     add_params(optimize, "seed parameters: TOML file laid over the package defaults")
-    optimize.add_argument("--direction", type=finite_float, default=0.0, metavar="DEG",
+    optimize.add_argument("--direction", type=direction, default=0.0, metavar="DEG",
                           help="kick direction [deg] (default 0 ahead); the ball is where the planner puts it")
     optimize.add_argument("--popsize", type=int_within(2, 10_000), default=None, metavar="P",
                           help="CMA-ES population (NSGA-II generation) size (default: the sampler's)")

@@ -6,7 +6,7 @@ import argparse
 from dataclasses import asdict
 from typing import IO, Any
 
-from omnikick.cli.argtypes import finite_float, float_within
+from omnikick.cli.argtypes import direction, float_within
 from omnikick.cli.options import (
     MAX_PERTURB_LEVEL,
     add_json,
@@ -59,7 +59,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                       "(default 0)")
     push.add_argument("--duration", type=float_within(0.0, 1.0, "s", low_open=True), default=0.05, metavar="S",
                       help="push duration [s], whole control cycles, up to 1 (default 0.05)")
-    push.add_argument("--kick-direction", type=finite_float, default=0.0, metavar="DEG",
+    push.add_argument("--kick-direction", type=direction, default=0.0, metavar="DEG",
                       help="kick direction [deg] (default 0, a forward kick)")
     push.add_argument("--max-impulse", type=float_within(0.0, 100.0, "N·s", low_open=True), default=16.0, metavar="NS",
                       help="search cap [N·s], up to 100 (default 16)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import IO, Any
 
-from omnikick.cli.argtypes import finite_float
+from omnikick.cli.argtypes import direction
 from omnikick.cli.options import (
     FRAME_HELP,
     add_json,
@@ -52,7 +52,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
         "the ball's distance and direction error, the largest centre-of-pressure error and the servos' load "
         "(peak torque / stall torque, peak speed / no-load speed, the support HipRoll's RMS torque / its "
         "continuous rating), and per profile the falls and the smallest forward distance. " + FRAME_HELP)
-    transfer.add_argument("--directions", type=finite_float, nargs="+", default=None, metavar="D",
+    transfer.add_argument("--directions", type=direction, nargs="+", default=None, metavar="D",
                           help="kick directions [deg] (default 0 30 -30 45 -45 90 -90 135 -135 180)")
     add_servo(transfer, many=True, default_help="default: every profile")
     add_params(transfer)

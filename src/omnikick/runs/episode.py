@@ -322,7 +322,8 @@ def run_kick(request: KickRequest, params: KickParameters | None = None, seed: i
     disp = ball_end[:2] - ball_start[:2]
     distance = float(np.linalg.norm(disp))
     direction = math.degrees(math.atan2(disp[1], disp[0])) if distance > 1e-6 else float("nan")
-    error = abs(wrap_deg(direction - request.direction_deg)) if distance > 1e-6 else 180.0
+    # the request wrapped first: a direction of 1e16° or more would lose every digit of the difference
+    error = abs(wrap_deg(direction - wrap_deg(request.direction_deg))) if distance > 1e-6 else 180.0
     metrics = EpisodeMetrics(
         ball_distance_m=distance,
         ball_direction_deg=direction,

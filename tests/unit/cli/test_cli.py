@@ -133,11 +133,15 @@ def test_plot_writes_png_with_the_panels_of_fig6_and_the_servo_envelope(kick_run
         (["push", "--delay", "1e9"], "outside [0, 5] s"),
         (["stress", "--kicks", "10", "--workers", "0"], ">= 1"),
         (["optimize", "--space", "run1", "--trials", "3", "--dask", "127.0.0.1"], "HOST:PORT"),
+        (["kick", "--direction", "1e308"], "outside [-360, 360] deg"),
+        (["transfer", "--directions", "0", "400"], "outside [-360, 360] deg"),
+        (["push", "--kick-direction", "-361"], "outside [-360, 360] deg"),
     ],
     ids=["missing-params", "unknown-key", "nan-direction", "inf-direction", "ball-out-of-reach", "unknown-foot",
          "plot-format", "negative-seconds", "zero-step", "kick-negative-seed", "stand-negative-seed",
          "sweep-negative-seed", "huge-ball", "huge-seconds", "stand-1e9", "tiny-step", "params-dev-zero",
-         "tiny-tolerance", "huge-delay", "zero-workers", "dask-without-port"],
+         "tiny-tolerance", "huge-delay", "zero-workers", "dask-without-port", "huge-direction", "transfer-direction",
+         "push-direction"],
 )
 def test_user_errors_are_one_line_with_exit_code_2(argv: list[str], expected: str, tmp_path: Path) -> None:
     (tmp_path / "unknown_key.toml").write_text("[kick]\nbogus = 1.0\n", encoding="utf-8")

@@ -40,3 +40,15 @@ def test_every_field_is_documented_and_floats_name_their_unit() -> None:
         assert f"{f.name}:" in doc, f.name
         if str(f.type) == "float":
             assert f.name.endswith(UNITS), f.name
+
+
+def test_a_request_turned_many_times_round_is_measured_against_its_wrapped_direction() -> None:
+    """3.6e17° is 0° exactly: the same forward kick, and its direction error is the forward kick's (it read 0 before)."""
+    from omnikick.kick.planner import KickRequest
+    from omnikick.runs.episode import run_kick
+
+    turned = run_kick(KickRequest(3.6e17)).metrics
+    ahead = run_kick(KickRequest(0.0)).metrics
+    assert turned["ball_distance_m"] == ahead["ball_distance_m"]
+    assert turned["direction_error_deg"] == pytest.approx(ahead["direction_error_deg"], abs=1e-9)
+    assert float(turned["direction_error_deg"]) < 5.0
