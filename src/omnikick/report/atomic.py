@@ -17,10 +17,25 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from omnikick.errors import OmnikickError
+from omnikick.errors import OmnikickError, ParameterError
 from omnikick.report.output import json_ready
 
 _UMASK_LOCK = threading.Lock()
+
+
+def check_folder(path: str | os.PathLike[str], what: str) -> Path:
+    """``path`` as a Path if its folder exists and this process may create a file in it.
+
+    Checked before a long run, so that a mistyped folder is one error line now, not after the run.
+    ``what`` names the file in the message (``"plot file"``).
+    """
+    file = Path(path)
+    folder = file.parent
+    if not folder.is_dir():
+        raise ParameterError(f"{what} {file}: the folder {folder} does not exist", field=what.split()[0])
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ParameterError(f"{what} {file}: cannot create a file in {folder}", field=what.split()[0])
+    return file
 
 
 def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> Path:

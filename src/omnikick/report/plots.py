@@ -21,6 +21,7 @@ from omnikick._optional import require
 from omnikick.errors import OmnikickError, ParameterError
 from omnikick.kick.parameters import KickParameters, default_parameters
 from omnikick.kick.planner import BALL_RADIUS_M
+from omnikick.report.atomic import check_folder
 from omnikick.robot.nao import JOINT_NAMES, RobotModel, Side, Sole, nao_h25
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
@@ -41,10 +42,11 @@ _MIN_SPAN_3D_M = 0.08
 
 
 def check_plot_path(path: str | Path) -> Path:
-    """``path`` as a Path if its extension is a supported format and matplotlib is installed."""
+    """``path`` as a Path if its extension is a supported format, its folder writable and matplotlib installed."""
     file = Path(path)
     if file.suffix.lower() not in PLOT_FORMATS:
         raise ParameterError(f"plot file {file} must end in one of {', '.join(PLOT_FORMATS)}", field="plot")
+    check_folder(file, "plot file")
     require("matplotlib", "plot", "plotting (--plot)")
     return file
 

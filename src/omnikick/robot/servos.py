@@ -258,19 +258,28 @@ def servo_profile(name: str | ServoProfile) -> ServoProfile:
                                      f"unknown {', '.join(unknown)}" if unknown else "") if p)
         raise ParameterError(f"servo file {name}: {what}; {valid}", field="servo")
     if values["kind"] not in ("dcmotor", "position"):
-        raise ParameterError(f"servo file {name}: kind must be dcmotor or position, got {values['kind']!r}",
+        raise ParameterError(f"servo file {name}: kind must be dcmotor or position, got {values['kind']!r}; {valid}",
                              field="servo")
     for key in _NUMBERS:
         v = values[key]
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
             raise ParameterError(f"servo file {name}: {key} must be a finite number >= 0, got {v!r}; {valid}",
                                  field="servo")
-    if values["kind"] == "dcmotor" and not (0 < values["gear_efficiency"] <= 1 and values["full_current_error_rad"] > 0):
-        raise ParameterError(f"servo file {name}: gear_efficiency must be in (0, 1] and full_current_error_rad > 0",
+    if values["kind"] == "dcmotor":
+        if not 0 < values["gear_efficiency"] <= 1:
+            raise ParameterError(f"servo file {name}: gear_efficiency must be in (0, 1], got "
+                                 f"{values['gear_efficiency']!r}; {valid}", field="servo")
+        if not values["full_current_error_rad"] > 0:
+            raise ParameterError(f"servo file {name}: full_current_error_rad must be > 0 for a dcmotor, got "
+                                 f"{values['full_current_error_rad']!r}; {valid}", field="servo")
+    end = values["rotor_inertia_end"]
+    if isinstance(end, bool) or not isinstance(end, int) or end not in (0, 1, 2):
+        raise ParameterError(f"servo file {name}: rotor_inertia_end must be 0, 1 or 2, got {end!r}; {valid}",
                              field="servo")
-    if values["rotor_inertia_end"] not in (0, 1, 2):
-        raise ParameterError(f"servo file {name}: rotor_inertia_end must be 0, 1 or 2", field="servo")
     if values["kind"] == "position" and values["source"] not in POSITION_SOURCES:
         raise ParameterError(f"servo file {name}: a position servo's source must be one of "
-                             f"{', '.join(POSITION_SOURCES)}, got {values['source']!r}", field="servo")
+                             f"{', '.join(POSITION_SOURCES)}, got {values['source']!r}; {valid}", field="servo")
+    if not isinstance(values["source"], str):
+        raise ParameterError(f"servo file {name}: source must be a string, got {values['source']!r}; {valid}",
+                             field="servo")
     return replace(SERVOS["datasheet"], name=path.stem, **values)

@@ -33,6 +33,7 @@ from omnikick._optional import require
 from omnikick.errors import ParameterError, SimulationError
 from omnikick.kick.parameters import KickParameters
 from omnikick.kick.planner import KickRequest
+from omnikick.report.atomic import check_folder
 
 GL_CANDIDATES = ("egl", "osmesa")
 VIDEO_FORMATS = (".mp4", ".gif")
@@ -190,6 +191,7 @@ def render_kick_video(request: KickRequest, params: KickParameters | None, path:
     file = Path(path)
     if file.suffix.lower() not in VIDEO_FORMATS:
         raise ParameterError(f"video file {file} must end in one of {', '.join(VIDEO_FORMATS)}", field="video")
+    check_folder(file, "video file")
     if not (math.isfinite(fps) and fps > 0):
         raise ParameterError(f"fps must be a positive number, got {fps}", field="fps")
     if width < 16 or height < 16:

@@ -136,12 +136,14 @@ def test_plot_writes_png_with_the_panels_of_fig6_and_the_servo_envelope(kick_run
         (["kick", "--direction", "1e308"], "outside [-360, 360] deg"),
         (["transfer", "--directions", "0", "400"], "outside [-360, 360] deg"),
         (["push", "--kick-direction", "-361"], "outside [-360, 360] deg"),
+        (["kick", "--direction", "0", "--plot", "{tmp}/no/such/folder/p.png"], "does not exist"),
+        (["kick", "--direction", "0", "--video", "{tmp}/no/such/folder/v.mp4"], "does not exist"),
     ],
     ids=["missing-params", "unknown-key", "nan-direction", "inf-direction", "ball-out-of-reach", "unknown-foot",
          "plot-format", "negative-seconds", "zero-step", "kick-negative-seed", "stand-negative-seed",
          "sweep-negative-seed", "huge-ball", "huge-seconds", "stand-1e9", "tiny-step", "params-dev-zero",
          "tiny-tolerance", "huge-delay", "zero-workers", "dask-without-port", "huge-direction", "transfer-direction",
-         "push-direction"],
+         "push-direction", "plot-folder", "video-folder"],
 )
 def test_user_errors_are_one_line_with_exit_code_2(argv: list[str], expected: str, tmp_path: Path) -> None:
     (tmp_path / "unknown_key.toml").write_text("[kick]\nbogus = 1.0\n", encoding="utf-8")

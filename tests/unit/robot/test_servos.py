@@ -162,6 +162,27 @@ def test_servo_file(tmp_path: object) -> None:
         servo_profile("nao")
 
 
+@pytest.mark.parametrize(("change", "message"), [
+    ({"gear_efficiency": 5.0}, "gear_efficiency must be in \\(0, 1\\], got 5.0"),
+    ({"full_current_error_rad": 0.0}, "full_current_error_rad must be > 0 for a dcmotor, got 0.0"),
+    ({"rotor_inertia_end": 1.0}, "rotor_inertia_end must be 0, 1 or 2, got 1.0"),
+    ({"rotor_inertia_end": True}, "rotor_inertia_end must be 0, 1 or 2, got True"),
+    ({"kind": "stepper"}, "kind must be dcmotor or position, got 'stepper'"),
+    ({"source": 5}, "source must be a string, got 5"),
+    ({"kind": "position", "source": "gazebo"}, "a position servo's source must be one of"),
+])
+def test_every_bad_servo_file_names_the_field_and_the_valid_profiles(tmp_path: object, change: dict[str, object],
+                                                                      message: str) -> None:
+    from pathlib import Path
+
+    values = {"kind": "dcmotor", "source": "", "gear_efficiency": 0.6, "full_current_error_rad": 0.15,
+              "loop_damping_ratio": 0.8, "rotor_inertia_end": 1, "coulomb_fraction": 0.02, "viscous_fraction": 0.01}
+    bad = Path(str(tmp_path)) / "bad.json"
+    bad.write_text(json.dumps({**values, **change}))
+    with pytest.raises(ParameterError, match=message + ".*; valid: datasheet, soft, stiff"):
+        servo_profile(str(bad))
+
+
 def test_cli_rejects_an_unknown_servo() -> None:
     """`omnikick kick --servo nao`: one error line listing the profiles, exit 2, nothing run."""
     out = subprocess.run([sys.executable, "-m", "omnikick.cli", "kick", "--direction", "0", "--servo", "nao"],
