@@ -18,6 +18,8 @@ from omnikick.cli.options import (
     given_params,
 )
 
+#: The control period of the pushed episodes [s] (``run_kick``'s default), which the push's duration is rounded to.
+PUSH_CONTROL_DT_S = 0.01
 #: The single-support phases a push can start in (the values of ``omnikick.kick.phases.Phase``; a test checks).
 PUSH_PHASES: tuple[str, ...] = ("lift", "retract", "kick", "return", "put_down")
 
@@ -33,13 +35,16 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
                "max_n_s": args.max_impulse, "tolerance_n_s": args.tolerance}
     compile_notice()
     results = push_recovery_all(workers=args.workers, **options)
+    # the simulator applies a push over whole control cycles (the episode's 10 ms), at least one
+    applied_s = max(1, round(args.duration / PUSH_CONTROL_DT_S)) * PUSH_CONTROL_DT_S
     if args.json:
         print(dumps_json({"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
+                          "applied_duration_s": applied_s,
                           "kick_direction_deg": args.kick_direction, "level": args.level, "servo": args.servo.name,
                           "pushes": [asdict(r) for r in results]}), file=out)
         return 0
     print(f"largest torso push survived: kick {args.kick_direction:g} deg, push at the start of '{args.phase}' "
-          f"+ {args.delay:g} s over {args.duration:g} s, bracket {args.tolerance:g} N·s", file=out)
+          f"+ {args.delay:g} s over {applied_s:g} s, bracket {args.tolerance:g} N·s", file=out)
     for r in results:
         fallen = "none up to the cap" if r.min_fallen_n_s is None else f"{r.min_fallen_n_s:.3f}"
         print(f"  {r.direction:<8} ({r.heading_deg:+6.1f} deg)  survived {format_value(r.max_survived_n_s):>7} N·s"
