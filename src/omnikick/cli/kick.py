@@ -22,11 +22,11 @@ from omnikick.cli.options import (
 
 def run(args: argparse.Namespace, out: IO[str]) -> int:
     """Run the kick (rendered if ``--video``), plot it if ``--plot``, print its metrics."""
+    params = load_params(args.params)  # a bad file is one line before the engine and the simulator load
     from omnikick.kick.planner import KickRequest
     from omnikick.report.output import emit
     from omnikick.runs.episode import METRIC_KEYS, kick_sim_factory
 
-    params = load_params(args.params)
     request = KickRequest(args.direction, None if args.ball is None else (args.ball[0], args.ball[1]), args.foot)
     if args.plot:  # fail on a bad file name or a missing matplotlib before the episode runs, not after
         from omnikick.report.plots import check_plot_path

@@ -212,3 +212,22 @@ def test_the_recovery_steps_shortest_time_may_not_exceed_its_longest() -> None:
     assert error.value.field == "recovery.land_min_s"
     equal = with_overrides(base, {"recovery.land_min_s": 0.3, "recovery.land_max_s": 0.3}).recovery
     assert equal.land_min_s == equal.land_max_s == 0.3
+
+
+def test_the_parameters_load_without_the_engine() -> None:
+    """A parameter file is checked before the engine's kernels and SciPy load (a bad file: one line, at once)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import omnikick.kick.parameters as p; p.default_parameters(); "
+            "print(sorted(m for m in sys.modules if m in ('omnikick.kick.engine', 'scipy', 'numba')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_the_kick_package_names_resolve() -> None:
+    import omnikick.kick as kick
+
+    assert sorted(kick.__all__) == sorted(kick._HOMES)  # noqa: SLF001 - the table the lazy names come from
+    for name in kick.__all__:
+        assert getattr(kick, name).__module__.startswith("omnikick.kick."), name
