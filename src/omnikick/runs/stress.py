@@ -269,8 +269,14 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
     finished: dict[int, Record] = {}
     if out is not None:  # resume: keep the kicks a previous run with the same options finished
         record = read_record(out, "stress", options)
-        finished = {int(row["index"]): row for row in (record or {}).get("kicks", [])
-                    if isinstance(row, dict) and isinstance(row.get("index"), int) and 0 <= row["index"] < kicks}
+        rows = [row for row in (record or {}).get("kicks", [])
+                if isinstance(row, dict) and isinstance(row.get("index"), int) and row["index"] >= 0]
+        beyond = sorted({int(row["index"]) for row in rows if row["index"] >= kicks})
+        if beyond:  # a shorter run would drop them from the file: never lose finished kicks
+            raise OmnikickError(f"--out {out} holds {len(rows)} finished kicks, {len(beyond)} of them beyond "
+                                f"--kicks {kicks} (up to kick {beyond[-1] + 1}); ask for at least {beyond[-1] + 1} "
+                                f"kicks to resume it; choose another --out or move the file away")
+        finished = {int(row["index"]): row for row in rows}
 
     def payload(complete: bool) -> dict[str, Any]:
         rows = [finished[i] for i in sorted(finished)]

@@ -148,6 +148,26 @@ def test_an_out_made_with_other_options_is_refused_untouched(tmp_path: Path, mon
     assert out.read_bytes() == before
 
 
+def test_a_shorter_run_on_a_longer_record_is_refused_untouched(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """12 kicks finished, then --kicks 5 on the same file: refused, the 12 kept; --kicks 12 or more resumes it."""
+    ran: list[int] = []
+
+    def counting(index: int, *args: object) -> dict:
+        ran.append(index)
+        return {"index": index, "seed": stress.kick_seed(1, index), "fell": False, "direction_error_deg": 1.0,
+                "ball_distance_m": 2.0}
+    monkeypatch.setattr(stress, "_stress_one", counting)
+    out = tmp_path / "stress.json"
+    stress.run_stress(12, seed=1, workers=1, out=out, progress=False)
+    before = out.read_bytes()
+    with pytest.raises(OmnikickError, match="holds 12 finished kicks, 7 of them beyond --kicks 5"):
+        stress.run_stress(5, seed=1, workers=1, out=out, progress=False)
+    assert out.read_bytes() == before
+    ran.clear()
+    more = stress.run_stress(14, seed=1, workers=1, out=out, progress=False)
+    assert ran == [12, 13] and [k["index"] for k in more["kicks"]] == list(range(14))
+
+
 def test_a_file_that_is_not_a_record_is_refused_untouched(tmp_path: Path) -> None:
     out = tmp_path / "notes.json"
     out.write_text("my notes, not a stress record\n", encoding="utf-8")
