@@ -7,6 +7,7 @@ the only caller.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import time
@@ -129,6 +130,10 @@ class PoolBackend:
         shut_down(self._pool)
 
 
+#: The loggers of a Dask client process (its connection and reconnection logic).
+_DASK_CLIENT_LOGGERS = ("distributed.client", "distributed.comm", "distributed.core", "distributed.batched")
+
+
 class DaskBackend:
     """Evaluate on an existing Dask distributed cluster (``client.submit`` of the pure evaluation function)."""
 
@@ -144,6 +149,11 @@ class DaskBackend:
         self._finished = distributed.as_completed(loop=self._client.loop)  # each submitted future once done
         threads = sum(self._client.nthreads().values())
         self.capacity = workers or max(threads, 1)
+        # a lost scheduler is this backend's one error line (wait); the client's own reconnect attempts
+        # would log a traceback of their failure first, so its loggers are quiet until close
+        self._log_levels = {name: logging.getLogger(name).level for name in _DASK_CLIENT_LOGGERS}
+        for name in _DASK_CLIENT_LOGGERS:
+            logging.getLogger(name).setLevel(logging.CRITICAL)
 
     def submit(self, task: EvalTask) -> Any:
         future = self._client.submit(evaluate, task, pure=False)
@@ -184,6 +194,9 @@ class DaskBackend:
             self._client.close(timeout=5)
         except Exception:  # noqa: BLE001 - a client of a dead scheduler may fail to close; nothing is lost
             pass
+        finally:
+            for name, level in self._log_levels.items():
+                logging.getLogger(name).setLevel(level)
 
 
 def make_backend(config: StudyConfig) -> Backend:

@@ -105,3 +105,28 @@ def test_a_lost_scheduler_is_one_error_and_its_trials_are_queued_again(cluster: 
     after = _states(study_dir)
     assert summary["trials_completed"] == after["COMPLETE"] == trials and after["RUNNING"] == 0
     assert after["WAITING"] == 0  # the queued trials were the first the resume ran
+
+
+def test_the_command_says_a_lost_scheduler_in_one_line(cluster: Cluster, tmp_path: Path) -> None:
+    """``omnikick optimize --dask``: the scheduler killed mid-study; stderr is the one error line, exit 2.
+
+    (The Dask client's own reconnect attempts logged a 34-line traceback before it.)
+    """
+    study_dir = tmp_path / "study"
+    command = [str(Path(sys.executable).parent / "omnikick"), "optimize", "--space", "run1", "--trials", "300",
+               "--dask", cluster.address, "--study", str(study_dir)]
+    run = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and run.poll() is None:
+            time.sleep(0.3)
+            if (study_dir / JOURNAL_FILE).exists() and _states(study_dir)["COMPLETE"] >= 2:
+                break
+        cluster.scheduler.send_signal(signal.SIGKILL)
+        _, err = run.communicate(timeout=120)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 2, err
+    lines = [line for line in err.splitlines() if not line.startswith("omnikick: first run:")]  # a cold cache's notice
+    assert len(lines) == 1 and lines[0].startswith("omnikick: error: lost the Dask scheduler"), err[-3000:]
