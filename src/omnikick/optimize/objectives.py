@@ -77,6 +77,7 @@ SYNTHETIC_OPTIMUM = {  # optimum of the synthetic objectives, inside every space
 }
 SYNTHETIC_SLOW_S = 0.15  # mean wall time of one evaluation of ``_quadratic_slow`` [s]; each takes 0.5-1.5 x it,
 # drawn from the OS (not seeded): like real episodes, parallel evaluations finish in no fixed order
+SYNTHETIC_LONG_S = 13.0  # wall time of one evaluation of ``_quadratic_long`` [s]: beyond storage.GRACE_S
 
 
 @dataclass(frozen=True)
@@ -196,6 +197,8 @@ _SYNTHETIC: dict[str, Objective] = {
                   "synthetic: 1 minus a normalized quadratic around SYNTHETIC_OPTIMUM"),
         Objective("_quadratic_slow", ("maximize",), ("ball_distance_m",), _synthetic_score,
                   f"synthetic: _quadratic taking about {SYNTHETIC_SLOW_S:g} s"),
+        Objective("_quadratic_long", ("maximize",), ("ball_distance_m",), _synthetic_score,
+                  f"synthetic: _quadratic taking {SYNTHETIC_LONG_S:g} s, longer than a peer's heartbeat grace"),
         Objective("_null", ("maximize",), ("ball_distance_m",), _synthetic_score,
                   "synthetic: returns at once (times the study machinery)"),
     )
@@ -308,6 +311,8 @@ def _synthetic_metrics(task: EvalTask) -> Metrics:
     """
     if task.objective == "_quadratic_slow":
         time.sleep(SYNTHETIC_SLOW_S * (0.5 + int.from_bytes(os.urandom(2), "big") / 65535.0))
+    if task.objective == "_quadratic_long":
+        time.sleep(SYNTHETIC_LONG_S)
     if task.objective == "_null":
         return {"ball_distance_m": 0.0, "fell": False, "ground_strike": False}
     total = 0.0

@@ -22,12 +22,13 @@ optuna = pytest.importorskip("optuna")
 pytest.importorskip("psycopg")
 
 
-def _peer(storage: str, folder: Path, trials: int, workers: int = 2) -> subprocess.Popen[bytes]:
+def _peer(storage: str, folder: Path, trials: int, workers: int = 2,
+          objective: str = "_quadratic_slow") -> subprocess.Popen[bytes]:
     script = textwrap.dedent(f"""
         from pathlib import Path
         from omnikick.optimize.config import StudyConfig
         from omnikick.optimize.study import run_study
-        run_study(StudyConfig("run2", {trials}, Path({str(folder)!r}), objective="_quadratic_slow",
+        run_study(StudyConfig("run2", {trials}, Path({str(folder)!r}), objective={objective!r},
                               workers={workers}, storage={storage!r}, progress=False, outputs=False))
     """)
     return subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -112,3 +113,65 @@ def test_a_killed_peers_trials_are_run_again_by_the_survivor(postgres_url: str, 
             assert tuple(sorted(by_number[number].params.items())) in set(_evaluated(study))
     evaluated = _evaluated(study)
     assert len(set(evaluated)) == len(evaluated)
+
+
+def test_a_live_peer_with_long_evaluations_keeps_its_trials(postgres_url: str, tmp_path: Path) -> None:
+    """Evaluations longer than the heartbeat's grace: the peers' heartbeats keep each other's trials theirs.
+
+    Without the heartbeat the second peer took the first one's running trials for a dead peer's,
+    failed and queued them again, and the first one failed when it told its result.
+    """
+    from omnikick.optimize.objectives import SYNTHETIC_LONG_S
+    from omnikick.optimize.storage import GRACE_S
+
+    assert SYNTHETIC_LONG_S > GRACE_S + 2.0
+    trials = 4
+    first = _peer(postgres_url, tmp_path / "first" / "long", trials, objective="_quadratic_long")
+    second = None
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # the first peer's evaluations have started
+            time.sleep(0.3)
+            try:
+                if sum(t.state.name == "RUNNING" for t in _trials(postgres_url, "long")) >= 2:
+                    break
+            except KeyError:
+                continue
+        second = _peer(postgres_url, tmp_path / "second" / "long", trials, objective="_quadratic_long")
+        _finish(first, timeout_s=120)
+        _finish(second, timeout_s=120)
+    finally:
+        for proc in (first, second):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+    study = _trials(postgres_url, "long")
+    states = _states(study)
+    assert states["COMPLETE"] == trials and states["RUNNING"] == 0 and states["WAITING"] == 0
+    assert not [t.number for t in study if "lost_runner" in t.user_attrs], "a live peer's trial was taken for lost"
+    assert all("discarded" in t.user_attrs for t in study if t.state.name == "FAIL")  # only unevaluated duplicates
+
+
+@pytest.mark.parametrize(("trials", "reason"), [(8, "duplicate"), (1, "surplus")])
+def test_a_claim_discards_a_second_identical_candidate_and_one_beyond_the_count(postgres_url: str, trials: int,
+                                                                               reason: str) -> None:
+    """The later of two peers' identical candidates is failed unevaluated: a duplicate, or beyond the count.
+
+    Two peers whose samplers stand in the same state ask the same candidate, as seeded CMA-ES peers can.
+    """
+    from omnikick.optimize.study import _SharedStudy
+
+    storage = optuna.storages.RDBStorage(postgres_url.replace("postgresql://", "postgresql+psycopg://"))
+    name = f"claims-{reason}"
+    optuna.create_study(study_name=name, storage=storage, direction="maximize")
+    peers = [optuna.load_study(study_name=name, storage=storage, sampler=optuna.samplers.RandomSampler(seed=3))
+             for _ in range(2)]
+    space = {"x": optuna.distributions.FloatDistribution(0.0, 1.0)}
+    asked = [peer.ask(space) for peer in peers]
+    assert asked[0].params == asked[1].params and asked[0].number < asked[1].number
+    claims = []
+    for peer, trial, runner in zip(peers, asked, ("A", "B"), strict=True):
+        trial.set_user_attr("runner", runner)
+        claims.append(_SharedStudy(peer, trials, runner).claim(trial))
+    assert claims == [True, False]
+    later = peers[0].get_trials(deepcopy=False)[asked[1].number]
+    assert later.state.name == "FAIL" and later.user_attrs["discarded"] == reason
