@@ -175,3 +175,30 @@ def test_a_claim_discards_a_second_identical_candidate_and_one_beyond_the_count(
     assert claims == [True, False]
     later = peers[0].get_trials(deepcopy=False)[asked[1].number]
     assert later.state.name == "FAIL" and later.user_attrs["discarded"] == reason
+
+
+def test_a_trial_nobody_claimed_goes_stale_and_a_live_peers_does_not(postgres_url: str,
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """A peer killed inside ``ask`` leaves a RUNNING trial without a runner: failed and queued again after the grace.
+
+    A trial of a peer that stamps itself alive stays RUNNING. (The clock is moved past the grace.)
+    """
+    from omnikick.optimize import study as study_module
+    from omnikick.optimize.storage import GRACE_S
+
+    storage = optuna.storages.RDBStorage(postgres_url.replace("postgresql://", "postgresql+psycopg://"))
+    name = "stale-unclaimed"
+    study = optuna.create_study(study_name=name, storage=storage, direction="maximize",
+                                sampler=optuna.samplers.RandomSampler(seed=5))
+    space = {"x": optuna.distributions.FloatDistribution(0.0, 1.0)}
+    orphan = study.ask(space)  # its peer died before it set "runner"
+    alive = study.ask(space)
+    alive.set_user_attr("runner", "B")
+    later = time.time() + GRACE_S + 5.0
+    study.set_user_attr("alive:B", later)  # peer B stamps itself alive at that time
+    monkeypatch.setattr(study_module.time, "time", lambda: later)
+    study_module._SharedStudy(study, 8, "A").fail_stale()  # noqa: SLF001 - the rule under test
+    trials = study.get_trials(deepcopy=False)
+    assert trials[orphan.number].state.name == "FAIL" and trials[alive.number].state.name == "RUNNING"
+    (queued,) = [t for t in trials if t.state.name == "WAITING"]
+    assert queued.system_attrs["fixed_params"] == orphan.params and queued.user_attrs["lost_runner"] == "unclaimed"
