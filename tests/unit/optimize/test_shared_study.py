@@ -39,6 +39,13 @@ def _finish(peer: subprocess.Popen[bytes], timeout_s: float = 180.0) -> None:
     assert peer.returncode == 0, err.decode()[-3000:]
 
 
+def _kill_left(*peers: subprocess.Popen[bytes] | None) -> None:
+    """Kill the peers a failed test left running."""
+    for proc in peers:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+
+
 def _trials(storage: str, name: str) -> list[optuna.trial.FrozenTrial]:
     return optuna.load_study(study_name=f"omnikick-{name}", storage=storage.replace(
         "postgresql://", "postgresql+psycopg://")).get_trials(deepcopy=False)
@@ -100,9 +107,7 @@ def test_a_killed_peers_trials_are_run_again_by_the_survivor(postgres_url: str, 
         survivor = _peer(postgres_url, tmp_path / "survivor" / "killed", trials)
         _finish(survivor)
     finally:
-        for proc in (victim, survivor):
-            if proc is not None and proc.poll() is None:
-                proc.kill()
+        _kill_left(victim, survivor)
     study = _trials(postgres_url, "killed")
     states = _states(study)
     assert states["COMPLETE"] == trials and states["RUNNING"] == 0
@@ -141,9 +146,7 @@ def test_a_live_peer_with_long_evaluations_keeps_its_trials(postgres_url: str, t
         _finish(first, timeout_s=120)
         _finish(second, timeout_s=120)
     finally:
-        for proc in (first, second):
-            if proc is not None and proc.poll() is None:
-                proc.kill()
+        _kill_left(first, second)
     study = _trials(postgres_url, "long")
     states = _states(study)
     assert states["COMPLETE"] == trials and states["RUNNING"] == 0 and states["WAITING"] == 0

@@ -41,23 +41,33 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _started_workers(parent: subprocess.Popen[str] | subprocess.Popen[bytes]) -> list[int]:
+    """The pool workers of ``parent`` once both have started and are in their job (at most 30 s)."""
+    deadline = time.monotonic() + 30
+    while len(_children(parent.pid)) < 2 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    workers = _children(parent.pid)
+    assert len(workers) >= 2, "the pool did not start"
+    time.sleep(0.5)  # the workers are in their job now
+    return workers
+
+
+def _assert_gone(workers: list[int]) -> None:
+    deadline = time.monotonic() + 5
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers)
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_workers_die_with_their_parent(sig: signal.Signals) -> None:
     parent = subprocess.Popen([sys.executable, "-c", PARENT])
     try:
-        deadline = time.monotonic() + 30
-        while len(_children(parent.pid)) < 2 and time.monotonic() < deadline:
-            time.sleep(0.1)
-        workers = _children(parent.pid)
-        assert len(workers) >= 2, "the pool did not start"
-        time.sleep(0.5)  # the workers are in their job now
+        workers = _started_workers(parent)
         parent.send_signal(sig)
         parent.wait(timeout=10)
-        deadline = time.monotonic() + 5
-        while any(_alive(w) for w in workers) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not any(_alive(w) for w in workers)
+        _assert_gone(workers)
     finally:
         if parent.poll() is None:
             parent.kill()
@@ -77,22 +87,14 @@ def test_a_second_ctrl_c_ends_the_workers_instead_of_waiting_for_them() -> None:
     """The first Ctrl-C waits for the calls in flight; the second ends them: the process exits, no worker stays."""
     parent = subprocess.Popen([sys.executable, "-c", INTERRUPTED_PARENT], stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 30
-        while len(_children(parent.pid)) < 2 and time.monotonic() < deadline:
-            time.sleep(0.1)
-        workers = _children(parent.pid)
-        assert len(workers) >= 2, "the pool did not start"
-        time.sleep(0.5)  # the workers are in their 60 s calls now
+        workers = _started_workers(parent)  # in their 60 s calls
         parent.send_signal(signal.SIGINT)
         time.sleep(1.0)  # the first: the parent waits for the calls in flight
         assert parent.poll() is None
         parent.send_signal(signal.SIGINT)
         _, stderr = parent.communicate(timeout=15)  # before: it waited for its workers at exit, for good
         assert "KeyboardInterrupt" in stderr
-        deadline = time.monotonic() + 5
-        while any(_alive(w) for w in workers) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not any(_alive(w) for w in workers)
+        _assert_gone(workers)
     finally:
         if parent.poll() is None:
             parent.kill()

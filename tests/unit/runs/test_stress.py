@@ -6,6 +6,7 @@ import json
 import math
 import os
 import shlex
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -113,6 +114,16 @@ def test_atomic_write_keeps_the_old_file_when_the_write_fails(tmp_path: Path,
     assert [p.name for p in tmp_path.iterdir()] == ["results.json"]
 
 
+def counting_kick(ran: list[int]) -> Callable[..., dict]:
+    """A stand-in for one stress kick (seed 1) that appends the kick's index to ``ran``."""
+    def kick(index: int, *args: object) -> dict:
+        ran.append(index)
+        return {"index": index, "seed": stress.kick_seed(1, index), "fell": False, "direction_error_deg": 1.0,
+                "ball_distance_m": 2.0}
+
+    return kick
+
+
 def test_rerun_with_the_same_out_resumes_and_never_wipes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Ctrl-C after 2 kicks, then the same command again: the 2 are kept, only the 3 others run."""
     monkeypatch.setattr(stress, "_stress_one", fake_kick)
@@ -120,12 +131,7 @@ def test_rerun_with_the_same_out_resumes_and_never_wipes(tmp_path: Path, monkeyp
     with pytest.raises(KeyboardInterrupt):
         stress.run_stress(5, seed=1, workers=1, out=out, progress=False)
     ran: list[int] = []
-
-    def counting(index: int, *args: object) -> dict:
-        ran.append(index)
-        return {"index": index, "seed": stress.kick_seed(1, index), "fell": False, "direction_error_deg": 1.0,
-                "ball_distance_m": 2.0}
-    monkeypatch.setattr(stress, "_stress_one", counting)
+    monkeypatch.setattr(stress, "_stress_one", counting_kick(ran))
     result = stress.run_stress(5, seed=1, workers=1, out=out, progress=False)
     assert ran == [2, 3, 4]
     saved = strict_load(out)
@@ -151,12 +157,7 @@ def test_an_out_made_with_other_options_is_refused_untouched(tmp_path: Path, mon
 def test_a_shorter_run_on_a_longer_record_is_refused_untouched(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """12 kicks finished, then --kicks 5 on the same file: refused, the 12 kept; --kicks 12 or more resumes it."""
     ran: list[int] = []
-
-    def counting(index: int, *args: object) -> dict:
-        ran.append(index)
-        return {"index": index, "seed": stress.kick_seed(1, index), "fell": False, "direction_error_deg": 1.0,
-                "ball_distance_m": 2.0}
-    monkeypatch.setattr(stress, "_stress_one", counting)
+    monkeypatch.setattr(stress, "_stress_one", counting_kick(ran))
     out = tmp_path / "stress.json"
     stress.run_stress(12, seed=1, workers=1, out=out, progress=False)
     before = out.read_bytes()

@@ -75,14 +75,8 @@ class Recover(KickPhase):
         self.seek_m = min(self.seek_m + p.seek_mps * self.dt, p.seek_depth_m)
 
 
-class Recovered(KickPhase):
-    """After the recovery step, with ``balance_after_kick`` off: the kick is over and the engine holds the last pose.
-
-    With it on (the default) :class:`RecoveredStand` follows at once: the robot goes on balancing.
-    """
-
-    kind = Phase.DONE
-    holds = True
+class AfterTheStep(KickPhase):
+    """A phase after the recovery step: the kick foot's target stays where the step ended."""
 
     def __init__(self, stepped: Recover) -> None:
         super().__init__(stepped.motion)
@@ -92,6 +86,16 @@ class Recovered(KickPhase):
     def target(self, t_s: float) -> tuple[np.ndarray, float]:
         return self.stepped.target(t_s)
 
+
+class Recovered(AfterTheStep):
+    """After the recovery step, with ``balance_after_kick`` off: the kick is over and the engine holds the last pose.
+
+    With it on (the default) :class:`RecoveredStand` follows at once: the robot goes on balancing.
+    """
+
+    kind = Phase.DONE
+    holds = True
+
     def ended(self, clock: Clock) -> bool:
         return clock.balance_after_kick
 
@@ -99,7 +103,7 @@ class Recovered(KickPhase):
         return RecoveredStand(self.stepped)
 
 
-class RecoveredStand(KickPhase):
+class RecoveredStand(AfterTheStep):
     """After the recovery step: the stand's feedback goes on, both feet where the step put them.
 
     The kick foot's target stays where the step ended (on the floor its FSRs found); the ZMP
@@ -110,14 +114,6 @@ class RecoveredStand(KickPhase):
 
     kind = Phase.STAND
     reported = Phase.DONE
-
-    def __init__(self, stepped: Recover) -> None:
-        super().__init__(stepped.motion)
-        self.stepped = stepped
-        self.recovery = stepped.step
-
-    def target(self, t_s: float) -> tuple[np.ndarray, float]:
-        return self.stepped.target(t_s)
 
     def ended(self, clock: Clock) -> bool:
         return not clock.balance_after_kick
