@@ -51,11 +51,6 @@ def int_at_least(minimum: int) -> Callable[[str], int]:
 positive_int = int_at_least(1)
 
 
-def direction(text: str) -> float:
-    """A kick direction [deg] within ±360 (0 ahead, +90 left)."""
-    return float_within(-360.0, 360.0, "deg")(text)
-
-
 def float_within(low: float, high: float, unit: str = "", low_open: bool = False) -> Callable[[str], float]:
     """An argparse type for finite numbers in [low, high] (or (low, high] with ``low_open``); ``unit`` for the message."""
     def parse(text: str) -> float:
@@ -66,6 +61,10 @@ def float_within(low: float, high: float, unit: str = "", low_open: bool = False
         return value
 
     return parse
+
+
+#: A kick direction [deg] within ±360 (0 ahead, +90 left).
+direction = float_within(-360.0, 360.0, "deg")
 
 
 def int_within(low: int, high: int) -> Callable[[str], int]:

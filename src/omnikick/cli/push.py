@@ -35,8 +35,10 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
                "max_n_s": args.max_impulse, "tolerance_n_s": args.tolerance}
     compile_notice()
     results = push_recovery_all(workers=args.workers, **options)
-    # the simulator applies a push over whole control cycles (the episode's 10 ms), at least one
-    applied_s = max(1, round(args.duration / PUSH_CONTROL_DT_S)) * PUSH_CONTROL_DT_S
+    from omnikick.sim.perturbations import Push
+
+    # the simulator applies a push over whole control cycles of the episode, at least one
+    applied_s = Push(0.0, duration_s=args.duration).cycles(PUSH_CONTROL_DT_S) * PUSH_CONTROL_DT_S
     if args.json:
         print(dumps_json({"phase": args.phase, "delay_s": args.delay, "duration_s": args.duration,
                           "applied_duration_s": applied_s,

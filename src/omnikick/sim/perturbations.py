@@ -100,6 +100,10 @@ class Push:
             raise ParameterError(f"Push.phase {self.phase!r} is not a kick phase; valid: "
                                  f"{', '.join(sorted(_PHASE_NAMES))} or None", field="phase")
 
+    def cycles(self, control_dt_s: float) -> int:
+        """The whole control cycles the push lasts at ``control_dt_s`` [s]: ``duration_s`` rounded, at least one."""
+        return max(1, int(round(self.duration_s / control_dt_s)))
+
     @property
     def unit_vector(self) -> np.ndarray:
         """Direction of the force in the ground frame, shape (3,)."""
@@ -306,7 +310,7 @@ class PerturbedSimulation(Simulation):
         push = self.perturbations.push
         if push is not None and self._push_start_s is not None and self.push_started_s is None \
                 and self.time_s >= self._push_start_s - 1e-9:
-            cycles = max(1, int(round(push.duration_s / self.control_dt_s)))
+            cycles = push.cycles(self.control_dt_s)
             self._push_force = push.unit_vector * (push.impulse_n_s / (cycles * self.control_dt_s))
             self._push_cycles_left = cycles
             self.push_started_s = self.time_s
