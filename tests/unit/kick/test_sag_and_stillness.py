@@ -15,7 +15,7 @@ from omnikick.robot.nao import JOINT_INDEX, LEG_JOINTS
 
 def test_sag_integrates_the_support_legs_error_only() -> None:
     """offset_k = Σ dt/τ · error, clipped at the maximum; the kick leg and the arms get nothing."""
-    sag = SagCompensation(dt=0.01, time_constant_s=0.2, max_offset_rad=0.06)
+    sag = SagCompensation(dt=0.01, time_constant_s=0.2, max_offset_rad=0.06, plausible_factor=2.0)
     meant = np.zeros(26)
     measured = np.zeros(26)
     knee, hip_roll = JOINT_INDEX["RKneePitch"], JOINT_INDEX["RHipRoll"]
@@ -34,7 +34,7 @@ def test_sag_integrates_the_support_legs_error_only() -> None:
 
 def test_sag_drives_the_hip_yaw_pitch_motor_whichever_leg_supports() -> None:
     """One motor: its error and offset are LHipYawPitch's, also on the right foot."""
-    sag = SagCompensation(dt=0.01, time_constant_s=0.1, max_offset_rad=0.2)
+    sag = SagCompensation(dt=0.01, time_constant_s=0.1, max_offset_rad=0.2, plausible_factor=2.0)
     measured = np.zeros(26)
     measured[JOINT_INDEX["LHipYawPitch"]] = 0.02
     offsets = sag.step(np.zeros(26), measured, "right")
@@ -45,7 +45,7 @@ def test_sag_drives_the_hip_yaw_pitch_motor_whichever_leg_supports() -> None:
 
 def test_a_joint_that_does_not_follow_is_not_integrated() -> None:
     """An error beyond twice the largest offset is no sag (a blocked or unpowered joint): no wind-up."""
-    sag = SagCompensation(dt=0.01, time_constant_s=0.1, max_offset_rad=0.1)
+    sag = SagCompensation(dt=0.01, time_constant_s=0.1, max_offset_rad=0.1, plausible_factor=2.0)
     measured = np.zeros(26)
     measured[JOINT_INDEX["RKneePitch"]] = 0.5
     measured[JOINT_INDEX["RHipRoll"]] = 0.15
@@ -74,7 +74,7 @@ def test_the_compiled_integral_is_the_numpy_expression() -> None:
 
 
 def test_sag_off_is_zero() -> None:
-    sag = SagCompensation(dt=0.01, time_constant_s=0.0, max_offset_rad=0.2)
+    sag = SagCompensation(dt=0.01, time_constant_s=0.0, max_offset_rad=0.2, plausible_factor=2.0)
     assert not sag.step(np.zeros(26), np.full(26, 0.3), "left").any()
 
 

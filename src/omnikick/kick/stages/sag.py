@@ -65,7 +65,7 @@ class SagCompensation:
 
     """
 
-    def __init__(self, dt: float, time_constant_s: float, max_offset_rad: float, plausible_factor: float = 2.0) -> None:
+    def __init__(self, dt: float, time_constant_s: float, max_offset_rad: float, plausible_factor: float) -> None:
         self.gain = dt / time_constant_s if time_constant_s > 0.0 else 0.0
         self.max_offset_rad = max_offset_rad
         self.plausible_rad = plausible_factor * max_offset_rad
