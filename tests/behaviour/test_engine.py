@@ -143,17 +143,27 @@ def test_planned_foot_never_goes_below_the_floor(engine: KickEngine, direction: 
     assert engine.motion.spline.min_height_m() >= 0.0
 
 
+@pytest.mark.parametrize("timing", ["cubic", "envelope"])
 @pytest.mark.parametrize("direction", [0.0, 90.0, 180.0])
-def test_the_return_continues_the_kick_with_its_acceleration(engine: KickEngine, direction: float) -> None:
-    """The foot's path is C² at the end point: the return starts with the acceleration the kick ends with."""
+def test_the_return_continues_the_kick_with_its_acceleration(direction: float, timing: str) -> None:
+    """The foot's path is C² at the end point: the return starts with the acceleration the kick ends with.
+
+    The cubics' own timing ends decelerating hard; the time-optimal one (:mod:`omnikick.kick.timing`)
+    comes to rest with its deceleration fading to nothing.
+    """
+    engine = KickEngine(params=with_overrides(default_parameters(), {"kick.timing": timing}))
     plan = engine.start(KickRequest(direction))
     assert engine.timeline is not None and engine.motion is not None
     t_end, h = engine.timeline.end_of(Phase.KICK), 1e-4
     p = np.array([engine.kick_sole_target(t_end + i * h)[1] for i in range(-2, 3)])
     before = (p[0] - 2.0 * p[1] + p[2]) / h**2  # acceleration at t_end − h (the kick)
     after = (p[2] - 2.0 * p[3] + p[4]) / h**2  # ... at t_end + h (the return)
-    a_end = engine.motion.spline.acceleration(plan.duration_s)
-    assert np.linalg.norm(a_end) > 1.0  # the cubic ends decelerating hard: there is something to continue
+    a_end = engine.motion.end_acceleration  # the cubics' at T, or their time law's
+    if timing == "cubic":
+        assert np.linalg.norm(a_end) > 1.0  # the cubic ends decelerating hard: there is something to continue
+        np.testing.assert_allclose(a_end, engine.motion.spline.acceleration(plan.duration_s))
+    else:
+        assert np.linalg.norm(a_end) < 1.0
     np.testing.assert_allclose(before, a_end, rtol=0.02, atol=0.05)
     np.testing.assert_allclose(after, a_end, rtol=0.02, atol=0.05)
     np.testing.assert_allclose((p[3] - p[1]) / (2 * h), 0.0, atol=1e-3)  # at rest at the end point
@@ -174,12 +184,12 @@ def test_the_return_path_is_the_quintic_of_its_boundary_conditions(engine: KickE
 
     That is the return when foot.return_blend_s is at least its duration.
     """
-    engine = KickEngine(params=with_overrides(default_parameters(), {"foot.return_blend_s": 5.0}))
+    engine = KickEngine(params=with_overrides(default_parameters(), {"foot.return_blend_s": 5.0, "kick.timing": "cubic"}))
     plan = engine.start(KickRequest(0.0))
     assert engine.timeline is not None and engine.motion is not None
     assert engine.params.foot.return_blend_s >= engine.timeline.duration_of(Phase.RETURN)
     duration, t0 = engine.timeline.duration_of(Phase.RETURN), engine.timeline.start_of(Phase.RETURN)
-    a_end = engine.motion.spline.acceleration(plan.duration_s)
+    a_end = engine.motion.end_acceleration  # the strike's acceleration where it ends
     for axis in range(3):
         for tau in np.linspace(0.0, duration, 7):
             expected = _quintic(plan.end_m[axis], a_end[axis], plan.lifted_m[axis], duration, tau)
@@ -196,11 +206,12 @@ def test_the_return_fades_the_kicks_deceleration_out_and_then_is_the_rest_to_res
     lifted pose at return_s = 0.9).
     """
     engine = KickEngine(params=with_overrides(default_parameters(), {"phases.return_s": return_s,
-                                                                     "foot.return_blend_s": blend_s}))
+                                                                     "foot.return_blend_s": blend_s,
+                                                                     "kick.timing": "cubic"}))
     plan = engine.start(KickRequest(0.0))
     assert engine.timeline is not None and engine.motion is not None
     duration, t0 = engine.timeline.duration_of(Phase.RETURN), engine.timeline.start_of(Phase.RETURN)
-    a_end = engine.motion.spline.acceleration(plan.duration_s)
+    a_end = engine.motion.end_acceleration  # the strike's acceleration where it ends
     bound = 0.0173 * np.abs(a_end) * blend_s**2
     for tau in np.linspace(0.0, duration, 41):
         got = engine.kick_sole_target(t0 + tau)[1]
@@ -220,7 +231,7 @@ def test_spline_of_the_plan_joins_retraction_and_end_points(engine: KickEngine) 
                                                p.via_fractions)
     t_kick = engine.timeline.start_of(Phase.KICK) if engine.timeline else 0.0
     np.testing.assert_allclose(engine.kick_sole_target(t_kick + 1e-9)[1], spline.position(1e-9), atol=1e-6)
-    np.testing.assert_allclose(engine.kick_sole_target(t_kick + p.kick.duration_s - 1e-9)[1], plan.end_m, atol=1e-6)
+    np.testing.assert_allclose(engine.kick_sole_target(t_kick + plan.duration_s - 1e-9)[1], plan.end_m, atol=1e-6)
 
 
 def test_commands_stay_within_joint_and_speed_limits_with_perfect_servos(engine: KickEngine) -> None:
@@ -381,16 +392,18 @@ def test_other_directions_stand_and_go_where_asked(direction: float) -> None:
 
 @pytest.mark.parametrize("direction", [90.0, -90.0])
 def test_a_side_kick_does_not_jump_when_the_ball_moves_2_mm(direction: float) -> None:
-    """A side kick 2 mm of ball offset apart goes as far, within 2 cm.
+    """A side kick 2 mm of ball offset apart goes as far, within 4 cm.
 
     The LoLA robot starts a kick a few cycles earlier or later than run_kick: a side kick on the edge
     of a contact mode (measured with the side aim at 11°: 1.25 m, 2 mm further 1.14 m) then differs by
-    more than the lock-step test's 5 cm. The default side aim keeps it off that edge.
+    more than the lock-step test's 5 cm. The default side aim keeps it off that edge (the strike inside
+    the envelope, measured: 0.72–0.77 m, a spread of 3.1 cm at 90° and 3.0 cm at −90°; the cubics'
+    strike, outside it: under 2 cm).
     """
     spot = KickEngine(control_dt_s=0.012).natural_ball(direction)
     distances = [sim.run_kick(KickRequest(direction, (float(spot[0]) + dx, float(spot[1]))),
                               control_dt_s=0.012).metrics["ball_distance_m"] for dx in (-0.002, 0.0, 0.002)]
-    assert max(distances) - min(distances) < 0.02, distances
+    assert max(distances) - min(distances) < 0.04, distances
 
 
 @pytest.mark.parametrize("direction", [180.0, 165.0, -165.0])

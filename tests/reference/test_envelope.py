@@ -93,19 +93,22 @@ def test_the_least_stretch_meets_the_margin_and_no_less_would() -> None:
 
 
 def test_the_planner_reports_the_envelope_and_stretches_a_strike_below_its_margin() -> None:
-    engine = KickEngine()
+    """The cubics' timing (the paper's): a strike below the margin is stretched in time, its path unchanged."""
+    cubic = with_overrides(default_parameters(), {"kick.timing": "cubic", "kick.foot_pitch": 0.0,
+                                                  "limits.envelope_margin": -1.0})
+    engine = KickEngine(params=cubic)
     plan = engine.planner.plan(KickRequest(0.0))
     report = plan.envelope
     assert report is not None and report.servo == "datasheet" and report.stretch == 1.0
     assert report.joint in LEG_JOINTS[plan.kick_side]
-    assert -1.0 <= report.margin < 0.0, "the default strike asks more than the drives give, within the default bound"
-    strict = KickEngine(params=with_overrides(default_parameters(), {"limits.envelope_margin": 0.1}))
+    assert -1.0 <= report.margin < 0.0, "the cubics' strike asks more than the drives give, within the bound"
+    strict = KickEngine(params=with_overrides(cubic, {"limits.envelope_margin": 0.1}))
     slow = strict.planner.plan(KickRequest(0.0))
     assert slow.envelope is not None and slow.envelope.margin >= 0.1 and slow.envelope.stretch > 1.0
     assert slow.duration_s == pytest.approx(plan.duration_s * slow.envelope.stretch)
     assert slow.envelope.peak_speed_ratio == pytest.approx(report.peak_speed_ratio / slow.envelope.stretch)
     # the check is the profile's: a position servo of the webots settings has its own speed limits
-    webots = KickEngine(servo=servo_profile("webots")).planner.plan(KickRequest(0.0)).envelope
+    webots = KickEngine(params=cubic, servo=servo_profile("webots")).planner.plan(KickRequest(0.0)).envelope
     assert webots is not None and webots.servo == "webots" and webots.margin != report.margin
 
 

@@ -14,7 +14,8 @@ Pure: no simulator, no I/O, no global state; the same inputs give the same outpu
 4. the CoM placement (``exact`` or ``two-link``, paper §4) finds the torso position that puts
    the CoM there, and analytic leg IK both legs' joints;
 5. the joint limits clamp them to the joint and speed limits;
-6. the ankle ZMP control and the gyro damping add the support ankle's offsets to the command sent.
+6. the ankle ZMP control and the gyro damping add the support ankle's offsets to the command sent,
+   the strike's timing (:mod:`omnikick.kick.timing`) the kick foot's pitch.
 
 Steps 2–5 run as one compiled call (:mod:`omnikick.kick.control`) in the usual case, with the
 same arithmetic as the stages. The support sole stays where it stood; G is the stand pose's
@@ -54,10 +55,12 @@ from omnikick.kick.telemetry import KickCommand, Telemetry
 from omnikick.kinematics import tick
 from omnikick.kinematics.forward import Kinematics
 from omnikick.kinematics.leg_ik import LegIK
-from omnikick.robot.nao import RobotModel, nao_h25
+from omnikick.robot.nao import JOINT_INDEX, RobotModel, nao_h25
 from omnikick.robot.posture import bent_knee_stand
 from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile
 from omnikick.trajectory.via_spline import ViaPointTrajectory
+
+KICK_ANKLE_PITCH = {"left": JOINT_INDEX["LAnklePitch"], "right": JOINT_INDEX["RAnklePitch"]}
 
 __all__ = ["KickCommand", "KickEngine", "Telemetry"]
 
@@ -270,8 +273,12 @@ class KickEngine:
         # 6. the support ankle's offsets in the command sent
         offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
         self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent)
-        # 7. the support leg's sag compensation, within the joint and speed limits from the command last sent
+        # 7. the support leg's sag compensation and the kick foot's pitch (omnikick.kick.timing), within the
+        # joint and speed limits from the command last sent
         command = self._sent + sag
+        pitch = phase.foot_pitch(t)
+        if pitch != 0.0:
+            command[KICK_ANKLE_PITCH[plan.kick_side]] += pitch
         self.limits.step(command, self._command)
         self._command = command
         # 8. past the timetable, done once the robot is still (it stands balanced until then, and after)

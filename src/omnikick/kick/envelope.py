@@ -175,28 +175,36 @@ class TorsoPose(NamedTuple):
     yaw_rad: float
 
 
-def strike_motion(kin: Kinematics, ik: LegIK, side: Side, path: StrikePath, torso: TorsoPose,
-                  armature: np.ndarray, gravity_mps2: float) -> StrikeMotion:
-    """The kick leg's joints and torques along ``path``, the torso fixed at ``torso``."""
+def strike_joints(ik: LegIK, side: Side, path: StrikePath, torso: TorsoPose) -> np.ndarray:
+    """The kick leg's joints (n, 6) [rad] along ``path`` with the sole flat, the torso fixed at ``torso``."""
     r_torso = rot_z(torso.yaw_rad)
     r_sole = r_torso.T @ rot_z(path.sole_yaw_rad)
-    q = np.array([ik.solve_sole(side, r_sole, r_torso.T @ (p - torso.position)).angles_rad
-                  for p in path.sole_positions])
-    qd = np.gradient(q, path.dt_s, axis=0)
-    qdd = np.gradient(qd, path.dt_s, axis=0)
+    return np.array([ik.solve_sole(side, r_sole, r_torso.T @ (p - torso.position)).angles_rad
+                     for p in path.sole_positions])
+
+
+def joint_motion(kin: Kinematics, side: Side, q: np.ndarray, dt_s: float, armature: np.ndarray,
+                 gravity_mps2: float) -> StrikeMotion:
+    """The :class:`StrikeMotion` of joints ``q`` (n, 6) sampled every ``dt_s``."""
+    qd = np.gradient(q, dt_s, axis=0)
+    qdd = np.gradient(qd, dt_s, axis=0)
     tau, tau_g = inverse_dynamics(kin, side, q, qd, qdd, armature, gravity_mps2)
-    return StrikeMotion(path.dt_s, q, qd, qdd, tau, tau_g)
+    return StrikeMotion(dt_s, q, qd, qdd, tau, tau_g)
 
 
-def margins(motion: StrikeMotion, ratings: LegRatings, stretch: float) -> np.ndarray:
-    """Per tick and joint (n, 6): the margin of (ω, τ) in the drive's envelope, the motion ``stretch`` times slower.
+def strike_motion(kin: Kinematics, ik: LegIK, side: Side, path: StrikePath, torso: TorsoPose,
+                  armature: np.ndarray, gravity_mps2: float) -> StrikeMotion:
+    """The kick leg's joints and torques along ``path``, the torso fixed at ``torso``, the sole flat."""
+    return joint_motion(kin, side, strike_joints(ik, side, path, torso), path.dt_s, armature, gravity_mps2)
+
+
+def envelope_margins(omega: np.ndarray, tau: np.ndarray, ratings: LegRatings) -> np.ndarray:
+    """Per sample and joint (n, 6): the margin of speeds ω and torques τ (n, 6) in the drives' envelope.
 
     A DC motor driving the motion (τ ω > 0) has ``1 − |τ|/τ_s − |ω|/ω₀`` (its torque–speed
     line), braking ``1 − max(|τ|/τ_s, |ω|/ω₀)`` (the current limit); a position servo
     ``1 − max(|τ|/τ_s, |ω|/ω₀)`` (its ceiling and speed limit). 0 on the envelope, negative beyond.
     """
-    omega = motion.qd / stretch
-    tau = motion.torques(stretch)
     speed = np.abs(omega) / ratings.no_load_speed_radps
     torque = np.abs(tau) / ratings.stall_torque_nm
     outside = np.maximum(torque, speed)
@@ -205,15 +213,26 @@ def margins(motion: StrikeMotion, ratings: LegRatings, stretch: float) -> np.nda
     return np.asarray(1.0 - outside)
 
 
+def margins(motion: StrikeMotion, ratings: LegRatings, stretch: float) -> np.ndarray:
+    """Per tick and joint (n, 6): :func:`envelope_margins` of the motion run ``stretch`` times slower."""
+    return envelope_margins(motion.qd / stretch, motion.torques(stretch), ratings)
+
+
+def report(omega: np.ndarray, tau: np.ndarray, ratings: LegRatings, stretch: float, names: tuple[str, ...],
+           servo: str) -> EnvelopeReport:
+    """The :class:`EnvelopeReport` of a strike with joint speeds ω and torques τ (n, 6)."""
+    margin = envelope_margins(omega, tau, ratings)
+    joint = int(np.unravel_index(np.argmin(margin), margin.shape)[1])
+    return EnvelopeReport(margin=float(margin.min()), joint=names[joint],
+                          peak_speed_ratio=float((np.abs(omega) / ratings.no_load_speed_radps).max()),
+                          peak_torque_ratio=float((np.abs(tau) / ratings.stall_torque_nm).max()),
+                          stretch=float(stretch), servo=servo)
+
+
 def envelope(motion: StrikeMotion, ratings: LegRatings, stretch: float, names: tuple[str, ...],
              servo: str) -> EnvelopeReport:
     """The :class:`EnvelopeReport` of ``motion`` run ``stretch`` times slower."""
-    margin = margins(motion, ratings, stretch)
-    joint = int(np.unravel_index(np.argmin(margin), margin.shape)[1])
-    return EnvelopeReport(margin=float(margin.min()), joint=names[joint],
-                          peak_speed_ratio=float((np.abs(motion.qd) / stretch / ratings.no_load_speed_radps).max()),
-                          peak_torque_ratio=float((np.abs(motion.torques(stretch)) / ratings.stall_torque_nm).max()),
-                          stretch=float(stretch), servo=servo)
+    return report(motion.qd / stretch, motion.torques(stretch), ratings, stretch, names, servo)
 
 
 def least_stretch(motion: StrikeMotion, ratings: LegRatings, target: float, max_stretch: float) -> float:

@@ -355,6 +355,14 @@ class SplineParams(_Section):
         heel_duration_factor: ``T`` of heel kicks as a fraction of ``duration_s`` [-].
         side_path_ref_m: The path length [m] of a side or heel kick that takes its duration
             factor × ``duration_s``; a longer or shorter one scales it by √(path / this), within 0.6–1.2.
+        timing: ``"envelope"``: the cubics give the strike's path, and it runs along it as fast as
+            the kick leg's drives allow with ``limits.envelope_margin`` (:mod:`omnikick.kick.timing`),
+            but nowhere faster than the cubics over ``T`` (``duration_s`` and the factors; ``percent``
+            shapes the path); ``"cubic"``: the paper's timing, the cubics in time over
+            ``T``, stretched if below the margin.
+        foot_pitch: The fraction of the shank's swing during the strike that the kick foot follows
+            about its ankle, flat at the ball (:func:`omnikick.kick.timing.foot_pitch`) [-]; 0 holds
+            the sole flat throughout (the paper), and the kick ankle then sets the strike's pace.
 
     """
 
@@ -367,6 +375,8 @@ class SplineParams(_Section):
     side_duration_factor: Annotated[float, Range(0.3, 1.5)]
     heel_duration_factor: Annotated[float, Range(0.3, 3.0)]
     side_path_ref_m: Annotated[float, Range(0.02, 0.3)]
+    timing: Annotated[str, Choice(("envelope", "cubic"))]
+    foot_pitch: Annotated[float, Range(0.0, 1.0)]
 
     @property
     def via_fractions(self) -> np.ndarray:
@@ -388,11 +398,11 @@ class LimitParams(_Section):
         reach_margin_m: Distance kept inside the kinematic reach of the kick leg [m].
         envelope_margin: The least margin of the planned strike in the kick leg's
             torque–speed envelope (:mod:`omnikick.kick.envelope`: 0 on it, 1 at rest without load,
-            negative beyond it) [-]; a strike below it is stretched in time until it meets
-            it. Negative values let the plan ask more than the drives give, which they then
-            clip: the default strike asks 1.31 × the no-load speed of the datasheet drives
-            (margin about −0.5), and a forward strike planned inside the envelope with a margin
-            of 0.1 goes 0.61 m instead of 3.03 m (measured).
+            negative beyond it) [-]. With ``kick.timing = "envelope"`` the strike runs as fast as this
+            margin allows (:mod:`omnikick.kick.timing`); with ``"cubic"`` a strike below it is stretched
+            in time until it meets it. Negative values let the plan ask more than the drives give,
+            which they then clip (the cubics' default forward strike asks 1.31 × the no-load speed of
+            the datasheet drives, a margin of −0.39).
         envelope_max_stretch: The largest factor a strike is stretched by in time to meet
             ``envelope_margin`` [-]; a strike that does not meet it so keeps this stretch.
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -29,10 +29,21 @@ from omnikick.kick.envelope import (
     StrikePath,
     TorsoPose,
     envelope,
+    joint_motion,
     least_stretch,
-    strike_motion,
+    report,
+    strike_joints,
 )
 from omnikick.kick.parameters import KickParameters
+from omnikick.kick.timing import (
+    ANKLE_PITCH,
+    PathDynamics,
+    StrikeTiming,
+    foot_pitch,
+    path_accelerations,
+    path_dynamics,
+    time_optimal,
+)
 from omnikick.kinematics.forward import Kinematics, leg_angles
 from omnikick.kinematics.leg_ik import LegIK
 from omnikick.kinematics.transforms import rot_z
@@ -45,7 +56,8 @@ Surface = Literal["front", "inner", "outer", "heel"]
 FootChoice = Literal["left", "right", "auto"]
 _GRID_STEP_M = 0.005
 _SURFACES: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
-ENVELOPE_STEP_S = 0.005  # the strike's sample period for its envelope check [s]
+ENVELOPE_STEP_S = 0.005  # the strike's sample period for its envelope check (cubic timing) [s]
+TIMING_SAMPLES = 200  # path intervals of the time-optimal strike (envelope timing) [-]
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
 CLIP_STEPS = 40  # KickLimits.clip_segment samples a segment in this many steps
 
@@ -170,10 +182,24 @@ class KickPlan:
     duration_s: float = 0.0  # T of this kick's two cubics [s]
     aim_error_rad: float = 0.0  # how far the yaw limit leaves the striking surface off the direction [rad]
     envelope: EnvelopeReport | None = None  # the strike in the kick leg's torque-speed envelope
+    timing: StrikeTiming | None = None  # when the strike is where on its path; the foot's pitch (None: cubic, flat)
 
     @property
     def foot_rotation(self) -> np.ndarray:
         return rot_z(self.foot_yaw_rad)
+
+
+class StrikeDynamics(NamedTuple):
+    """The strike's path for its time law (:meth:`KickPlanner.strike_dynamics`).
+
+    Joints and dynamics on the arc-length grid, the drives' ratings, the cubics' parameter s (n,)
+    at the grid's points and the foot's pitch there (n,) [rad].
+    """
+
+    dynamics: PathDynamics
+    ratings: LegRatings
+    s: np.ndarray
+    pitch_rad: np.ndarray
 
 
 def torso_yaw(foot_yaw_rad: float) -> float:
@@ -349,24 +375,75 @@ class KickPlanner:
         return self.fit_envelope(best)
 
     def fit_envelope(self, plan: KickPlan) -> KickPlan:
-        """``plan`` with its :class:`EnvelopeReport`, its strike stretched in time if below ``limits.envelope_margin``.
+        """``plan`` with its strike's :class:`~omnikick.kick.timing.StrikeTiming` and :class:`EnvelopeReport`.
 
         The strike's kick-leg joints come from the leg IK along the via-point path with the torso
-        where the kick limits put it (:mod:`omnikick.kick.envelope`).
+        where the kick limits put it (:mod:`omnikick.kick.envelope`), the foot pitched by
+        ``kick.foot_pitch``. ``kick.timing = "envelope"``: the time-optimal run along the path
+        inside the envelope with ``limits.envelope_margin`` (:mod:`omnikick.kick.timing`; the
+        cubics' timing if there is none), nowhere faster than the cubics over T (set by
+        ``kick.duration_s`` and the side and heel factors);
+        ``"cubic"``: the cubics over T, stretched in time if below the margin.
         """
         p = self.params
         side = plan.kick_side
+        ratings = self._ratings[side]
+        if p.kick.timing == "envelope":
+            path = self.strike_dynamics(plan)
+            grid = path.dynamics.s
+            # nowhere faster than the cubics over T: their path speed dσ/dt = (dσ/ds) / T
+            ceiling = np.gradient(grid, path.s) / plan.duration_s
+            sdot = time_optimal(path.dynamics, ratings, p.limits.envelope_margin, ceiling)
+            if sdot is not None:
+                fastest = StrikeTiming.of_path_speed(grid, sdot, path.s, path.pitch_rad)
+                tau = path.dynamics.torques(sdot, path_accelerations(grid, sdot))
+                stretch = fastest.duration_s / plan.duration_s
+                rep = report(path.dynamics.speeds(sdot), tau, ratings, stretch, LEG_JOINTS[side], self.servo.name)
+                return dataclasses.replace(plan, duration_s=fastest.duration_s, envelope=rep, timing=fastest)
         spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s, p.kick.percent,
                                                    p.via_fractions)
+        torso = TorsoPose(self.single_support_torso(plan.support_side), torso_yaw(plan.foot_yaw_rad))
         times = np.linspace(0.0, plan.duration_s, max(int(round(plan.duration_s / ENVELOPE_STEP_S)), 8) + 1)
-        torso = self.single_support_torso(plan.support_side)
-        ratings = self._ratings[side]
-        path = StrikePath(spline.position(times), plan.foot_yaw_rad, float(times[1] - times[0]))
-        motion = strike_motion(self.kin, self.ik, side, path, TorsoPose(torso, torso_yaw(plan.foot_yaw_rad)),
-                               ratings.armature_kgm2, self.robot.gravity_mps2)
+        q, pitch = self._strike_joints(plan, spline.position(times), torso)
+        motion = joint_motion(self.kin, side, q, float(times[1] - times[0]), ratings.armature_kgm2,
+                              self.robot.gravity_mps2)
         stretch = least_stretch(motion, ratings, p.limits.envelope_margin, p.limits.envelope_max_stretch)
-        report = envelope(motion, ratings, stretch, LEG_JOINTS[side], self.servo.name)
-        return dataclasses.replace(plan, duration_s=plan.duration_s * stretch, envelope=report)
+        rep = envelope(motion, ratings, stretch, LEG_JOINTS[side], self.servo.name)
+        duration = plan.duration_s * stretch
+        timing = StrikeTiming.of_cubics(duration, times / plan.duration_s, pitch) if p.kick.foot_pitch > 0.0 else None
+        return dataclasses.replace(plan, duration_s=duration, envelope=rep, timing=timing)
+
+    def strike_dynamics(self, plan: KickPlan) -> StrikeDynamics:
+        """The strike's path by the kick leg's joint-space arc length, the foot pitched, with its dynamics.
+
+        The cubics' own parameter stands still at both ends of the path (the foot starts and stops
+        there): the time law is found on the arc length instead, ``TIMING_SAMPLES`` intervals of it.
+        """
+        p, side = self.params, plan.kick_side
+        spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s, p.kick.percent,
+                                                   p.via_fractions)
+        torso = TorsoPose(self.single_support_torso(plan.support_side), torso_yaw(plan.foot_yaw_rad))
+        fine = np.linspace(0.0, 1.0, 2 * TIMING_SAMPLES + 1)
+        q_fine, pitch_fine = self._strike_joints(plan, spline.position(fine * plan.duration_s), torso)
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q_fine, axis=0), axis=1))])
+        grid = np.linspace(0.0, 1.0, TIMING_SAMPLES + 1)
+        s = np.interp(grid * arc[-1], arc, fine) if arc[-1] > 0.0 else grid
+        pitch = np.interp(s, fine, pitch_fine)
+        q = strike_joints(self.ik, side, StrikePath(spline.position(s * plan.duration_s), plan.foot_yaw_rad, 0.0),
+                          torso)
+        q[:, ANKLE_PITCH] += pitch
+        ratings = self._ratings[side]
+        return StrikeDynamics(path_dynamics(self.kin, side, q, ratings.armature_kgm2, self.robot.gravity_mps2),
+                              ratings, s, pitch)
+
+    def _strike_joints(self, plan: KickPlan, positions: np.ndarray,
+                       torso: TorsoPose) -> tuple[np.ndarray, np.ndarray]:
+        """The kick leg's joints (n, 6) through the sole ``positions`` (n, 3), the foot pitched, and that pitch (n,) [rad]."""
+        q = strike_joints(self.ik, plan.kick_side, StrikePath(positions, plan.foot_yaw_rad, 0.0), torso)
+        contact = int(np.argmin(np.linalg.norm(positions - plan.contact_m, axis=1)))
+        pitch = foot_pitch(q[:, ANKLE_PITCH], contact, self.params.kick.foot_pitch)
+        q[:, ANKLE_PITCH] += pitch
+        return q, pitch
 
     def _max_yaw(self, surface: Surface) -> float:
         """Largest foot yaw [rad] for a striking surface (``foot.heel_max_yaw_deg`` caps the heel's)."""

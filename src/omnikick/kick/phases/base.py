@@ -123,8 +123,23 @@ class KickMotion:
 
     @functools.cached_property
     def end_acceleration(self) -> np.ndarray:
-        """The kick foot's acceleration at the end point [m/s²] (3,), where the return starts from."""
-        return self.spline.acceleration(self.plan.duration_s)
+        """The kick foot's acceleration at the end point [m/s²] (3,), where the return starts from.
+
+        The cubics' own timing: the spline's at T. Another time law (:mod:`omnikick.kick.timing`):
+        the second backward difference of the timed path over its last 0.2 ms (the law is a cubic
+        curve there).
+        """
+        timing, duration = self.plan.timing, self.plan.duration_s
+        if timing is None or timing.uniform:
+            return self.spline.acceleration(duration)
+        h = 1e-4
+        x0, x1, x2 = (self.spline.position(timing.spline_time(duration - k * h)) for k in (0, 1, 2))
+        return np.asarray((x0 - 2.0 * x1 + x2) / (h * h))
+
+    def spline_time(self, tau: float) -> float:
+        """The cubics' time [s] at ``tau`` [s] into the strike (the same, in the cubics' own timing)."""
+        timing = self.plan.timing
+        return tau if timing is None else timing.spline_time(tau)
 
 
 class Clock(NamedTuple):
@@ -176,6 +191,10 @@ class KickPhase(abc.ABC):
     @abc.abstractmethod
     def next(self) -> KickPhase:
         """The phase that follows this one."""
+
+    def foot_pitch(self, t_s: float) -> float:
+        """The kick foot's pitch about its ankle at kick time ``t_s`` [rad] (:mod:`omnikick.kick.timing`); 0: flat."""
+        return 0.0
 
     def sense(self, clock: Clock, sensors: SensorReadings) -> None:  # noqa: B027 - most phases need nothing
         """Take this tick's (checked) sensor readings; a phase whose target follows them overrides it."""

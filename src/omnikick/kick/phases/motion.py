@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from omnikick.kick.phases.base import Clock, KickMotion, KickPhase, Phase, smoothstep
+from omnikick.kick.timing import StrikeTiming
 
 
 class PlannedPhase(KickPhase):
@@ -37,6 +38,14 @@ class PlannedPhase(KickPhase):
     def progress(self, tau: float) -> float:
         """:func:`smoothstep` of the fraction ``τ / duration`` of the phase."""
         return smoothstep(tau / self.duration_s)
+
+    def foot_pitch(self, t_s: float) -> float:
+        timing = self.motion.plan.timing
+        return 0.0 if timing is None else self.pitch(timing, t_s - self.start_s)
+
+    def pitch(self, timing: StrikeTiming, tau: float) -> float:
+        """The foot's pitch [rad] ``tau`` [s] into the phase, the strike's ``timing`` given: flat, unless a phase turns it."""
+        return 0.0
 
 
 class Shift(PlannedPhase):
@@ -70,17 +79,28 @@ class Retract(PlannedPhase):
         plan, s = self.motion.plan, self.progress(tau)
         return plan.lifted_m + s * (plan.retraction_m - plan.lifted_m), s * plan.foot_yaw_rad
 
+    def pitch(self, timing: StrikeTiming, tau: float) -> float:
+        """Turning to the strike's first pitch, as the foot moves."""
+        return self.progress(tau) * timing.start_pitch_rad
+
     def next(self) -> Strike:
         return Strike(self.motion)
 
 
 class Strike(PlannedPhase):
-    """The kick: the two cubics through the via-point (paper §5), from the retraction point to the end point."""
+    """The kick: the two cubics through the via-point (paper §5), from the retraction point to the end point.
+
+    The plan's :class:`~omnikick.kick.timing.StrikeTiming` says when the foot is where on the
+    cubics' path (their own time, or the time-optimal run inside the servos' envelope).
+    """
 
     kind = Phase.KICK
 
     def moving_target(self, tau: float) -> tuple[np.ndarray, float]:
-        return self.motion.spline.position(tau), self.motion.plan.foot_yaw_rad
+        return self.motion.spline.position(self.motion.spline_time(tau)), self.motion.plan.foot_yaw_rad
+
+    def pitch(self, timing: StrikeTiming, tau: float) -> float:
+        return timing.pitch_at(tau)
 
     def next(self) -> Return:
         return Return(self.motion)
@@ -117,6 +137,10 @@ class Return(PlannedPhase):
         plan = m.plan
         return (return_path(plan.end_m, m.end_acceleration, plan.lifted_m, self.duration_s, m.return_blend_s, tau),
                 (1.0 - s) * plan.foot_yaw_rad)
+
+    def pitch(self, timing: StrikeTiming, tau: float) -> float:
+        """Turning back flat from the strike's last pitch, as the foot swings back."""
+        return (1.0 - self.progress(tau)) * timing.end_pitch_rad
 
     def next(self) -> PutDown:
         return PutDown(self.motion)
