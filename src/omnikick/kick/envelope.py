@@ -99,6 +99,8 @@ class EnvelopeReport:
         peak_torque_ratio: largest planned |τ| ÷ τ_s over the kick leg [-].
         stretch: the factor the strike's duration was multiplied by (1: as planned).
         servo: the profile the ratings are of.
+        speed_ratio: the planned speeds ÷ no-load speeds (n, 6), signed, leg order (for plots).
+        torque_ratio: the planned torques ÷ stall torques (n, 6), signed.
 
     """
 
@@ -108,6 +110,8 @@ class EnvelopeReport:
     peak_torque_ratio: float
     stretch: float
     servo: str
+    speed_ratio: np.ndarray | None = None
+    torque_ratio: np.ndarray | None = None
 
 
 def inverse_dynamics(kin: Kinematics, side: Side, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
@@ -223,10 +227,10 @@ def report(omega: np.ndarray, tau: np.ndarray, ratings: LegRatings, stretch: flo
     """The :class:`EnvelopeReport` of a strike with joint speeds ω and torques τ (n, 6)."""
     margin = envelope_margins(omega, tau, ratings)
     joint = int(np.unravel_index(np.argmin(margin), margin.shape)[1])
+    speed, torque = omega / ratings.no_load_speed_radps, tau / ratings.stall_torque_nm
     return EnvelopeReport(margin=float(margin.min()), joint=names[joint],
-                          peak_speed_ratio=float((np.abs(omega) / ratings.no_load_speed_radps).max()),
-                          peak_torque_ratio=float((np.abs(tau) / ratings.stall_torque_nm).max()),
-                          stretch=float(stretch), servo=servo)
+                          peak_speed_ratio=float(np.abs(speed).max()), peak_torque_ratio=float(np.abs(torque).max()),
+                          stretch=float(stretch), servo=servo, speed_ratio=speed, torque_ratio=torque)
 
 
 def envelope(motion: StrikeMotion, ratings: LegRatings, stretch: float, names: tuple[str, ...],

@@ -17,9 +17,9 @@ along it as fast as the kick leg's drives allow with the margin ``limits.envelop
   ``|τ| ≤ τ_s (1 − m)``, ``|ω| ≤ ω₀ (1 − m)`` for a position servo: at a given ṡ an interval
   of s̈ per joint, and their intersection;
 - the fastest ṡ(s) from rest to rest is the classic numerical integration of time-optimal path
-  parameterization (Bobrow, Dubowsky and Gibson 1985; Pham 2014): integrate forward at the
-  largest feasible s̈ and backward at the smallest, each capped by the maximum velocity curve
-  (at every s the largest ṡ at which some s̈ is feasible), and keep the lower of the two;
+  parameterization (Bobrow, Dubowsky and Gibson 1985; Pham 2014): integrate backward from the
+  end at the smallest feasible s̈ under the maximum velocity curve (at every s the largest ṡ at
+  which some s̈ is feasible), then forward from the start at the largest under both;
   ``t(s) = ∫ ds / ṡ``.
 
 The kick foot's pitch (``kick.foot_pitch`` = λ, :func:`foot_pitch`): with the sole held flat
@@ -123,28 +123,32 @@ def _bounds(a: np.ndarray, b: np.ndarray, c: np.ndarray, q1: np.ndarray, limits:
 @jit
 def _fastest(a: np.ndarray, b: np.ndarray, c: np.ndarray, q1: np.ndarray, limits: np.ndarray, ds: float,
              cap: np.ndarray) -> np.ndarray:
-    """ṡ on the grid (n,): forward at the largest s̈, backward at the smallest, both under ``cap``; the lower."""
+    """ṡ on the grid (n,): backward from rest at the smallest s̈, then forward from rest at the largest, under both.
+
+    The forward pass runs under the backward profile (and ``cap``), from the speeds it keeps: where it
+    meets the backward profile it follows it, and every interval's s̈ stays in its first point's bounds.
+    """
     n = a.shape[0]
-    forward = np.zeros(n)
-    for i in range(n - 1):
-        lo, hi = _bounds(a[i], b[i], c[i], q1[i], limits, forward[i])
-        if lo > hi:
-            forward[i + 1] = 0.0
-            continue
-        forward[i + 1] = min(math.sqrt(max(forward[i] * forward[i] + 2.0 * hi * ds, 0.0)), cap[i + 1])
     backward = np.zeros(n)
     for i in range(n - 1, 0, -1):
         lo, hi = _bounds(a[i], b[i], c[i], q1[i], limits, backward[i])
         if lo > hi:
             backward[i - 1] = 0.0
             continue
-        # the interval's s̈ belongs to its first point (as forward): predict it, take the milder deceleration
+        # the interval's s̈ belongs to its first point: predict it, take the milder deceleration
         guess = min(math.sqrt(max(backward[i] * backward[i] - 2.0 * lo * ds, 0.0)), cap[i - 1])
         lo_prev, hi_prev = _bounds(a[i - 1], b[i - 1], c[i - 1], q1[i - 1], limits, guess)
         if lo_prev <= hi_prev:
             lo = max(lo, lo_prev)
         backward[i - 1] = min(math.sqrt(max(backward[i] * backward[i] - 2.0 * lo * ds, 0.0)), cap[i - 1])
-    return np.minimum(forward, backward)
+    out = np.zeros(n)
+    for i in range(n - 1):
+        lo, hi = _bounds(a[i], b[i], c[i], q1[i], limits, out[i])
+        if lo > hi:
+            out[i + 1] = min(out[i], backward[i + 1])
+            continue
+        out[i + 1] = min(math.sqrt(max(out[i] * out[i] + 2.0 * hi * ds, 0.0)), backward[i + 1], cap[i + 1])
+    return out
 
 
 @jit

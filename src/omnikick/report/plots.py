@@ -117,8 +117,8 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     segments, the via-point, the true sole path and the ball; (f) the floor seen
     from above: kick limits, both soles, the ball and the planned path; (g) the kick
     leg's hip, knee and ankle pitch servos: torque ÷ stall torque against speed ÷
-    no-load speed, every tick, inside the servo profile's envelope (the DC motor's
-    torque–speed line and current limit, or a position servo's torque ceiling).
+    no-load speed, every tick, and the strike as planned (lines), inside the servo profile's
+    envelope (the DC motor's torque–speed line and current limit, or a position servo's torque ceiling).
 
     Args:
         result: an episode run with ``record=True``.
@@ -231,13 +231,17 @@ def plot_kick(result: EpisodeResult, params: KickParameters | None = None, path:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set(title="(f) kick limits and soles (floor, ground frame)", xlabel="x [m]", ylabel="y [m]")
     ax.legend(loc="best", fontsize="x-small")
-    _servo_envelope(fig.add_subplot(2, 4, 4), trace, plan.kick_side)
+    _servo_envelope(fig.add_subplot(2, 4, 4), trace, plan)
     _save(fig, path)
     return fig
 
 
-def _servo_envelope(ax: Axes, trace: Any, kick_side: str) -> None:
-    """Panel (g): the kick leg's pitch servos in the torque–speed plane, normalized by their ratings."""
+def _servo_envelope(ax: Axes, trace: Any, plan: Any) -> None:
+    """Panel (g): the kick leg's pitch servos in the torque–speed plane, normalized by their ratings.
+
+    Dots: what the servos did, every tick; lines: the strike as the planner planned it.
+    """
+    kick_side = plan.kick_side
     speed, torque = np.asarray(trace.joint_speed), np.asarray(trace.joint_torque)
     w = np.linspace(-2.0, 2.0, 201)
     if trace.servo_kind == "dcmotor":  # the line τ = τs (1 − ω/ω0) both ways, capped by the current limit
@@ -252,6 +256,12 @@ def _servo_envelope(ax: Axes, trace: Any, kick_side: str) -> None:
             i = JOINT_NAMES.index(prefix + name)
             ax.scatter(speed[:, i] / trace.no_load_speed_radps[i], torque[:, i] / trace.stall_torque_nm[i], s=3,
                        color=colour, label=prefix + name)
+    report = plan.envelope
+    if report is not None and report.speed_ratio is not None and report.torque_ratio is not None:
+        for k, (name, colour) in enumerate((("HipPitch", "tab:red"), ("KneePitch", "tab:green"),
+                                            ("AnklePitch", "tab:blue"))):
+            ax.plot(report.speed_ratio[:, 2 + k], report.torque_ratio[:, 2 + k], color=colour, lw=1.2, alpha=0.8,
+                    label=f"{prefix}{name} planned (margin {report.margin:.2f})" if k == 0 else f"{prefix}{name} planned")
     ax.axhline(0.0, color="0.7", lw=0.5)
     ax.axvline(0.0, color="0.7", lw=0.5)
     ax.set(title="(g) kick leg servos: torque–speed", xlabel="speed / no-load speed [-]",
