@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from omnikick.errors import ParameterError
 from omnikick.kick import KickEngine, KickRequest
 from omnikick.kick.engine import KICK_ANKLE_PITCH
 from omnikick.kick.parameters import default_parameters, with_overrides
@@ -66,3 +67,17 @@ def test_the_engine_pitches_the_kick_foot_by_the_plans_pitch() -> None:
         errors = np.abs(seen[phase])
         assert np.median(errors) < 1e-9, phase  # the speed limit may clamp a tick or two
     assert np.abs(seen[Phase.SHIFT]).max() < 1e-12
+
+
+def test_a_path_no_time_law_fits_is_refused_instead_of_run_outside_the_envelope() -> None:
+    """A path the time law cannot run (a Table 1 run's candidate): one error naming the margin, not a plan beyond it.
+
+    The cubics' timing plans it all the same, stretched 3 × and reported outside (a negative margin).
+    """
+    odd = with_overrides(default_parameters(), {"kick.duration_s": 0.309, "kick.percent": 0.8077, "kick.via_x": 0.2596,
+                                                "kick.via_y": 0.2596, "kick.via_z": 0.2596})
+    with pytest.raises(ParameterError, match="envelope_margin") as caught:
+        KickEngine(params=odd).planner.plan(KickRequest(0.0))
+    assert "\n" not in str(caught.value)
+    cubic = KickEngine(params=with_overrides(odd, {"kick.timing": "cubic"})).planner.plan(KickRequest(0.0))
+    assert cubic.envelope is not None and cubic.envelope.margin < 0.0 and cubic.envelope.stretch == 3.0

@@ -58,6 +58,7 @@ _GRID_STEP_M = 0.005
 _SURFACES: tuple[Surface, ...] = ("front", "inner", "outer", "heel")
 ENVELOPE_STEP_S = 0.005  # the strike's sample period for its envelope check (cubic timing) [s]
 TIMING_SAMPLES = 200  # path intervals of the time-optimal strike (envelope timing) [-]
+MARGIN_TOLERANCE = 0.005  # a time-optimal strike's margin may fall short of the target by this much (its grid) [-]
 FACE_HEIGHT_M = 0.02  # height above the sole of the middle of the foot's striking faces
 CLIP_STEPS = 40  # KickLimits.clip_segment samples a segment in this many steps
 
@@ -381,8 +382,9 @@ class KickPlanner:
         where the kick limits put it (:mod:`omnikick.kick.envelope`), the foot pitched by
         ``kick.foot_pitch``. ``kick.timing = "envelope"``: the time-optimal run along the path
         inside the envelope with ``limits.envelope_margin`` (:mod:`omnikick.kick.timing`; the
-        cubics' timing if there is none), nowhere faster than the cubics over T (set by
-        ``kick.duration_s`` and the side and heel factors);
+        cubics' timing, stretched, if there is none; a :class:`ParameterError` if that does not meet the
+        margin either), nowhere faster than the cubics over T (set by ``kick.duration_s`` and the side
+        and heel factors);
         ``"cubic"``: the cubics over T, stretched in time if below the margin.
         """
         p = self.params
@@ -399,7 +401,8 @@ class KickPlanner:
                 tau = path.dynamics.torques(sdot, path_accelerations(grid, sdot))
                 stretch = fastest.duration_s / plan.duration_s
                 rep = report(path.dynamics.speeds(sdot), tau, ratings, stretch, LEG_JOINTS[side], self.servo.name)
-                return dataclasses.replace(plan, duration_s=fastest.duration_s, envelope=rep, timing=fastest)
+                if rep.margin >= p.limits.envelope_margin - MARGIN_TOLERANCE:  # the law's own check of itself
+                    return dataclasses.replace(plan, duration_s=fastest.duration_s, envelope=rep, timing=fastest)
         spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s, p.kick.percent,
                                                    p.via_fractions)
         torso = TorsoPose(self.single_support_torso(plan.support_side), torso_yaw(plan.foot_yaw_rad))
@@ -409,6 +412,12 @@ class KickPlanner:
                               self.robot.gravity_mps2)
         stretch = least_stretch(motion, ratings, p.limits.envelope_margin, p.limits.envelope_max_stretch)
         rep = envelope(motion, ratings, stretch, LEG_JOINTS[side], self.servo.name)
+        if p.kick.timing == "envelope" and rep.margin < p.limits.envelope_margin:
+            raise ParameterError(
+                f"the strike towards {plan.request.direction_deg:g}° cannot be planned inside the {self.servo.name} "
+                f"servos' envelope with a margin of {p.limits.envelope_margin:g} (its path: no time law along it; "
+                f"the cubics {stretch:g} × slower reach {rep.margin:.2f}); lower limits.envelope_margin or give "
+                f"the strike another path (kick.percent, kick.via_*)", field="limits.envelope_margin")
         duration = plan.duration_s * stretch
         timing = StrikeTiming.of_cubics(duration, times / plan.duration_s, pitch) if p.kick.foot_pitch > 0.0 else None
         return dataclasses.replace(plan, duration_s=duration, envelope=rep, timing=timing)

@@ -192,8 +192,10 @@ def time_optimal(dyn: PathDynamics, ratings: LegRatings, margin: float,
 
     ``ceiling`` (n,) [1/s], if given, is a speed the run must nowhere exceed (the cubics' own
     timing, for one); the integration then keeps the envelope's accelerations under it too.
-    None where the path cannot be run at all (the drives cannot hold the leg still somewhere on it,
-    or the margin leaves them nothing): the caller keeps the cubics' own timing.
+    None where the integration finds no run: the drives cannot hold the leg still somewhere on the
+    path, the margin leaves them nothing, or a pass arrives somewhere at a speed with no feasible s̈
+    (below the velocity curve the feasible speeds need not be one interval; the passes do not
+    search around such islands). The caller then falls back on the cubics' timing.
     """
     if not 0.0 <= margin < 1.0:
         return None
