@@ -361,8 +361,9 @@ class SplineParams(_Section):
             shapes the path); ``"cubic"``: the paper's timing, the cubics in time over
             ``T``, stretched if below the margin.
         foot_pitch: The fraction of the shank's swing during the strike that the kick foot follows
-            about its ankle, flat at the ball (:func:`omnikick.kick.timing.foot_pitch`) [-]; 0 holds
-            the sole flat throughout (the paper), and the kick ankle then sets the strike's pace.
+            about its ankle, flat at the ball (:func:`omnikick.kick.timing.foot_pitch`), times the
+            cosine of the foot's yaw (a turned foot pitches across the swing) [-]; 0 holds the sole
+            flat throughout (the paper), and the kick ankle then sets the strike's pace.
 
     """
 

@@ -450,7 +450,9 @@ class KickPlanner:
         """The kick leg's joints (n, 6) through the sole ``positions`` (n, 3), the foot pitched, and that pitch (n,) [rad]."""
         q = strike_joints(self.ik, plan.kick_side, StrikePath(positions, plan.foot_yaw_rad, 0.0), torso)
         contact = int(np.argmin(np.linalg.norm(positions - plan.contact_m, axis=1)))
-        pitch = foot_pitch(q[:, ANKLE_PITCH], contact, self.params.kick.foot_pitch)
+        # a foot turned from the support foot's heading pitches about an axis across the shank's swing: less
+        follow = self.params.kick.foot_pitch * max(0.0, math.cos(plan.foot_yaw_rad))
+        pitch = foot_pitch(q[:, ANKLE_PITCH], contact, follow)
         q[:, ANKLE_PITCH] += pitch
         return q, pitch
 
