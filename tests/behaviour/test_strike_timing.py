@@ -57,7 +57,7 @@ def test_the_engine_pitches_the_kick_foot_by_the_plans_pitch() -> None:
         phase = pitched.last.phase if pitched.last is not None else Phase.DONE
         if phase in (Phase.STAND, Phase.DONE):
             break
-        t = (pitched._tick - 1) * pitched.dt  # the tick just run
+        t = pitched.last.time_s if pitched.last is not None else 0.0  # the tick just run
         expected = pitched.phase.foot_pitch(t) if pitched.phase is not None else 0.0
         got = b.positions_rad[ankle] - a.positions_rad[ankle]
         seen.setdefault(phase, []).append(got - expected)

@@ -115,6 +115,7 @@ class KickEngine:
         self._phase: KickPhase | None = None  # the phase running
         self._planned: dict[Phase, KickPhase] = {}  # one of each planned phase, for kick_sole_target
         self._targets: list[tuple[Phase, np.ndarray, float]] = []  # the dry run's kick-foot targets per tick
+        self._pitches: list[float] = []  # the kick foot's pitch per tick [rad] (omnikick.kick.timing)
         self._tick = 0
         self.last: Telemetry | None = None  # the last tick's telemetry (also in its command)
         self.balance_after_kick = True
@@ -189,8 +190,10 @@ class KickEngine:
         times = np.arange(n + self.gains.n_preview) * self.dt
         desired = zmp_references(times, self.timeline, self.stand_com_g[:2], plan.zmp_support_m)
         tracked = desired.copy()  # what the preview tracks
-        # the kick-foot targets (a pure function of t): also the step's, at the same times
+        # the kick-foot targets and pitches (pure functions of t): also the step's, at the same times
         self._targets = [self.kick_sole_target(k * self.dt) for k in range(n)]
+        self._pitches = [(self._planned.get(kind) or Done(motion)).foot_pitch(k * self.dt)
+                         for k, (kind, _, _) in enumerate(self._targets)]
         dry_run = DryRun(self.kin, self.model, self.placement, self.limits, self.gains, p.balance,
                          (self.stand, self.stand_q))
         deviation, psi = dry_run.run(plan, tracked, self._targets, self.dt, self.robot.gravity_mps2)
@@ -276,7 +279,8 @@ class KickEngine:
         # 7. the support leg's sag compensation and the kick foot's pitch (omnikick.kick.timing), within the
         # joint and speed limits from the command last sent
         command = self._sent + sag
-        pitch = phase.foot_pitch(t)
+        pitch = self._pitches[self._tick - 1] if phase.planned and self._tick <= len(self._pitches) \
+            else phase.foot_pitch(t)
         if pitch != 0.0:
             command[KICK_ANKLE_PITCH[plan.kick_side]] += pitch
         self.limits.step(command, self._command)
