@@ -403,9 +403,7 @@ class KickPlanner:
                 rep = report(path.dynamics.speeds(sdot), tau, ratings, stretch, LEG_JOINTS[side], self.servo.name)
                 if rep.margin >= p.limits.envelope_margin - MARGIN_TOLERANCE:  # the law's own check of itself
                     return dataclasses.replace(plan, duration_s=fastest.duration_s, envelope=rep, timing=fastest)
-        spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s, p.kick.percent,
-                                                   p.via_fractions)
-        torso = TorsoPose(self.single_support_torso(plan.support_side), torso_yaw(plan.foot_yaw_rad))
+        spline, torso = self._strike_frame(plan)
         times = np.linspace(0.0, plan.duration_s, max(int(round(plan.duration_s / ENVELOPE_STEP_S)), 8) + 1)
         q, pitch = self._strike_joints(plan, spline.position(times), torso)
         motion = joint_motion(self.kin, side, q, float(times[1] - times[0]), ratings.armature_kgm2,
@@ -428,10 +426,8 @@ class KickPlanner:
         The cubics' own parameter stands still at both ends of the path (the foot starts and stops
         there): the time law is found on the arc length instead, ``TIMING_SAMPLES`` intervals of it.
         """
-        p, side = self.params, plan.kick_side
-        spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s, p.kick.percent,
-                                                   p.via_fractions)
-        torso = TorsoPose(self.single_support_torso(plan.support_side), torso_yaw(plan.foot_yaw_rad))
+        side = plan.kick_side
+        spline, torso = self._strike_frame(plan)
         fine = np.linspace(0.0, 1.0, 2 * TIMING_SAMPLES + 1)
         q_fine, pitch_fine = self._strike_joints(plan, spline.position(fine * plan.duration_s), torso)
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q_fine, axis=0), axis=1))])
@@ -444,6 +440,13 @@ class KickPlanner:
         ratings = self._ratings[side]
         return StrikeDynamics(path_dynamics(self.kin, side, q, ratings.armature_kgm2, self.robot.gravity_mps2),
                               ratings, s, pitch)
+
+    def _strike_frame(self, plan: KickPlan) -> tuple[ViaPointTrajectory, TorsoPose]:
+        """The strike's two cubics over the plan's T, and the torso where the kick limits put it."""
+        p = self.params
+        spline = ViaPointTrajectory.from_fractions(plan.retraction_m, plan.end_m, plan.duration_s, p.kick.percent,
+                                                   p.via_fractions)
+        return spline, TorsoPose(self.single_support_torso(plan.support_side), torso_yaw(plan.foot_yaw_rad))
 
     def _strike_joints(self, plan: KickPlan, positions: np.ndarray,
                        torso: TorsoPose) -> tuple[np.ndarray, np.ndarray]:
