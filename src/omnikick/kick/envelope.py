@@ -165,11 +165,10 @@ def inverse_dynamics(kin: Kinematics, side: Side, q: np.ndarray, qd: np.ndarray,
 
 
 class StrikePath(NamedTuple):
-    """The planned strike: kick-sole positions (n, 3) in G [m] every ``dt_s`` [s], at yaw ``sole_yaw_rad`` [rad]."""
+    """The planned strike: kick-sole positions (n, 3) in G [m] along its path, at yaw ``sole_yaw_rad`` [rad]."""
 
     sole_positions: np.ndarray
     sole_yaw_rad: float
-    dt_s: float
 
 
 class TorsoPose(NamedTuple):
@@ -194,12 +193,6 @@ def joint_motion(kin: Kinematics, side: Side, q: np.ndarray, dt_s: float, armatu
     qdd = np.gradient(qd, dt_s, axis=0)
     tau, tau_g = inverse_dynamics(kin, side, q, qd, qdd, armature, gravity_mps2)
     return StrikeMotion(dt_s, q, qd, qdd, tau, tau_g)
-
-
-def strike_motion(kin: Kinematics, ik: LegIK, side: Side, path: StrikePath, torso: TorsoPose,
-                  armature: np.ndarray, gravity_mps2: float) -> StrikeMotion:
-    """The kick leg's joints and torques along ``path``, the torso fixed at ``torso``, the sole flat."""
-    return joint_motion(kin, side, strike_joints(ik, side, path, torso), path.dt_s, armature, gravity_mps2)
 
 
 def envelope_margins(omega: np.ndarray, tau: np.ndarray, ratings: LegRatings) -> np.ndarray:

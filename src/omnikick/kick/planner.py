@@ -434,7 +434,7 @@ class KickPlanner:
         grid = np.linspace(0.0, 1.0, TIMING_SAMPLES + 1)
         s = np.interp(grid * arc[-1], arc, fine) if arc[-1] > 0.0 else grid
         pitch = np.interp(s, fine, pitch_fine)
-        q = strike_joints(self.ik, side, StrikePath(spline.position(s * plan.duration_s), plan.foot_yaw_rad, 0.0),
+        q = strike_joints(self.ik, side, StrikePath(spline.position(s * plan.duration_s), plan.foot_yaw_rad),
                           torso)
         q[:, ANKLE_PITCH] += pitch
         ratings = self._ratings[side]
@@ -451,7 +451,7 @@ class KickPlanner:
     def _strike_joints(self, plan: KickPlan, positions: np.ndarray,
                        torso: TorsoPose) -> tuple[np.ndarray, np.ndarray]:
         """The kick leg's joints (n, 6) through the sole ``positions`` (n, 3), the foot pitched, and that pitch (n,) [rad]."""
-        q = strike_joints(self.ik, plan.kick_side, StrikePath(positions, plan.foot_yaw_rad, 0.0), torso)
+        q = strike_joints(self.ik, plan.kick_side, StrikePath(positions, plan.foot_yaw_rad), torso)
         contact = int(np.argmin(np.linalg.norm(positions - plan.contact_m, axis=1)))
         # a foot turned from the support foot's heading pitches about an axis across the shank's swing: less
         follow = self.params.kick.foot_pitch * max(0.0, math.cos(plan.foot_yaw_rad))
