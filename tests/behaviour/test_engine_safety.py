@@ -58,6 +58,7 @@ def engine(gain: float) -> KickEngine:
             "balance.gyro_damping_roll_s": 0.08}))
     return KickEngine(None, with_overrides(default_parameters(), {
         "balance.zmp_feedback_gain": 0.0, "balance.gyro_damping_pitch_s": 0.0, "balance.gyro_damping_roll_s": 0.0,
+        "balance.gyro_damping_roll_after_s": 0.0,
         "balance.gyro_damping_hip_pitch_s": 0.0, "balance.ankle_zmp_gain": 0.0, "foot.unload_gain": 0.0,
         "foot.hold_landing": "off", "recovery.step": "off"}))
 
@@ -274,6 +275,7 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
     gain = 0.05
     params = with_overrides(default_parameters(), {"balance.gyro_damping_pitch_s": gain,  # alone: no ZMP feedback
                                                    "balance.gyro_damping_roll_s": gain,
+                                                   "balance.gyro_damping_roll_after_s": gain,
                                                    "balance.gyro_damping_hip_pitch_s": 0.0,
                                                    "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
                                                    "foot.hold_landing": "off"})  # these would follow the offset legs
@@ -294,12 +296,42 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
         np.testing.assert_allclose(a.positions_rad[others], b.positions_rad[others], atol=1e-12)
 
 
+def test_the_roll_damping_changes_to_its_after_strike_gain_from_the_return_on() -> None:
+    """The support ankle's roll gain is gyro_damping_roll_s up to the strike's end, then gyro_damping_roll_after_s.
+
+    Each tick's roll command moves by that gain × the roll rate against the same kick without the rate.
+    """
+    before, after = 0.03, 0.11
+    params = with_overrides(default_parameters(), {"balance.gyro_damping_pitch_s": 0.0,
+                                                   "balance.gyro_damping_roll_s": before,
+                                                   "balance.gyro_damping_roll_after_s": after,
+                                                   "balance.gyro_damping_hip_pitch_s": 0.0,
+                                                   "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
+                                                   "foot.hold_landing": "off"})
+    rate = np.array([0.4, 0.0, 0.0])  # rad/s about the torso's x
+
+    def spin(tick: int, reading: SensorReadings) -> SensorReadings:
+        reading.gyro_radps = rate.copy()
+        return reading
+
+    damped = run_kick_open(KickEngine(None, params), 0.0, [], feed=spin)
+    plain = run_kick_open(KickEngine(None, params), 0.0, [])
+    roll = JOINT_INDEX["RAnkleRoll"]  # a forward kick stands on the right foot
+    seen = set()
+    for a, b in zip(damped[5:-2], plain[5:-2], strict=True):
+        gain = after if a.phase in ("return", "put_down", "shift_back", "stand") else before
+        assert a.positions_rad[roll] - b.positions_rad[roll] == pytest.approx(gain * rate[0], abs=1e-9), a.phase
+        seen.add(a.phase)
+    assert {"shift", "kick", "return", "shift_back"} <= seen
+
+
 @pytest.mark.parametrize("gain", [0.04, -0.03])
 def test_hip_gyro_damping_offsets_the_support_hip_pitch_by_gain_times_the_pitch_rate(gain: float) -> None:
     """Only the support hip's pitch command moves, by gain × the torso's pitch rate; the roll rate does nothing."""
     params = with_overrides(default_parameters(), {"balance.gyro_damping_hip_pitch_s": gain,
                                                    "balance.gyro_damping_pitch_s": 0.0,
                                                    "balance.gyro_damping_roll_s": 0.0,
+                                                   "balance.gyro_damping_roll_after_s": 0.0,
                                                    "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
                                                    "foot.hold_landing": "off"})  # these would follow the offset legs
     rate = np.array([0.5, 0.2, 0.0])  # rad/s about the torso's x and y
@@ -321,7 +353,8 @@ def test_ankle_zmp_control_turns_the_support_ankle_against_a_zmp_on_the_toes() -
     """Support FSRs loaded on the front pair only (ZMP ahead of the desired one): the ankle pitch command backs off."""
     params = with_overrides(default_parameters(), {"balance.ankle_zmp_gain": 10.0, "balance.zmp_feedback_gain": 0.0,
                                                    "balance.gyro_damping_pitch_s": 0.0,
-                                                   "balance.gyro_damping_roll_s": 0.0})
+                                                   "balance.gyro_damping_roll_s": 0.0,
+                                                   "balance.gyro_damping_roll_after_s": 0.0})
 
     def toes(tick: int, reading: SensorReadings) -> SensorReadings:
         if reading.fsr_right_n is not None and float(np.sum(reading.fsr_left_n)) == 0.0:  # single support on R

@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from omnikick.kick import recovery
-from omnikick.kick.parameters import KickParameters, default_parameters, load_parameters, with_overrides
+from omnikick.kick.parameters import KickParameters, RecoveryParams, default_parameters, load_parameters, with_overrides
 from omnikick.kick.planner import KickRequest
-from omnikick.runs.episode import run_kick
+from omnikick.runs.episode import kick_sim_factory, run_kick
 from omnikick.sim.perturbations import Perturbations, Push, sim_factory
 
 DT = 0.01
@@ -75,6 +76,67 @@ def test_push_direction_needs_both_signals() -> None:
     assert recovery.push_direction(out_error, (0.0, p.tilt_out_rad + 0.01), 1.0, True, p) is None
     assert recovery.push_direction(-out_error, (0.0, p.tilt_out_rad + 0.01), -1.0, True, p) == "out"  # mirrored
     assert recovery.push_direction(-out_error, inner_edge, 1.0, True, p) is None  # away from the kick foot
+
+
+def _detector_inputs(capture_error: tuple[float, float], tilt: tuple[float, float]) -> recovery.PushInputs:
+    """One tick's inputs of a right-foot kick whose foot is behind its rest spot: the errors as given."""
+    plan = SimpleNamespace(kick_side="right", kick_start_m=np.array([0.0, -0.05, 0.0]))
+    return recovery.PushInputs(np.asarray(capture_error, dtype=float), np.zeros(2), np.array([-0.1, -0.05, 0.02]),
+                               plan, lambda: tilt)  # type: ignore[arg-type]
+
+
+def _detector(p: RecoveryParams) -> recovery.PushDetector:
+    detector = recovery.PushDetector(DT, OMEGA, p)
+    for _ in range(p.watch_ticks + 1):  # the watch's velocity part is zero: the observer's error is the push
+        detector.watch.observe(np.zeros(2), np.zeros(2))
+    return detector
+
+
+def test_a_step_needs_the_sole_still_rolling_onto_its_edge() -> None:
+    """A push that rolls the sole further every tick gives the step; a sole coming back down, or a first look, not."""
+    p = default_parameters().recovery
+    back = -(p.capture_back_m + 0.01)
+    tilts = [p.tilt_back_rad + d for d in (0.002, 0.004, 0.003, 0.005)]
+    detector = _detector(p)
+    got = [detector.step(_detector_inputs((back, 0.0), (tilt, 0.0))) for tilt in tilts]
+    assert got == [None, "back", None, "back"]  # the first tick has no tilt before it; the third rolls back
+    # the tilt is watched from half the capture threshold: the tick the error passes it can step at once
+    detector = _detector(p)
+    assert detector.step(_detector_inputs((0.6 * -p.capture_back_m, 0.0), (0.01, 0.0))) is None
+    assert detector.step(_detector_inputs((back, 0.0), (tilts[0], 0.0))) == "back"
+    # below half the threshold nothing is watched, and a pause forgets the tilt
+    detector = _detector(p)
+    assert detector.step(_detector_inputs((0.4 * -p.capture_back_m, 0.0), (0.01, 0.0))) is None
+    assert detector.step(_detector_inputs((back, 0.0), (tilts[0], 0.0))) is None
+    detector.pause()
+    assert detector.step(_detector_inputs((back, 0.0), (tilts[1], 0.0))) is None
+    # the same for a step out: a right support foot rolling onto its left (inner) edge, left_up < 0
+    out = p.capture_out_m + 0.01  # towards the kick foot, which is the ... right one here: negative y
+    detector = _detector(p)
+    inner = [-(p.tilt_out_rad + d) for d in (0.001, 0.003, 0.002)]
+    got = [detector.step(_detector_inputs((0.0, -out), (0.0, -edge))) for edge in inner]
+    assert got == [None, "out", None]
+
+
+def test_push_direction_with_the_tilt_before() -> None:
+    p = default_parameters().recovery
+    back_error = np.array([-(p.capture_back_m + 0.01), 0.0])
+    heel = (p.tilt_back_rad + 0.01, 0.0)
+    assert recovery.push_direction(back_error, heel, 1.0, True, p, (heel[0] - 0.001, 0.0)) == "back"
+    assert recovery.push_direction(back_error, heel, 1.0, True, p, (heel[0] + 0.001, 0.0)) is None
+    assert recovery.push_direction(back_error, heel, 1.0, True, p, heel) is None  # not rolling any further
+
+
+def test_the_strike_rocking_the_support_foot_does_not_give_the_kick_up() -> None:
+    """The ``simrobot`` servos' 45° kick of ``omnikick transfer`` (perturbed, seed 173).
+
+    The strike rocks the support sole onto its heel (by 2.5°) and inner edge (2.1°) within 30 ms, and the
+    measured CoM's velocity swings with it: both signals passed their thresholds the tick the sole began to
+    come back down. Stepping then gave the kick up, and the robot fell (measured); without the step it kicks 3.16 m.
+    """
+    metrics = run_kick(KickRequest(45.0), seed=173, sim_factory=kick_sim_factory(1.0), servo="simrobot").metrics
+    assert metrics["recovery_step"] == "none" and not metrics["fell"]
+    assert metrics["ball_distance_m"] > 2.0 and metrics["direction_error_deg"] < 10.0
 
 
 def test_landing_spot_and_time() -> None:

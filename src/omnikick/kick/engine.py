@@ -43,7 +43,7 @@ from omnikick.kick.phases.recover import Recover
 from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest
 from omnikick.kick.references import ZmpReferences, zmp_references
 from omnikick.kick.sensor_guard import SensorGuard
-from omnikick.kick.stages.ankle import AnkleZmpControl, GyroDamping
+from omnikick.kick.stages.ankle import AFTER_STRIKE, AnkleZmpControl, GyroDamping
 from omnikick.kick.stages.feedback import CapturePointFeedback, ComZmpFeedback, FeedbackInputs
 from omnikick.kick.stages.foot_aids import LandingAid, UnloadAid
 from omnikick.kick.stages.limits import JointLimits
@@ -260,6 +260,8 @@ class KickEngine:
             if direction is not None:
                 phase = self._start_recovery(k, direction, (kick_sole, kick_yaw))
                 kick_sole, kick_yaw = phase.target(t)
+        else:
+            self.push.pause()  # the sole's tilt of the tick before is that of a step phase
         if phase.recovery is None:
             kick_sole = self.landing.step(phase.kind, t, self.unload.step(phase.kind, t, kick_sole, sensors), sensors)
         # 2.–5. observer, preview and feedback, placement and IK, limits
@@ -275,7 +277,8 @@ class KickEngine:
                               result.reachable, self._guard.saturated)
         # 6. the support ankle's offsets in the command sent
         offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
-        self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent)
+        self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent,
+                                    phase.kind in AFTER_STRIKE)
         # 7. the support leg's sag compensation and the kick foot's pitch (omnikick.kick.timing), within the
         # joint and speed limits from the command last sent
         command = self._sent + sag

@@ -156,6 +156,11 @@ class BalanceParams(_Section):
             pitch and roll rates [rad/s] to offsets [rad] of the support ankle's pitch and
             roll commands: the position servos then push against the body's rocking on
             its compliant joints, which damps it; 0 = off.
+        gyro_damping_roll_after_s: The support ankle's roll gain [s] from the return on (the ball is
+            gone; return, put-down, shift back and the stand after), in place of ``gyro_damping_roll_s``.
+            On soft servos the robot leans out over its support foot's edge there, and after the
+            put-down rocks from foot to foot with a growing swing; more damping holds it without
+            changing the strike.
         gyro_damping_hip_pitch_s: Gain [s] from the torso's pitch rate about its own y axis
             [rad/s] to an offset [rad] of the support hip's pitch command; 0 = off. The
             strike sets the torso ringing on the support hip at about 6 Hz (with or
@@ -203,6 +208,7 @@ class BalanceParams(_Section):
     servo_bandwidth_radps: Annotated[float, Range(0.0, 500.0)]
     gyro_damping_pitch_s: Annotated[float, Range(0.0, 0.3)]
     gyro_damping_roll_s: Annotated[float, Range(0.0, 0.3)]
+    gyro_damping_roll_after_s: Annotated[float, Range(0.0, 0.3)]
     gyro_damping_hip_pitch_s: Annotated[float, Range(-0.1, 0.1)]
     feedback_leak_s: Annotated[float, Range(0.05, 5.0)]
     ankle_leak_s: Annotated[float, Range(0.05, 10.0)]

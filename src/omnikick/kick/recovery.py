@@ -15,7 +15,9 @@ signals that the kick's own motion leaves small:
   grows once the foot rolls onto an edge.
 
 When both pass their thresholds towards the back (the foot rolling onto its heel),
-or towards the kick foot's side (onto its inner edge), the kick is given up and the
+or towards the kick foot's side (onto its inner edge), with the sole still rolling further
+onto that edge (its tilt grew since the tick before: the strike's reaction rocks the support
+foot onto its heel and edge for a tick or two and back, which needs no step), the kick is given up and the
 kick foot steps behind, or out to the side, of its rest spot
 (:func:`landing_spot`); the engine then shifts the weight onto both feet. Steps are
 taken in the phases of :data:`STEP_PHASES`. Forward
@@ -135,13 +137,18 @@ def _out_capture(capture_error: CaptureError, towards_kick: float, params: Recov
 
 
 def beyond_capture(capture_error: CaptureError, towards_kick: float, kick_foot_behind: bool,
-                   params: RecoveryParams) -> bool:
-    """Whether the capture-point half of :func:`push_direction` allows a step (only then is the tilt needed)."""
-    return _back_capture(capture_error, kick_foot_behind, params) or _out_capture(capture_error, towards_kick, params)
+                   params: RecoveryParams, share: float = 1.0) -> bool:
+    """Whether the capture-point half of :func:`push_direction` allows a step (only then is the tilt needed).
+
+    ``share``: the capture point past this share of its thresholds (:class:`PushDetector` watches the tilt from half).
+    """
+    error = (float(capture_error[0]) / share, float(capture_error[1]) / share)
+    return _back_capture(error, kick_foot_behind, params) or _out_capture(error, towards_kick, params)
 
 
 def push_direction(capture_error: CaptureError | None, tilt: tuple[float, float] | None, towards_kick: float,
-                   kick_foot_behind: bool, params: RecoveryParams) -> StepDirection | None:
+                   kick_foot_behind: bool, params: RecoveryParams,
+                   previous_tilt: tuple[float, float] | None = None) -> StepDirection | None:
     """Where a push sends the robot beyond the support foot's reach, or None.
 
     Args:
@@ -150,16 +157,22 @@ def push_direction(capture_error: CaptureError | None, tilt: tuple[float, float]
         towards_kick: +1 if the kick foot is the left one, −1 if the right one.
         kick_foot_behind: the kick foot is behind its rest spot (by ``params.behind_m``).
         params: the thresholds (``recovery`` section).
+        previous_tilt: the sole's tilt one tick before; if given, the sole must also still be rolling
+            onto that edge (its tilt grew since). A sole coming back down needs no step: the strike's
+            reaction rocks the support foot onto its heel and edge for a tick or two, and back.
 
     """
     if params.step != "on" or capture_error is None or tilt is None:
         return None
     toe_up, left_up = tilt
-    if _back_capture(capture_error, kick_foot_behind, params) and toe_up > params.tilt_back_rad:
+    if _back_capture(capture_error, kick_foot_behind, params) and toe_up > params.tilt_back_rad \
+            and (previous_tilt is None or toe_up > previous_tilt[0]):
         return "back"
     # the support foot rolls onto its inner edge: the left edge goes down under a right
     # support foot (kick foot left), the right edge under a left one
-    if _out_capture(capture_error, towards_kick, params) and -towards_kick * left_up > params.tilt_out_rad:
+    inner = -towards_kick * left_up
+    if _out_capture(capture_error, towards_kick, params) and inner > params.tilt_out_rad \
+            and (previous_tilt is None or inner > -towards_kick * previous_tilt[1]):
         return "out"
     return None
 
@@ -205,9 +218,15 @@ class PushDetector:
     def __init__(self, dt: float, omega: float, params: RecoveryParams) -> None:
         self.params = params
         self.watch = PushWatch(dt, omega, params.watch_ticks)
+        self._tilt: tuple[float, float] | None = None  # the support sole's tilt the tick before, if it was asked
 
     def step(self, inputs: PushInputs) -> StepDirection | None:
-        """:func:`push_direction` of this tick, or None."""
+        """:func:`push_direction` of this tick, the sole still rolling since the tick before, or None.
+
+        The sole's tilt is asked from the tick the capture point passes half its thresholds, so that the tick
+        it passes them has the tilt of the tick before; a tick without it (the first) takes no step.
+        """
+        tilt, self._tilt = self._tilt, None
         if self.params.step != "on":
             return None
         error = self.watch.capture_point_error(inputs.observer_com, inputs.planned_com)
@@ -216,9 +235,16 @@ class PushDetector:
         plan = inputs.plan
         towards_kick = 1.0 if plan.kick_side == "left" else -1.0
         behind = float(inputs.kick_sole[0]) <= float(plan.kick_start_m[0]) - self.params.behind_m
-        if not beyond_capture(error, towards_kick, behind, self.params):
+        if not beyond_capture(error, towards_kick, behind, self.params, share=0.5):
             return None  # the usual tick: no need for the sole's tilt
-        return push_direction(error, inputs.sole_tilt(), towards_kick, behind, self.params)
+        self._tilt = inputs.sole_tilt()
+        if tilt is None or self._tilt is None:
+            return None
+        return push_direction(error, self._tilt, towards_kick, behind, self.params, tilt)
+
+    def pause(self) -> None:
+        """A tick without :meth:`step` (a phase that takes no step): the sole's last tilt is forgotten."""
+        self._tilt = None
 
     def plan_step(self, plan: KickPlan, tick: int, direction: StepDirection, target: tuple[np.ndarray, float],
                   dt: float) -> RecoveryStep:

@@ -7,12 +7,15 @@ import math
 import numpy as np
 
 from omnikick.kick.parameters import BalanceParams
+from omnikick.kick.phases import Phase
 from omnikick.kick.stages.limits import JointLimits
 from omnikick.kinematics.kernels import np_clip
 from omnikick.robot.nao import JOINT_INDEX, Side
 
 ANKLES = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
           for side in ("left", "right")}
+#: The phases after the strike, in which the support ankle's roll damping is ``balance.gyro_damping_roll_after_s``.
+AFTER_STRIKE = frozenset({Phase.RETURN, Phase.PUT_DOWN, Phase.SHIFT_BACK, Phase.STAND})
 HIP_PITCH = {side: JOINT_INDEX[f"{side[0].upper()}HipPitch"] for side in ("left", "right")}
 
 
@@ -76,18 +79,23 @@ class GyroDamping:
         self.limits = limits
 
     def step(self, q: np.ndarray, ankle_offsets: tuple[float, float], gyro_radps: np.ndarray, support: Side,
-             psi: float, last_sent: np.ndarray) -> np.ndarray:
-        """The command (26,) [rad] for joint targets ``q``, the torso yaw ``psi`` [rad] and the command ``last_sent``."""
+             psi: float, last_sent: np.ndarray, after_strike: bool = False) -> np.ndarray:
+        """The command (26,) [rad] for joint targets ``q``, the torso yaw ``psi`` [rad] and the command ``last_sent``.
+
+        ``after_strike``: the ball is behind the kick (:data:`AFTER_STRIKE`), and the roll gain is
+        ``balance.gyro_damping_roll_after_s``.
+        """
         b = self.balance
         out = q.copy()
         pitch, roll = ANKLES[support]
         d_pitch, d_roll = ankle_offsets
-        if b.gyro_damping_pitch_s > 0.0 or b.gyro_damping_roll_s > 0.0 or b.gyro_damping_hip_pitch_s != 0.0:
+        roll_gain = b.gyro_damping_roll_after_s if after_strike else b.gyro_damping_roll_s
+        if b.gyro_damping_pitch_s > 0.0 or roll_gain > 0.0 or b.gyro_damping_hip_pitch_s != 0.0:
             gx, gy = float(gyro_radps[0]), float(gyro_radps[1])  # the sensor guard made it (3,), NaN if unusable
             if math.isfinite(gx) and math.isfinite(gy):
                 c, s_ = math.cos(psi), math.sin(psi)
                 d_pitch += b.gyro_damping_pitch_s * (s_ * gx + c * gy)  # torso rates about G's y and x
-                d_roll += b.gyro_damping_roll_s * (c * gx - s_ * gy)
+                d_roll += roll_gain * (c * gx - s_ * gy)
                 out[HIP_PITCH[support]] += b.gyro_damping_hip_pitch_s * gy
         out[pitch] += d_pitch
         out[roll] += d_roll
