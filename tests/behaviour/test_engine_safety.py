@@ -26,8 +26,10 @@ from omnikick.errors import OutOfReachError, ParameterError
 from omnikick.interface import JointCommand, SensorReadings
 from omnikick.kick.engine import KickEngine
 from omnikick.kick.parameters import default_parameters, with_overrides
+from omnikick.kick.phases import Phase, PhaseTimeline
 from omnikick.kick.planner import KickRequest
 from omnikick.kick.sensor_guard import guard_sensors
+from omnikick.kick.stages.ankle import after_strike_share
 from omnikick.robot.nao import JOINT_INDEX, JOINT_NAMES
 
 SINGLE_SUPPORT = frozenset({"lift", "retract", "kick", "return", "put_down"})
@@ -317,12 +319,33 @@ def test_the_roll_damping_changes_to_its_after_strike_gain_from_the_return_on() 
     damped = run_kick_open(KickEngine(None, params), 0.0, [], feed=spin)
     plain = run_kick_open(KickEngine(None, params), 0.0, [])
     roll = JOINT_INDEX["RAnkleRoll"]  # a forward kick stands on the right foot
-    seen = set()
+    seen, blended = set(), []
     for a, b in zip(damped[5:-2], plain[5:-2], strict=True):
-        gain = after if a.phase in ("return", "put_down", "shift_back", "stand") else before
-        assert a.positions_rad[roll] - b.positions_rad[roll] == pytest.approx(gain * rate[0], abs=1e-9), a.phase
+        gain = (a.positions_rad[roll] - b.positions_rad[roll]) / rate[0]
+        if a.phase == "return":  # blended in over foot.return_blend_s
+            blended.append(gain)
+        else:
+            assert gain == pytest.approx(after if a.phase in ("put_down", "shift_back", "stand") else before,
+                                         abs=1e-8), a.phase
         seen.add(a.phase)
     assert {"shift", "kick", "return", "shift_back"} <= seen
+    assert np.all(np.diff(blended) >= -1e-9) and before - 1e-9 <= blended[0] < blended[-1]
+    assert blended[-1] == pytest.approx(after, abs=1e-8)  # the blend is shorter than the return
+
+
+def test_after_strike_share_is_a_smoothstep_over_the_returns_blend() -> None:
+    """0 before the return, 10 s³ − 15 s⁴ + 6 s⁵ of the blend's fraction s in it, 1 after."""
+    params = default_parameters()
+    timeline = PhaseTimeline.from_parameters(params)
+    start, blend = timeline.start_of(Phase.RETURN), 0.2
+    for s in (0.0, 0.25, 0.5, 0.8, 1.0):
+        expected = 10 * s**3 - 15 * s**4 + 6 * s**5
+        assert after_strike_share(Phase.RETURN, start + s * blend, timeline, blend) == pytest.approx(expected)
+    assert after_strike_share(Phase.RETURN, start + 2 * blend, timeline, blend) == 1.0
+    assert after_strike_share(Phase.KICK, start - 0.01, timeline, blend) == 0.0
+    assert after_strike_share(Phase.SHIFT, 0.1, timeline, blend) == 0.0
+    for later in (Phase.PUT_DOWN, Phase.SHIFT_BACK, Phase.STAND):
+        assert after_strike_share(later, start, timeline, blend) == 1.0
 
 
 @pytest.mark.parametrize("gain", [0.04, -0.03])

@@ -160,7 +160,7 @@ class BalanceParams(_Section):
             gone; return, put-down, shift back and the stand after), in place of ``gyro_damping_roll_s``.
             On soft servos the robot leans out over its support foot's edge there, and after the
             put-down rocks from foot to foot with a growing swing; more damping holds it without
-            changing the strike.
+            changing the strike. The gain moves to it over the return's first ``foot.return_blend_s``.
         gyro_damping_hip_pitch_s: Gain [s] from the torso's pitch rate about its own y axis
             [rad/s] to an offset [rad] of the support hip's pitch command; 0 = off. The
             strike sets the torso ringing on the support hip at about 6 Hz (with or

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from omnikick.kick.parameters import BalanceParams
-from omnikick.kick.phases import Phase
+from omnikick.kick.phases import Phase, PhaseTimeline, smoothstep
 from omnikick.kick.stages.limits import JointLimits
 from omnikick.kinematics.kernels import np_clip
 from omnikick.robot.nao import JOINT_INDEX, Side
@@ -17,6 +17,20 @@ ANKLES = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{sid
 #: The phases after the strike, in which the support ankle's roll damping is ``balance.gyro_damping_roll_after_s``.
 AFTER_STRIKE = frozenset({Phase.RETURN, Phase.PUT_DOWN, Phase.SHIFT_BACK, Phase.STAND})
 HIP_PITCH = {side: JOINT_INDEX[f"{side[0].upper()}HipPitch"] for side in ("left", "right")}
+
+
+def after_strike_share(phase: Phase, t_s: float, timeline: PhaseTimeline | None, blend_s: float) -> float:
+    """How far the support ankle's roll gain has gone to its after-strike value at kick time ``t_s`` [0..1].
+
+    0 up to the strike's end; over the first ``blend_s`` of the return (``foot.return_blend_s``) a
+    smoothstep, since a step of the gain times the roll rate of that instant is a step of the ankle's
+    command (on the ``stiff`` servos it put the ZMP 2.7 cm off at once); 1 in the phases after the return.
+    """
+    if phase not in AFTER_STRIKE:
+        return 0.0
+    if phase is not Phase.RETURN or timeline is None:
+        return 1.0
+    return smoothstep((t_s - timeline.start_of(Phase.RETURN)) / blend_s)
 
 
 class AnkleZmpControl:
@@ -79,17 +93,17 @@ class GyroDamping:
         self.limits = limits
 
     def step(self, q: np.ndarray, ankle_offsets: tuple[float, float], gyro_radps: np.ndarray, support: Side,
-             psi: float, last_sent: np.ndarray, after_strike: bool = False) -> np.ndarray:
+             psi: float, last_sent: np.ndarray, after_strike: float = 0.0) -> np.ndarray:
         """The command (26,) [rad] for joint targets ``q``, the torso yaw ``psi`` [rad] and the command ``last_sent``.
 
-        ``after_strike``: the ball is behind the kick (:data:`AFTER_STRIKE`), and the roll gain is
-        ``balance.gyro_damping_roll_after_s``.
+        ``after_strike``: :func:`after_strike_share`, how far the roll gain has gone from
+        ``balance.gyro_damping_roll_s`` to ``balance.gyro_damping_roll_after_s`` [0..1].
         """
         b = self.balance
         out = q.copy()
         pitch, roll = ANKLES[support]
         d_pitch, d_roll = ankle_offsets
-        roll_gain = b.gyro_damping_roll_after_s if after_strike else b.gyro_damping_roll_s
+        roll_gain = b.gyro_damping_roll_s + after_strike * (b.gyro_damping_roll_after_s - b.gyro_damping_roll_s)
         if b.gyro_damping_pitch_s > 0.0 or roll_gain > 0.0 or b.gyro_damping_hip_pitch_s != 0.0:
             gx, gy = float(gyro_radps[0]), float(gyro_radps[1])  # the sensor guard made it (3,), NaN if unusable
             if math.isfinite(gx) and math.isfinite(gy):
