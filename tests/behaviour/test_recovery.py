@@ -96,10 +96,12 @@ def test_a_step_needs_the_sole_still_rolling_onto_its_edge() -> None:
     """A push that rolls the sole further every tick gives the step; a sole coming back down, or a first look, not."""
     p = default_parameters().recovery
     back = -(p.capture_back_m + 0.01)
-    tilts = [p.tilt_back_rad + d for d in (0.002, 0.004, 0.003, 0.005)]
+    rise = p.roll_rate_radps * DT  # the least growth per tick that counts as rolling
+    tilts = [p.tilt_back_rad + d * rise for d in (1.0, 3.0, 2.0, 4.5, 5.0)]
     detector = _detector(p)
     got = [detector.step(_detector_inputs((back, 0.0), (tilt, 0.0))) for tilt in tilts]
-    assert got == [None, "back", None, "back"]  # the first tick has no tilt before it; the third rolls back
+    # the first tick has no tilt before it; the third rolls back; the fifth rolls on, but slower than the rate
+    assert got == [None, "back", None, "back", None]
     # the tilt is watched from half the capture threshold: the tick the error passes it can step at once
     detector = _detector(p)
     assert detector.step(_detector_inputs((0.6 * -p.capture_back_m, 0.0), (0.01, 0.0))) is None
@@ -113,7 +115,7 @@ def test_a_step_needs_the_sole_still_rolling_onto_its_edge() -> None:
     # the same for a step out: a right support foot rolling onto its left (inner) edge, left_up < 0
     out = p.capture_out_m + 0.01  # towards the kick foot, which is the ... right one here: negative y
     detector = _detector(p)
-    inner = [-(p.tilt_out_rad + d) for d in (0.001, 0.003, 0.002)]
+    inner = [-(p.tilt_out_rad + d * rise) for d in (1.0, 3.0, 2.0)]
     got = [detector.step(_detector_inputs((0.0, -out), (0.0, -edge))) for edge in inner]
     assert got == [None, "out", None]
 
@@ -125,6 +127,9 @@ def test_push_direction_with_the_tilt_before() -> None:
     assert recovery.push_direction(back_error, heel, 1.0, True, p, (heel[0] - 0.001, 0.0)) == "back"
     assert recovery.push_direction(back_error, heel, 1.0, True, p, (heel[0] + 0.001, 0.0)) is None
     assert recovery.push_direction(back_error, heel, 1.0, True, p, heel) is None  # not rolling any further
+    slower = (heel[0] - 0.001, 0.0)  # grew by 1 mrad since ...
+    assert recovery.push_direction(back_error, heel, 1.0, True, p, slower, growth=0.0009) == "back"
+    assert recovery.push_direction(back_error, heel, 1.0, True, p, slower, growth=0.0011) is None  # ... not enough
 
 
 def test_the_strike_rocking_the_support_foot_does_not_give_the_kick_up() -> None:

@@ -439,6 +439,8 @@ class RecoveryParams(_Section):
         step_out_m: How far outside its rest spot it lands in a step out [m].
         behind_m: A step back is taken only while the kick foot is at least this far behind its
             rest spot [m]: from beside or in front of the support foot it could not get behind in time.
+        roll_rate_radps: A step is taken only while the support sole rolls further onto its heel or
+            edge faster than this [rad/s] (its tilt grew since the tick before by more than this × dt).
         watch_ticks: The measured CoM's velocity in the capture-point error is differenced over
             this many ticks [-] (the Kalman filter's own velocity lags a push by about 0.1 s).
         step_speed_mps: The stepping foot moves to its landing spot at this speed [m/s] ...
@@ -461,6 +463,7 @@ class RecoveryParams(_Section):
     step_back_m: Annotated[float, Range(0.0, 0.15)]
     step_out_m: Annotated[float, Range(0.0, 0.1)]
     behind_m: Annotated[float, Range(0.0, 0.1)]
+    roll_rate_radps: Annotated[float, Range(0.0, 5.0)]
     watch_ticks: Annotated[int, Range(1, 20)]
     step_speed_mps: Annotated[float, Range(0.1, 5.0)]
     land_min_s: Annotated[float, Range(0.02, 1.0)]

@@ -16,8 +16,9 @@ signals that the kick's own motion leaves small:
 
 When both pass their thresholds towards the back (the foot rolling onto its heel),
 or towards the kick foot's side (onto its inner edge), with the sole still rolling further
-onto that edge (its tilt grew since the tick before: the strike's reaction rocks the support
-foot onto its heel and edge for a tick or two and back, which needs no step), the kick is given up and the
+onto that edge (its tilt grew since the tick before by more than ``recovery.roll_rate_radps`` × dt:
+the strike's reaction rocks the support foot onto its heel and edge for a tick or two and back,
+which needs no step), the kick is given up and the
 kick foot steps behind, or out to the side, of its rest spot
 (:func:`landing_spot`); the engine then shifts the weight onto both feet. Steps are
 taken in the phases of :data:`STEP_PHASES`. Forward
@@ -148,7 +149,7 @@ def beyond_capture(capture_error: CaptureError, towards_kick: float, kick_foot_b
 
 def push_direction(capture_error: CaptureError | None, tilt: tuple[float, float] | None, towards_kick: float,
                    kick_foot_behind: bool, params: RecoveryParams,
-                   previous_tilt: tuple[float, float] | None = None) -> StepDirection | None:
+                   previous_tilt: tuple[float, float] | None = None, growth: float = 0.0) -> StepDirection | None:
     """Where a push sends the robot beyond the support foot's reach, or None.
 
     Args:
@@ -158,21 +159,23 @@ def push_direction(capture_error: CaptureError | None, tilt: tuple[float, float]
         kick_foot_behind: the kick foot is behind its rest spot (by ``params.behind_m``).
         params: the thresholds (``recovery`` section).
         previous_tilt: the sole's tilt one tick before; if given, the sole must also still be rolling
-            onto that edge (its tilt grew since). A sole coming back down needs no step: the strike's
-            reaction rocks the support foot onto its heel and edge for a tick or two, and back.
+            onto that edge: its tilt grew since by more than ``growth``. A sole coming back down, or
+            resting on its edge, needs no step: the strike's reaction rocks the support foot onto its
+            heel and edge for a tick or two, and back.
+        growth: the least growth of the tilt since ``previous_tilt`` [rad] (``recovery.roll_rate_radps`` × dt).
 
     """
     if params.step != "on" or capture_error is None or tilt is None:
         return None
     toe_up, left_up = tilt
     if _back_capture(capture_error, kick_foot_behind, params) and toe_up > params.tilt_back_rad \
-            and (previous_tilt is None or toe_up > previous_tilt[0]):
+            and (previous_tilt is None or toe_up > previous_tilt[0] + growth):
         return "back"
     # the support foot rolls onto its inner edge: the left edge goes down under a right
     # support foot (kick foot left), the right edge under a left one
     inner = -towards_kick * left_up
     if _out_capture(capture_error, towards_kick, params) and inner > params.tilt_out_rad \
-            and (previous_tilt is None or inner > -towards_kick * previous_tilt[1]):
+            and (previous_tilt is None or inner > -towards_kick * previous_tilt[1] + growth):
         return "out"
     return None
 
@@ -240,7 +243,8 @@ class PushDetector:
         self._tilt = inputs.sole_tilt()
         if tilt is None or self._tilt is None:
             return None
-        return push_direction(error, self._tilt, towards_kick, behind, self.params, tilt)
+        return push_direction(error, self._tilt, towards_kick, behind, self.params, tilt,
+                              self.params.roll_rate_radps * self.watch.dt)
 
     def pause(self) -> None:
         """A tick without :meth:`step` (a phase that takes no step): the sole's last tilt is forgotten."""
