@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 from omnikick.errors import OutOfReachError, ParameterError
 from omnikick.interface import JointCommand, SensorReadings
 from omnikick.kick.engine import KickEngine
-from omnikick.kick.parameters import default_parameters, with_overrides
+from omnikick.kick.parameters import KickParameters, default_parameters, with_overrides
 from omnikick.kick.phases import Phase, PhaseTimeline
 from omnikick.kick.planner import KickRequest
 from omnikick.kick.sensor_guard import guard_sensors
@@ -272,6 +272,17 @@ def test_non_finite_or_non_numeric_direction_is_a_parameter_error(direction: obj
     assert info.value.field == "direction_deg"
 
 
+def spun_and_still(params: KickParameters, rate: np.ndarray) -> tuple[list[JointCommand], list[JointCommand]]:
+    """The commands of one forward kick with the gyrometer reading ``rate`` (3,) [rad/s] every tick, and without."""
+
+    def spin(tick: int, reading: SensorReadings) -> SensorReadings:
+        reading.gyro_radps = rate.copy()
+        return reading
+
+    return (run_kick_open(KickEngine(None, params), 0.0, [], feed=spin),
+            run_kick_open(KickEngine(None, params), 0.0, []))
+
+
 def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
     """A forward pitch rate raises the support ankle's pitch command by gain × rate, a roll rate its roll."""
     gain = 0.05
@@ -283,12 +294,7 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
                                                    "foot.hold_landing": "off"})  # these would follow the offset legs
     rate = np.array([0.2, 0.3, 0.0])  # rad/s about the torso's x and y (the kick has no torso yaw)
 
-    def spin(tick: int, reading: SensorReadings) -> SensorReadings:
-        reading.gyro_radps = rate.copy()
-        return reading
-
-    damped = run_kick_open(KickEngine(None, params), 0.0, [], feed=spin)
-    plain = run_kick_open(KickEngine(None, params), 0.0, [])
+    damped, plain = spun_and_still(params, rate)
     support = "R"  # a forward kick with the left foot
     pitch, roll = JOINT_INDEX[f"{support}AnklePitch"], JOINT_INDEX[f"{support}AnkleRoll"]
     for a, b in zip(damped[5:-2], plain[5:-2], strict=True):
@@ -312,12 +318,7 @@ def test_the_roll_damping_changes_to_its_after_strike_gain_from_the_return_on() 
                                                    "foot.hold_landing": "off"})
     rate = np.array([0.4, 0.0, 0.0])  # rad/s about the torso's x
 
-    def spin(tick: int, reading: SensorReadings) -> SensorReadings:
-        reading.gyro_radps = rate.copy()
-        return reading
-
-    damped = run_kick_open(KickEngine(None, params), 0.0, [], feed=spin)
-    plain = run_kick_open(KickEngine(None, params), 0.0, [])
+    damped, plain = spun_and_still(params, rate)
     roll = JOINT_INDEX["RAnkleRoll"]  # a forward kick stands on the right foot
     seen, blended = set(), []
     for a, b in zip(damped[5:-2], plain[5:-2], strict=True):
@@ -359,12 +360,7 @@ def test_hip_gyro_damping_offsets_the_support_hip_pitch_by_gain_times_the_pitch_
                                                    "foot.hold_landing": "off"})  # these would follow the offset legs
     rate = np.array([0.5, 0.2, 0.0])  # rad/s about the torso's x and y
 
-    def spin(tick: int, reading: SensorReadings) -> SensorReadings:
-        reading.gyro_radps = rate.copy()
-        return reading
-
-    damped = run_kick_open(KickEngine(None, params), 0.0, [], feed=spin)
-    plain = run_kick_open(KickEngine(None, params), 0.0, [])
+    damped, plain = spun_and_still(params, rate)
     hip = JOINT_INDEX["RHipPitch"]  # a forward kick stands on the right foot
     others = [i for i in range(len(JOINT_NAMES)) if i != hip]
     for a, b in zip(damped[5:-2], plain[5:-2], strict=True):
