@@ -30,9 +30,9 @@ the contact: the sole is flat where it meets the ball (the surface strikes as pl
 down before and up after. The planner takes λ times the cosine of the foot's yaw: a foot turned
 from the support foot's heading pitches about an axis across the shank's swing (front kicks at
 50–65° with the ball to the side fell after the kick with the whole λ, measured). The retract
-phase turns the foot to θ(0), the return back from θ(1) (:class:`StrikeTiming`). The spline is the path of the sole frame of the flat foot, i.e.
-of the ankle (the sole frame is straight below it); a pitched foot's sole point moves by the
-foot height × sin θ about it.
+phase turns the foot to θ(0), the return back from θ(1) (:class:`StrikeTiming`). The spline is
+the path of the sole frame of the flat foot, i.e. of the ankle (the sole frame is straight below
+it); a pitched foot's sole point moves by the foot height × sin θ about it.
 """
 
 from __future__ import annotations
