@@ -29,7 +29,7 @@ from omnikick.kick.parameters import KickParameters, default_parameters, with_ov
 from omnikick.kick.phases import Phase, PhaseTimeline
 from omnikick.kick.planner import KickRequest
 from omnikick.kick.sensor_guard import guard_sensors
-from omnikick.kick.stages.ankle import after_strike_share
+from omnikick.kick.stages.ankle import RollShares, after_strike_share, roll_shares
 from omnikick.robot.nao import JOINT_INDEX, JOINT_NAMES
 
 SINGLE_SUPPORT = frozenset({"lift", "retract", "kick", "return", "put_down"})
@@ -60,7 +60,7 @@ def engine(gain: float) -> KickEngine:
             "balance.gyro_damping_roll_s": 0.08}))
     return KickEngine(None, with_overrides(default_parameters(), {
         "balance.zmp_feedback_gain": 0.0, "balance.gyro_damping_pitch_s": 0.0, "balance.gyro_damping_roll_s": 0.0,
-        "balance.gyro_damping_roll_after_s": 0.0,
+        "balance.gyro_damping_roll_after_s": 0.0, "balance.gyro_damping_roll_kick_s": 0.0,
         "balance.gyro_damping_hip_pitch_s": 0.0, "balance.ankle_zmp_gain": 0.0, "foot.unload_gain": 0.0,
         "foot.hold_landing": "off", "recovery.step": "off"}))
 
@@ -289,6 +289,7 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
     params = with_overrides(default_parameters(), {"balance.gyro_damping_pitch_s": gain,  # alone: no ZMP feedback
                                                    "balance.gyro_damping_roll_s": gain,
                                                    "balance.gyro_damping_roll_after_s": gain,
+                                                   "balance.gyro_damping_roll_kick_s": 0.0,
                                                    "balance.gyro_damping_hip_pitch_s": 0.0,
                                                    "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
                                                    "foot.hold_landing": "off"})  # these would follow the offset legs
@@ -305,33 +306,41 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
 
 
 def test_the_roll_damping_changes_to_its_after_strike_gain_from_the_return_on() -> None:
-    """The support ankle's roll gain is gyro_damping_roll_s up to the strike's end, then gyro_damping_roll_after_s.
+    """The support ankle's roll gain goes from gyro_damping_roll_s to ..._after_s, the kick ankle's from 0 to ..._kick_s.
 
-    Each tick's roll command moves by that gain × the roll rate against the same kick without the rate.
+    The support ankle's changes from the return on, the kick ankle's once both feet are down. Each tick's roll command moves by that gain × the roll rate against the same kick without the rate.
     """
-    before, after = 0.03, 0.11
+    before, after, kick = 0.03, 0.11, 0.07
     params = with_overrides(default_parameters(), {"balance.gyro_damping_pitch_s": 0.0,
                                                    "balance.gyro_damping_roll_s": before,
                                                    "balance.gyro_damping_roll_after_s": after,
+                                                   "balance.gyro_damping_roll_kick_s": kick,
                                                    "balance.gyro_damping_hip_pitch_s": 0.0,
                                                    "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
                                                    "foot.hold_landing": "off"})
     rate = np.array([0.4, 0.0, 0.0])  # rad/s about the torso's x
 
     damped, plain = spun_and_still(params, rate)
-    roll = JOINT_INDEX["RAnkleRoll"]  # a forward kick stands on the right foot
-    seen, blended = set(), []
+    roll, kick_roll = JOINT_INDEX["RAnkleRoll"], JOINT_INDEX["LAnkleRoll"]  # a forward kick stands on the right foot
+    seen, blended, kick_blended = set(), [], []
     for a, b in zip(damped[5:-2], plain[5:-2], strict=True):
         gain = (a.positions_rad[roll] - b.positions_rad[roll]) / rate[0]
+        kick_gain = (a.positions_rad[kick_roll] - b.positions_rad[kick_roll]) / rate[0]
         if a.phase == "return":  # blended in over foot.return_blend_s
             blended.append(gain)
         else:
             assert gain == pytest.approx(after if a.phase in ("put_down", "shift_back", "stand") else before,
                                          abs=1e-8), a.phase
+        if a.phase == "shift_back":  # blended in over the same time
+            kick_blended.append(kick_gain)
+        else:
+            assert kick_gain == pytest.approx(kick if a.phase == "stand" else 0.0, abs=1e-8), a.phase
         seen.add(a.phase)
-    assert {"shift", "kick", "return", "shift_back"} <= seen
+    assert {"shift", "kick", "return", "shift_back", "stand"} <= seen
     assert np.all(np.diff(blended) >= -1e-9) and before - 1e-9 <= blended[0] < blended[-1]
     assert blended[-1] == pytest.approx(after, abs=1e-8)  # the blend is shorter than the return
+    assert np.all(np.diff(kick_blended) >= -1e-9) and -1e-9 <= kick_blended[0] < kick_blended[-1]
+    assert kick_blended[-1] == pytest.approx(kick, abs=1e-8)
 
 
 def test_after_strike_share_is_a_smoothstep_over_the_returns_blend() -> None:
@@ -349,6 +358,19 @@ def test_after_strike_share_is_a_smoothstep_over_the_returns_blend() -> None:
         assert after_strike_share(later, start, timeline, blend) == 1.0
 
 
+def test_the_kick_ankles_roll_share_is_a_smoothstep_over_the_shift_back() -> None:
+    """0 before both feet are down, the smoothstep of the shift back's first foot.return_blend_s in it, 1 after."""
+    timeline = PhaseTimeline.from_parameters(default_parameters())
+    start, blend = timeline.start_of(Phase.SHIFT_BACK), 0.3
+    for s in (0.0, 0.3, 0.6, 1.0):
+        expected = 10 * s**3 - 15 * s**4 + 6 * s**5
+        assert roll_shares(Phase.SHIFT_BACK, start + s * blend, timeline, blend).kick == pytest.approx(expected)
+    assert roll_shares(Phase.STAND, start, timeline, blend) == RollShares(1.0, 1.0)
+    for before in (Phase.SHIFT, Phase.KICK, Phase.RETURN, Phase.PUT_DOWN, Phase.RECOVER):
+        assert roll_shares(before, start + blend, timeline, blend).kick == 0.0
+    assert roll_shares(Phase.SHIFT_BACK, start + blend, timeline, blend).support == 1.0
+
+
 @pytest.mark.parametrize("gain", [0.04, -0.03])
 def test_hip_gyro_damping_offsets_the_support_hip_pitch_by_gain_times_the_pitch_rate(gain: float) -> None:
     """Only the support hip's pitch command moves, by gain × the torso's pitch rate; the roll rate does nothing."""
@@ -356,6 +378,7 @@ def test_hip_gyro_damping_offsets_the_support_hip_pitch_by_gain_times_the_pitch_
                                                    "balance.gyro_damping_pitch_s": 0.0,
                                                    "balance.gyro_damping_roll_s": 0.0,
                                                    "balance.gyro_damping_roll_after_s": 0.0,
+                                                   "balance.gyro_damping_roll_kick_s": 0.0,
                                                    "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
                                                    "foot.hold_landing": "off"})  # these would follow the offset legs
     rate = np.array([0.5, 0.2, 0.0])  # rad/s about the torso's x and y
@@ -373,7 +396,8 @@ def test_ankle_zmp_control_turns_the_support_ankle_against_a_zmp_on_the_toes() -
     params = with_overrides(default_parameters(), {"balance.ankle_zmp_gain": 10.0, "balance.zmp_feedback_gain": 0.0,
                                                    "balance.gyro_damping_pitch_s": 0.0,
                                                    "balance.gyro_damping_roll_s": 0.0,
-                                                   "balance.gyro_damping_roll_after_s": 0.0})
+                                                   "balance.gyro_damping_roll_after_s": 0.0,
+                                                   "balance.gyro_damping_roll_kick_s": 0.0})
 
     def toes(tick: int, reading: SensorReadings) -> SensorReadings:
         if reading.fsr_right_n is not None and float(np.sum(reading.fsr_left_n)) == 0.0:  # single support on R

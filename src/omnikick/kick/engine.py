@@ -43,7 +43,7 @@ from omnikick.kick.phases.recover import Recover
 from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest
 from omnikick.kick.references import ZmpReferences, zmp_references
 from omnikick.kick.sensor_guard import SensorGuard
-from omnikick.kick.stages.ankle import AnkleZmpControl, GyroDamping, after_strike_share
+from omnikick.kick.stages.ankle import AnkleZmpControl, GyroDamping, roll_shares
 from omnikick.kick.stages.feedback import CapturePointFeedback, ComZmpFeedback, FeedbackInputs
 from omnikick.kick.stages.foot_aids import LandingAid, UnloadAid
 from omnikick.kick.stages.limits import JointLimits
@@ -278,7 +278,7 @@ class KickEngine:
         # 6. the support ankle's offsets in the command sent
         offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
         self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent,
-                                    after_strike_share(phase.kind, t, self.timeline, self.params.foot.return_blend_s))
+                                    roll_shares(phase.kind, t, self.timeline, self.params.foot.return_blend_s))
         # 7. the support leg's sag compensation and the kick foot's pitch (omnikick.kick.timing), within the
         # joint and speed limits from the command last sent
         command = self._sent + sag

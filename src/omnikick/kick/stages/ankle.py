@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -16,7 +17,21 @@ ANKLES = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{sid
           for side in ("left", "right")}
 #: The phases after the strike, in which the support ankle's roll damping is ``balance.gyro_damping_roll_after_s``.
 AFTER_STRIKE = frozenset({Phase.RETURN, Phase.PUT_DOWN, Phase.SHIFT_BACK, Phase.STAND})
+#: The phases with both feet on the floor after the kick, in which the kick ankle's roll is damped too.
+BOTH_FEET_DOWN = frozenset({Phase.SHIFT_BACK, Phase.STAND})
 HIP_PITCH = {side: JOINT_INDEX[f"{side[0].upper()}HipPitch"] for side in ("left", "right")}
+OTHER: dict[Side, Side] = {"left": "right", "right": "left"}
+
+
+class RollShares(NamedTuple):
+    """How far each ankle's roll damping has gone to its after-strike gain [0..1] (:func:`roll_shares`)."""
+
+    support: float  # from ``balance.gyro_damping_roll_s`` to ``..._roll_after_s``
+    kick: float  # from 0 to ``balance.gyro_damping_roll_kick_s``
+
+
+#: The shares up to the strike's end: both at their first gains.
+BEFORE_STRIKE = RollShares(0.0, 0.0)
 
 
 def after_strike_share(phase: Phase, t_s: float, timeline: PhaseTimeline | None, blend_s: float) -> float:
@@ -31,6 +46,21 @@ def after_strike_share(phase: Phase, t_s: float, timeline: PhaseTimeline | None,
     if phase is not Phase.RETURN or timeline is None:
         return 1.0
     return smoothstep((t_s - timeline.start_of(Phase.RETURN)) / blend_s)
+
+
+def roll_shares(phase: Phase, t_s: float, timeline: PhaseTimeline | None, blend_s: float) -> RollShares:
+    """Both ankles' roll-gain shares at kick time ``t_s``.
+
+    The support ankle's is :func:`after_strike_share`. The kick ankle's is 0 until both feet are
+    down; over the shift back's first ``blend_s`` a smoothstep (for the same reason), then 1.
+    """
+    if phase not in BOTH_FEET_DOWN:
+        kick = 0.0
+    elif phase is not Phase.SHIFT_BACK or timeline is None:
+        kick = 1.0
+    else:
+        kick = smoothstep((t_s - timeline.start_of(Phase.SHIFT_BACK)) / blend_s)
+    return RollShares(after_strike_share(phase, t_s, timeline, blend_s), kick)
 
 
 class AnkleZmpControl:
@@ -85,7 +115,9 @@ class GyroDamping:
 
     The support hip's pitch command gets ``balance.gyro_damping_hip_pitch_s`` times the
     torso's pitch rate about its own y axis (the hip pitch axis when the leg's
-    HipYawPitch is small), against the torso's ringing on that servo. No state.
+    HipYawPitch is small), against the torso's ringing on that servo. Once both feet are
+    down, the kick ankle's roll command gets ``balance.gyro_damping_roll_kick_s`` times the
+    same roll rate: the robot may rock onto either foot's outer edge there. No state.
     """
 
     def __init__(self, balance: BalanceParams, limits: JointLimits) -> None:
@@ -93,24 +125,29 @@ class GyroDamping:
         self.limits = limits
 
     def step(self, q: np.ndarray, ankle_offsets: tuple[float, float], gyro_radps: np.ndarray, support: Side,
-             psi: float, last_sent: np.ndarray, after_strike: float = 0.0) -> np.ndarray:
+             psi: float, last_sent: np.ndarray, shares: RollShares = BEFORE_STRIKE) -> np.ndarray:
         """The command (26,) [rad] for joint targets ``q``, the torso yaw ``psi`` [rad] and the command ``last_sent``.
 
-        ``after_strike``: :func:`after_strike_share`, how far the roll gain has gone from
-        ``balance.gyro_damping_roll_s`` to ``balance.gyro_damping_roll_after_s`` [0..1].
+        ``shares``: :func:`roll_shares`, how far the support ankle's roll gain has gone from
+        ``balance.gyro_damping_roll_s`` to ``balance.gyro_damping_roll_after_s``, and the kick
+        ankle's from 0 to ``balance.gyro_damping_roll_kick_s`` [0..1].
         """
         b = self.balance
         out = q.copy()
         pitch, roll = ANKLES[support]
         d_pitch, d_roll = ankle_offsets
-        roll_gain = b.gyro_damping_roll_s + after_strike * (b.gyro_damping_roll_after_s - b.gyro_damping_roll_s)
-        if b.gyro_damping_pitch_s > 0.0 or roll_gain > 0.0 or b.gyro_damping_hip_pitch_s != 0.0:
+        roll_gain = b.gyro_damping_roll_s + shares.support * (b.gyro_damping_roll_after_s - b.gyro_damping_roll_s)
+        kick_gain = shares.kick * b.gyro_damping_roll_kick_s
+        if b.gyro_damping_pitch_s > 0.0 or roll_gain > 0.0 or kick_gain > 0.0 or b.gyro_damping_hip_pitch_s != 0.0:
             gx, gy = float(gyro_radps[0]), float(gyro_radps[1])  # the sensor guard made it (3,), NaN if unusable
             if math.isfinite(gx) and math.isfinite(gy):
                 c, s_ = math.cos(psi), math.sin(psi)
-                d_pitch += b.gyro_damping_pitch_s * (s_ * gx + c * gy)  # torso rates about G's y and x
-                d_roll += roll_gain * (c * gx - s_ * gy)
+                roll_rate = c * gx - s_ * gy  # torso rates about G's x and y
+                d_pitch += b.gyro_damping_pitch_s * (s_ * gx + c * gy)
+                d_roll += roll_gain * roll_rate
                 out[HIP_PITCH[support]] += b.gyro_damping_hip_pitch_s * gy
+                if kick_gain > 0.0:
+                    out[ANKLES[OTHER[support]][1]] += kick_gain * roll_rate
         out[pitch] += d_pitch
         out[roll] += d_roll
         self.limits.step(out, last_sent)
