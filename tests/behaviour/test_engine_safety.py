@@ -30,7 +30,8 @@ from omnikick.kick.phases import Phase, PhaseTimeline
 from omnikick.kick.planner import KickRequest
 from omnikick.kick.sensor_guard import guard_sensors
 from omnikick.kick.stages.ankle import RollShares, after_strike_share, roll_shares
-from omnikick.robot.nao import JOINT_INDEX, JOINT_NAMES
+from omnikick.robot.nao import JOINT_INDEX, JOINT_NAMES, nao_h25
+from omnikick.robot.servos import DEFAULT_SERVO, servo_profile
 
 SINGLE_SUPPORT = frozenset({"lift", "retract", "kick", "return", "put_down"})
 DIRECTIONS_DEG = (0.0, 40.0, 90.0, -120.0, 180.0)  # a few, so the planner's kick limits stay cached
@@ -60,7 +61,7 @@ def engine(gain: float) -> KickEngine:
             "balance.gyro_damping_roll_s": 0.08}))
     return KickEngine(None, with_overrides(default_parameters(), {
         "balance.zmp_feedback_gain": 0.0, "balance.gyro_damping_pitch_s": 0.0, "balance.gyro_damping_roll_s": 0.0,
-        "balance.gyro_damping_roll_after_s": 0.0, "balance.gyro_damping_roll_kick_s": 0.0,
+        "balance.gyro_damping_roll_after_s": 0.0, "balance.gyro_damping_roll_kick_nms": 0.0,
         "balance.gyro_damping_hip_pitch_s": 0.0, "balance.ankle_zmp_gain": 0.0, "foot.unload_gain": 0.0,
         "foot.hold_landing": "off", "recovery.step": "off"}))
 
@@ -289,7 +290,7 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
     params = with_overrides(default_parameters(), {"balance.gyro_damping_pitch_s": gain,  # alone: no ZMP feedback
                                                    "balance.gyro_damping_roll_s": gain,
                                                    "balance.gyro_damping_roll_after_s": gain,
-                                                   "balance.gyro_damping_roll_kick_s": 0.0,
+                                                   "balance.gyro_damping_roll_kick_nms": 0.0,
                                                    "balance.gyro_damping_hip_pitch_s": 0.0,
                                                    "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
                                                    "foot.hold_landing": "off"})  # these would follow the offset legs
@@ -306,15 +307,19 @@ def test_gyro_damping_offsets_the_support_ankle_against_the_rocking() -> None:
 
 
 def test_the_roll_damping_changes_to_its_after_strike_gain_from_the_return_on() -> None:
-    """The support ankle's roll gain goes from gyro_damping_roll_s to ..._after_s, the kick ankle's from 0 to ..._kick_s.
+    """The support ankle's roll gain goes from gyro_damping_roll_s to ..._after_s, the kick ankle's from 0 to its own.
 
-    The support ankle's changes from the return on, the kick ankle's once both feet are down. Each tick's roll command moves by that gain × the roll rate against the same kick without the rate.
+    The support ankle's changes from the return on; the kick ankle's once both feet are down, to
+    gyro_damping_roll_kick_nms ÷ its servo's stiffness (``datasheet``: 83.8 N·m/rad). Each tick's roll
+    command moves by that gain × the roll rate against the same kick without the rate.
     """
-    before, after, kick = 0.03, 0.11, 0.07
+    before, after, damping = 0.03, 0.11, 6.0
+    kick = damping / servo_profile(DEFAULT_SERVO).joint(nao_h25().joint("LAnkleRoll")).kp
+    assert kick == pytest.approx(6.0 / 83.8, rel=1e-3)
     params = with_overrides(default_parameters(), {"balance.gyro_damping_pitch_s": 0.0,
                                                    "balance.gyro_damping_roll_s": before,
                                                    "balance.gyro_damping_roll_after_s": after,
-                                                   "balance.gyro_damping_roll_kick_s": kick,
+                                                   "balance.gyro_damping_roll_kick_nms": damping,
                                                    "balance.gyro_damping_hip_pitch_s": 0.0,
                                                    "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
                                                    "foot.hold_landing": "off"})
@@ -378,7 +383,7 @@ def test_hip_gyro_damping_offsets_the_support_hip_pitch_by_gain_times_the_pitch_
                                                    "balance.gyro_damping_pitch_s": 0.0,
                                                    "balance.gyro_damping_roll_s": 0.0,
                                                    "balance.gyro_damping_roll_after_s": 0.0,
-                                                   "balance.gyro_damping_roll_kick_s": 0.0,
+                                                   "balance.gyro_damping_roll_kick_nms": 0.0,
                                                    "balance.zmp_feedback_gain": 0.0, "balance.ankle_zmp_gain": 0.0,
                                                    "foot.hold_landing": "off"})  # these would follow the offset legs
     rate = np.array([0.5, 0.2, 0.0])  # rad/s about the torso's x and y
@@ -397,7 +402,7 @@ def test_ankle_zmp_control_turns_the_support_ankle_against_a_zmp_on_the_toes() -
                                                    "balance.gyro_damping_pitch_s": 0.0,
                                                    "balance.gyro_damping_roll_s": 0.0,
                                                    "balance.gyro_damping_roll_after_s": 0.0,
-                                                   "balance.gyro_damping_roll_kick_s": 0.0})
+                                                   "balance.gyro_damping_roll_kick_nms": 0.0})
 
     def toes(tick: int, reading: SensorReadings) -> SensorReadings:
         if reading.fsr_right_n is not None and float(np.sum(reading.fsr_left_n)) == 0.0:  # single support on R

@@ -43,7 +43,7 @@ from omnikick.kick.phases.recover import Recover
 from omnikick.kick.planner import KickPlan, KickPlanner, KickRequest
 from omnikick.kick.references import ZmpReferences, zmp_references
 from omnikick.kick.sensor_guard import SensorGuard
-from omnikick.kick.stages.ankle import AnkleZmpControl, GyroDamping, roll_shares
+from omnikick.kick.stages.ankle import AnkleZmpControl, GyroDamping, ankle_roll_stiffness, roll_shares
 from omnikick.kick.stages.feedback import CapturePointFeedback, ComZmpFeedback, FeedbackInputs
 from omnikick.kick.stages.foot_aids import LandingAid, UnloadAid
 from omnikick.kick.stages.limits import JointLimits
@@ -136,7 +136,7 @@ class KickEngine:
         self.placement = ComPlacement(self.kin, self.model, self.stand, self.stand_q, self.com_iterations)
         self.limits = JointLimits(self.model)
         self.ankle = AnkleZmpControl(b, dt)
-        self.gyro = GyroDamping(b, self.limits)
+        self.gyro = GyroDamping(b, self.limits, ankle_roll_stiffness(self.robot, self.planner.servo))
         self.unload = UnloadAid(self.params.foot, dt)
         self.landing = LandingAid(self.params.foot, self.kin, self.stand)
         self.push = push_recovery.PushDetector(dt, omega, self.params.recovery)

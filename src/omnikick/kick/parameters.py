@@ -161,11 +161,12 @@ class BalanceParams(_Section):
             On soft servos the robot leans out over its support foot's edge there, and after the
             put-down rocks from foot to foot with a growing swing; more damping holds it without
             changing the strike. The gain moves to it over the return's first ``foot.return_blend_s``.
-        gyro_damping_roll_kick_s: The kick ankle's roll gain [s] once both feet are on the floor (shift
-            back and the stand after), reached over the shift back's first ``foot.return_blend_s``; 0 = off.
-            There the robot can rock onto the outer edge of either foot, and a rock onto the kick foot's
-            is damped by that foot's ankle only: on the soft ``hulks`` servos with perturbations such a
-            rock grew from foot to foot until the robot fell (measured; 0.12 held one of two such kicks).
+        gyro_damping_roll_kick_nms: The kick ankle's roll damping [N·m·s/rad] once both feet are on the
+            floor (shift back and the stand after), reached over the shift back's first
+            ``foot.return_blend_s``; its command offset is this ÷ the servo's stiffness × the roll rate;
+            0 = off. There the robot can rock onto the outer edge of either foot, and a rock onto the kick
+            foot's is damped by that foot's ankle only: on the soft ``hulks`` servos with perturbations
+            such a rock grew from foot to foot until the robot fell (measured).
         gyro_damping_hip_pitch_s: Gain [s] from the torso's pitch rate about its own y axis
             [rad/s] to an offset [rad] of the support hip's pitch command; 0 = off. The
             strike sets the torso ringing on the support hip at about 6 Hz (with or
@@ -214,7 +215,7 @@ class BalanceParams(_Section):
     gyro_damping_pitch_s: Annotated[float, Range(0.0, 0.3)]
     gyro_damping_roll_s: Annotated[float, Range(0.0, 0.3)]
     gyro_damping_roll_after_s: Annotated[float, Range(0.0, 0.3)]
-    gyro_damping_roll_kick_s: Annotated[float, Range(0.0, 0.6)]
+    gyro_damping_roll_kick_nms: Annotated[float, Range(0.0, 20.0)]
     gyro_damping_hip_pitch_s: Annotated[float, Range(-0.1, 0.1)]
     feedback_leak_s: Annotated[float, Range(0.05, 5.0)]
     ankle_leak_s: Annotated[float, Range(0.05, 10.0)]

@@ -11,7 +11,8 @@ from omnikick.kick.parameters import BalanceParams
 from omnikick.kick.phases import Phase, PhaseTimeline, smoothstep
 from omnikick.kick.stages.limits import JointLimits
 from omnikick.kinematics.kernels import np_clip
-from omnikick.robot.nao import JOINT_INDEX, Side
+from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side
+from omnikick.robot.servos import ServoProfile
 
 ANKLES = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
           for side in ("left", "right")}
@@ -27,7 +28,7 @@ class RollShares(NamedTuple):
     """How far each ankle's roll damping has gone to its after-strike gain [0..1] (:func:`roll_shares`)."""
 
     support: float  # from ``balance.gyro_damping_roll_s`` to ``..._roll_after_s``
-    kick: float  # from 0 to ``balance.gyro_damping_roll_kick_s``
+    kick: float  # from 0 to ``balance.gyro_damping_roll_kick_nms``
 
 
 #: The shares up to the strike's end: both at their first gains.
@@ -61,6 +62,11 @@ def roll_shares(phase: Phase, t_s: float, timeline: PhaseTimeline | None, blend_
     else:
         kick = smoothstep((t_s - timeline.start_of(Phase.SHIFT_BACK)) / blend_s)
     return RollShares(after_strike_share(phase, t_s, timeline, blend_s), kick)
+
+
+def ankle_roll_stiffness(robot: RobotModel, profile: ServoProfile) -> dict[Side, float]:
+    """Each ankle roll servo's stiffness k_p [N·m/rad] under ``profile``."""
+    return {"left": profile.joint(robot.joint("LAnkleRoll")).kp, "right": profile.joint(robot.joint("RAnkleRoll")).kp}
 
 
 class AnkleZmpControl:
@@ -116,13 +122,17 @@ class GyroDamping:
     The support hip's pitch command gets ``balance.gyro_damping_hip_pitch_s`` times the
     torso's pitch rate about its own y axis (the hip pitch axis when the leg's
     HipYawPitch is small), against the torso's ringing on that servo. Once both feet are
-    down, the kick ankle's roll command gets ``balance.gyro_damping_roll_kick_s`` times the
-    same roll rate: the robot may rock onto either foot's outer edge there. No state.
+    down, the kick ankle's roll command gets ``balance.gyro_damping_roll_kick_nms`` ÷ that servo's
+    stiffness (``roll_stiffness``, of the profile the engine plans for) times the same roll rate: the
+    robot may rock onto either foot's outer edge there. A damping rather than a gain, since both ankles
+    then act on one rocking body: a gain of 0.12 s on top of the support ankle's set the ``stiff``
+    servos (204 N·m/rad) ringing at 12.5 Hz, where the ``hulks`` ones (21 N·m/rad) needed 0.3 s. No state.
     """
 
-    def __init__(self, balance: BalanceParams, limits: JointLimits) -> None:
+    def __init__(self, balance: BalanceParams, limits: JointLimits, roll_stiffness: dict[Side, float]) -> None:
         self.balance = balance
         self.limits = limits
+        self.roll_stiffness = roll_stiffness  # each ankle roll servo's kp [N·m/rad]
 
     def step(self, q: np.ndarray, ankle_offsets: tuple[float, float], gyro_radps: np.ndarray, support: Side,
              psi: float, last_sent: np.ndarray, shares: RollShares = BEFORE_STRIKE) -> np.ndarray:
@@ -130,14 +140,14 @@ class GyroDamping:
 
         ``shares``: :func:`roll_shares`, how far the support ankle's roll gain has gone from
         ``balance.gyro_damping_roll_s`` to ``balance.gyro_damping_roll_after_s``, and the kick
-        ankle's from 0 to ``balance.gyro_damping_roll_kick_s`` [0..1].
+        ankle's from 0 to ``balance.gyro_damping_roll_kick_nms`` [0..1].
         """
         b = self.balance
         out = q.copy()
         pitch, roll = ANKLES[support]
         d_pitch, d_roll = ankle_offsets
         roll_gain = b.gyro_damping_roll_s + shares.support * (b.gyro_damping_roll_after_s - b.gyro_damping_roll_s)
-        kick_gain = shares.kick * b.gyro_damping_roll_kick_s
+        kick_gain = shares.kick * b.gyro_damping_roll_kick_nms / self.roll_stiffness[OTHER[support]]
         if b.gyro_damping_pitch_s > 0.0 or roll_gain > 0.0 or kick_gain > 0.0 or b.gyro_damping_hip_pitch_s != 0.0:
             gx, gy = float(gyro_radps[0]), float(gyro_radps[1])  # the sensor guard made it (3,), NaN if unusable
             if math.isfinite(gx) and math.isfinite(gy):
