@@ -364,7 +364,10 @@ def test_after_strike_share_is_a_smoothstep_over_the_returns_blend() -> None:
 
 
 def test_the_kick_ankles_roll_share_is_a_smoothstep_over_the_shift_back() -> None:
-    """0 before both feet are down, the smoothstep of the shift back's first foot.return_blend_s in it, 1 after."""
+    """0 before both feet are down, the smoothstep of the shift back's first foot.return_blend_s in it, 1 after.
+
+    0 also in the stand after a push-recovery step, which has no shift back to blend it in.
+    """
     timeline = PhaseTimeline.from_parameters(default_parameters())
     start, blend = timeline.start_of(Phase.SHIFT_BACK), 0.3
     for s in (0.0, 0.3, 0.6, 1.0):
@@ -374,6 +377,7 @@ def test_the_kick_ankles_roll_share_is_a_smoothstep_over_the_shift_back() -> Non
     for before in (Phase.SHIFT, Phase.KICK, Phase.RETURN, Phase.PUT_DOWN, Phase.RECOVER):
         assert roll_shares(before, start + blend, timeline, blend).kick == 0.0
     assert roll_shares(Phase.SHIFT_BACK, start + blend, timeline, blend).support == 1.0
+    assert roll_shares(Phase.STAND, start, timeline, blend, after_step=True) == RollShares(1.0, 0.0)  # a step's stand
 
 
 @pytest.mark.parametrize("gain", [0.04, -0.03])

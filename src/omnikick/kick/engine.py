@@ -278,7 +278,8 @@ class KickEngine:
         # 6. the support ankle's offsets in the command sent
         offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
         self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent,
-                                    roll_shares(phase.kind, t, self.timeline, self.params.foot.return_blend_s))
+                                    roll_shares(phase.kind, t, self.timeline, self.params.foot.return_blend_s,
+                                                phase.recovery is not None))
         # 7. the support leg's sag compensation and the kick foot's pitch (omnikick.kick.timing), within the
         # joint and speed limits from the command last sent
         command = self._sent + sag

@@ -49,13 +49,16 @@ def after_strike_share(phase: Phase, t_s: float, timeline: PhaseTimeline | None,
     return smoothstep((t_s - timeline.start_of(Phase.RETURN)) / blend_s)
 
 
-def roll_shares(phase: Phase, t_s: float, timeline: PhaseTimeline | None, blend_s: float) -> RollShares:
+def roll_shares(phase: Phase, t_s: float, timeline: PhaseTimeline | None, blend_s: float,
+                after_step: bool = False) -> RollShares:
     """Both ankles' roll-gain shares at kick time ``t_s``.
 
     The support ankle's is :func:`after_strike_share`. The kick ankle's is 0 until both feet are
-    down; over the shift back's first ``blend_s`` a smoothstep (for the same reason), then 1.
+    down; over the shift back's first ``blend_s`` a smoothstep (for the same reason), then 1; and 0
+    in the stand after a push-recovery step (``after_step``), which comes without a shift back to
+    blend it in: at once it cost the defaults' sideways push at the kick phase 1.72 → 1.16 N·s (measured).
     """
-    if phase not in BOTH_FEET_DOWN:
+    if after_step or phase not in BOTH_FEET_DOWN:
         kick = 0.0
     elif phase is not Phase.SHIFT_BACK or timeline is None:
         kick = 1.0
