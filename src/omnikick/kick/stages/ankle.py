@@ -11,7 +11,7 @@ from omnikick.kick.parameters import BalanceParams
 from omnikick.kick.phases import Phase, PhaseTimeline, smoothstep
 from omnikick.kick.stages.limits import JointLimits
 from omnikick.kinematics.kernels import np_clip
-from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side
+from omnikick.robot.nao import JOINT_INDEX, RobotModel, Side, mirror_side
 from omnikick.robot.servos import ServoProfile
 
 ANKLES = {side: (JOINT_INDEX[f"{side[0].upper()}AnklePitch"], JOINT_INDEX[f"{side[0].upper()}AnkleRoll"])
@@ -21,7 +21,6 @@ AFTER_STRIKE = frozenset({Phase.RETURN, Phase.PUT_DOWN, Phase.SHIFT_BACK, Phase.
 #: The phases with both feet on the floor after the kick, in which the kick ankle's roll is damped too.
 BOTH_FEET_DOWN = frozenset({Phase.SHIFT_BACK, Phase.STAND})
 HIP_PITCH = {side: JOINT_INDEX[f"{side[0].upper()}HipPitch"] for side in ("left", "right")}
-OTHER: dict[Side, Side] = {"left": "right", "right": "left"}
 
 
 class RollShares(NamedTuple):
@@ -150,7 +149,7 @@ class GyroDamping:
         pitch, roll = ANKLES[support]
         d_pitch, d_roll = ankle_offsets
         roll_gain = b.gyro_damping_roll_s + shares.support * (b.gyro_damping_roll_after_s - b.gyro_damping_roll_s)
-        kick_gain = shares.kick * b.gyro_damping_roll_kick_nms / self.roll_stiffness[OTHER[support]]
+        kick_gain = shares.kick * b.gyro_damping_roll_kick_nms / self.roll_stiffness[mirror_side(support)]
         if b.gyro_damping_pitch_s > 0.0 or roll_gain > 0.0 or kick_gain > 0.0 or b.gyro_damping_hip_pitch_s != 0.0:
             gx, gy = float(gyro_radps[0]), float(gyro_radps[1])  # the sensor guard made it (3,), NaN if unusable
             if math.isfinite(gx) and math.isfinite(gy):
@@ -160,7 +159,7 @@ class GyroDamping:
                 d_roll += roll_gain * roll_rate
                 out[HIP_PITCH[support]] += b.gyro_damping_hip_pitch_s * gy
                 if kick_gain > 0.0:
-                    out[ANKLES[OTHER[support]][1]] += kick_gain * roll_rate
+                    out[ANKLES[mirror_side(support)][1]] += kick_gain * roll_rate
         out[pitch] += d_pitch
         out[roll] += d_roll
         self.limits.step(out, last_sent)
