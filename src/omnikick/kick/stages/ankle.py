@@ -149,17 +149,18 @@ class GyroDamping:
         pitch, roll = ANKLES[support]
         d_pitch, d_roll = ankle_offsets
         roll_gain = b.gyro_damping_roll_s + shares.support * (b.gyro_damping_roll_after_s - b.gyro_damping_roll_s)
-        kick_gain = shares.kick * b.gyro_damping_roll_kick_nms / self.roll_stiffness[mirror_side(support)]
+        kick_side = mirror_side(support)
+        kick_gain = shares.kick * b.gyro_damping_roll_kick_nms / self.roll_stiffness[kick_side]
         if b.gyro_damping_pitch_s > 0.0 or roll_gain > 0.0 or kick_gain > 0.0 or b.gyro_damping_hip_pitch_s != 0.0:
             gx, gy = float(gyro_radps[0]), float(gyro_radps[1])  # the sensor guard made it (3,), NaN if unusable
             if math.isfinite(gx) and math.isfinite(gy):
                 c, s_ = math.cos(psi), math.sin(psi)
-                roll_rate = c * gx - s_ * gy  # torso rates about G's x and y
-                d_pitch += b.gyro_damping_pitch_s * (s_ * gx + c * gy)
+                roll_rate = c * gx - s_ * gy  # the torso's rate about G's x
+                d_pitch += b.gyro_damping_pitch_s * (s_ * gx + c * gy)  # ... and about G's y
                 d_roll += roll_gain * roll_rate
                 out[HIP_PITCH[support]] += b.gyro_damping_hip_pitch_s * gy
                 if kick_gain > 0.0:
-                    out[ANKLES[mirror_side(support)][1]] += kick_gain * roll_rate
+                    out[ANKLES[kick_side][1]] += kick_gain * roll_rate
         out[pitch] += d_pitch
         out[roll] += d_roll
         self.limits.step(out, last_sent)
