@@ -103,19 +103,35 @@ def _fault_run(runner: LolaRunner, path: str, fault: str) -> tuple[dict, object]
     return served(proc), report
 
 
-@pytest.mark.parametrize("fault", ["split", "alternate-imu", "backlog"])
+@pytest.mark.parametrize("fault", ["split", "alternate-imu"])
 def test_faults_the_client_survives(runner: LolaRunner, socket_path: str, fault: str) -> None:
-    """Split packets, alternating IMU frames and stale backlogs: the kick goes on, nothing falls."""
+    """Split packets and alternating IMU frames: the kick goes on as without them, nothing falls."""
     server, report = _fault_run(runner, socket_path, fault)
     _check_wire(server)
     assert report.exit_reason == "done" and not server["fell"] and server["ball_distance_m"] > 2.0
-    if fault == "backlog":  # a burst of 6 stale packets every 2 s: drained to the newest, counted
-        # the burst goes out with the packet after every 167th: (cycles − 1) // 167 of them, not
-        # cycles // 167 (a run that ends on a 167th packet has not had its next burst)
-        bursts = (server["cycles"] - 1) // int(round(2.0 / LOLA_CYCLE_S))
-        assert bursts >= 3 and report.skipped_packets == 6 * bursts
-    else:
-        assert report.skipped_packets == 0
+    assert report.skipped_packets == 0
+
+
+def test_backlog_the_client_keeps_the_robots_clock(runner: LolaRunner, socket_path: str) -> None:
+    """A client that fell behind (6 cycles queued, every 2 s): drained to the newest, counted, and caught up.
+
+    The robot ran those 6 cycles on the last command; the client steps its engine once per
+    skipped packet, so its count of cycles is the robot's. Where the 72 ms freeze falls in the
+    kick depends on how long planning took (a process of its own, wall clock), so the distance
+    is not the clean kick's: a freeze in the strike costs most of it (0.66 m measured, the
+    burst's phase swept over its 2 s in steps of 72 ms; 2.91–4.95 m elsewhere). The kick still
+    goes forward and nothing falls.
+    """
+    server, report = _fault_run(runner, socket_path, "backlog")
+    _check_wire(server)
+    assert report.exit_reason == "done" and not server["fell"]
+    # the burst goes out with the packet after every 167th: (cycles − 1) // 167 of them, not
+    # cycles // 167 (a run that ends on a 167th packet has not had its next burst)
+    bursts = (server["cycles"] - 1) // int(round(2.0 / LOLA_CYCLE_S))
+    assert bursts >= 3 and report.skipped_packets == 6 * bursts
+    assert report.cycles == server["cycles"]  # the engine's clock is the robot's
+    error = abs((server["ball_direction_deg"] + 180.0) % 360.0 - 180.0)
+    assert server["ball_distance_m"] > 0.3 and error < 10.0
 
 
 @pytest.mark.parametrize("fault, reason", [("close", "socket lost"), ("late", "stale data"),

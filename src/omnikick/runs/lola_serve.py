@@ -12,8 +12,9 @@ cycle of 12 ms simulated time per packet.
   command and counts a missed reply.
 
 Faults (:data:`FAULTS`) reproduce what teams met on real robots: ``split`` (each
-packet in two writes), ``backlog`` (a burst of stale packets queued before the
-current one, every 2 s), ``close`` (the socket closed mid-kick), ``late`` (no
+packet in two writes), ``backlog`` (every 2 s, a client that fell behind: the robot
+runs 6 cycles on the last command while their packets queue, and they arrive at
+once with the current one), ``close`` (the socket closed mid-kick), ``late`` (no
 packet for 0.3 s mid-kick), ``alternate-imu`` (the accelerometer and the gyrometer
 update on alternate frames, as on the real robot), ``hot`` (a knee reports
 ``Status`` 2 mid-kick). "Mid-kick" is the first cycle after a foot has borne less
@@ -34,6 +35,7 @@ import os
 import select
 import socket
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -104,7 +106,7 @@ class ServeSettings:
 class ServeReport:
     """The served episode: what the simulated robot saw and did (JSON of ``omnikick lola serve``)."""
 
-    cycles: int = 0  # sensor packets written (stale backlog copies not counted)
+    cycles: int = 0  # sensor packets written, each one cycle of the robot (a backlog's included)
     replies: int = 0  # actuator packets read
     missed_replies: int = 0  # cycles without a complete reply in time (the last command held)
     sensor_packet_bytes: list[int] = field(default_factory=list)  # the distinct sizes written
@@ -160,7 +162,6 @@ class LolaRobot:
         truth = self.sim.truth()
         self.ball_start = None if truth.ball_pos_m is None else truth.ball_pos_m.copy()
         self._stream = PacketStream()
-        self._recent: list[bytes] = []
         self._imu: tuple[np.ndarray, np.ndarray] | None = None
         self._unloaded_s = 0.0
         self._fault_fired = False
@@ -202,11 +203,30 @@ class LolaRobot:
             self.report.sensor_packet_bytes.append(len(data))
         return data
 
-    def _write(self, conn: socket.socket, data: bytes) -> None:
-        stale = b""  # with "backlog": stale packets queued before the current one, in the same write
-        if "backlog" in self.settings.faults and self._recent and self.report.cycles > 0 \
-                and self.report.cycles % int(round(BACKLOG_EVERY_S / LOLA_CYCLE_S)) == 0:
-            stale = b"".join(self._recent[-BACKLOG_PACKETS:])
+    def _backlog_due(self) -> bool:
+        return "backlog" in self.settings.faults and self.report.cycles > 0 \
+            and self.report.cycles % int(round(BACKLOG_EVERY_S / LOLA_CYCLE_S)) == 0
+
+    def _queue_backlog(self, t0: float, cycle: int) -> list[bytes]:
+        """The cycles a client that fell behind did not read: the robot runs on its last command meanwhile.
+
+        Each queued packet is a real cycle of the robot (its sensors then, one step of physics
+        after it), so that a client stepping its engine once per skipped packet keeps the robot's
+        clock. The packets go out in one write with the current one (:meth:`_write`). In real
+        time each queued cycle takes its 12 ms, as it would on the robot.
+        """
+        queued = []
+        for i in range(1, BACKLOG_PACKETS + 1):
+            queued.append(self.sensor_packet())
+            self.report.cycles += 1
+            self._advance()
+            pause = t0 + (cycle + i) * LOLA_CYCLE_S - time.monotonic()
+            if self.settings.realtime and pause > 0:
+                time.sleep(pause)
+        return queued
+
+    def _write(self, conn: socket.socket, data: bytes, queued: Sequence[bytes] = ()) -> None:
+        stale = b"".join(queued)  # with "backlog": the packets the client did not read in time, in the same write
         if "split" in self.settings.faults:
             cut = 1 + self.report.cycles * 97 % (len(data) - 1)
             conn.sendall(stale + data[:cut])
@@ -214,7 +234,6 @@ class LolaRobot:
             conn.sendall(data[cut:])
         else:
             conn.sendall(stale + data)
-        self._recent = (self._recent + [data])[-BACKLOG_PACKETS:]
         self.report.cycles += 1
 
     def _take(self, values: object) -> None:
@@ -326,8 +345,10 @@ class LolaRobot:
                 time.sleep(LATE_PAUSE_S)
                 if self.settings.realtime:
                     t0 += LATE_PAUSE_S
+            queued = self._queue_backlog(t0, cycle) if self._backlog_due() else []
+            cycle += len(queued)
             try:
-                self._write(conn, self.sensor_packet())
+                self._write(conn, self.sensor_packet(), queued)
             except OSError:
                 return "client gone"
             cycle += 1
