@@ -51,6 +51,7 @@ from omnikick.kick.stages.measurement import Measurement
 from omnikick.kick.stages.placement import ComPlacement, PlacementInputs, Posture
 from omnikick.kick.stages.sag import SagCompensation
 from omnikick.kick.stages.stillness import Stillness
+from omnikick.kick.stages.yaw_lead import YawLead, hip_yaw_lag_s
 from omnikick.kick.telemetry import KickCommand, Telemetry
 from omnikick.kinematics import tick
 from omnikick.kinematics.forward import Kinematics
@@ -61,6 +62,7 @@ from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile
 from omnikick.trajectory.via_spline import ViaPointTrajectory
 
 KICK_ANKLE_PITCH = {"left": JOINT_INDEX["LAnklePitch"], "right": JOINT_INDEX["RAnklePitch"]}
+HIP_YAW_PITCH = (JOINT_INDEX["LHipYawPitch"], JOINT_INDEX["RHipYawPitch"])  # one motor
 
 __all__ = ["KickCommand", "KickEngine", "Telemetry"]
 
@@ -143,6 +145,7 @@ class KickEngine:
         self.posture = Posture(self.kin, self.model, self.stand_q.copy())
         self.sag = SagCompensation(dt, b.sag_compensation_s, b.sag_max_offset_rad, b.sag_plausible_factor)
         self.stillness = Stillness(b, dt)
+        self.yaw_lead = YawLead(self.params.foot, hip_yaw_lag_s(self.robot, self.planner.servo), dt)
         self._sent = self.posture.q.copy()  # the command meant last: the posture plus the ankle offsets
         self._command = self._sent.copy()  # the command last sent: that plus the sag offsets
         self._fused_tick = FusedTick(BalanceStages(self.measurement, self.observer, self.preview, self.feedback,
@@ -280,13 +283,17 @@ class KickEngine:
         self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent,
                                     roll_shares(phase.kind, t, self.timeline, self.params.foot.return_blend_s,
                                                 phase.recovery is not None))
-        # 7. the support leg's sag compensation and the kick foot's pitch (omnikick.kick.timing), within the
-        # joint and speed limits from the command last sent
+        # 7. the support leg's sag compensation, the kick foot's pitch (omnikick.kick.timing) and the shared
+        # hip yaw's lead (omnikick.kick.stages.yaw_lead), within the joint and speed limits from the command last sent
         command = self._sent + sag
         pitch = self._pitches[self._tick - 1] if phase.planned and self._tick <= len(self._pitches) \
             else phase.foot_pitch(t)
         if pitch != 0.0:
             command[KICK_ANKLE_PITCH[plan.kick_side]] += pitch
+        lead = self.yaw_lead.step(phase.kind, float(self.posture.q[HIP_YAW_PITCH[0]]))
+        if lead != 0.0:
+            command[HIP_YAW_PITCH[0]] += lead
+            command[HIP_YAW_PITCH[1]] += lead
         self.limits.step(command, self._command)
         self._command = command
         # 8. past the timetable, done once the robot is still (it stands balanced until then, and after)

@@ -322,6 +322,12 @@ class FootParams(_Section):
         landing_blend_s: The time [s] within which that target moves to where the foot landed
             (at most the shift back's duration).
         landing_max_offset_m: Bound of that move [m]: a foot measured further off keeps this much of it.
+        yaw_servo_lead: While the kick foot is off the floor, the shared HipYawPitch's command
+            leads the planned joint by this × its servo's damping lag ``(k_d + b)/k_p`` in the
+            profile the engine plans for × the joint's rate [-] (0 = off;
+            :mod:`omnikick.kick.stages.yaw_lead`). A soft servo trails a turning foot, and the
+            foot meets the ball turned wrong. Off by default: 1 helps the soft servos' angled
+            kicks and costs the stiff ones a little aim (``docs/measurements.md``).
 
     """
 
@@ -350,6 +356,7 @@ class FootParams(_Section):
     hold_landing: Annotated[str, Choice(("on", "off"))]
     landing_blend_s: Annotated[float, Range(0.0, 2.0)]
     landing_max_offset_m: Annotated[float, Range(0.0, 0.1)]
+    yaw_servo_lead: Annotated[float, Range(0.0, 3.0)]
 
 
 @dataclass(frozen=True)
