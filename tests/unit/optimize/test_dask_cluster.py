@@ -69,8 +69,13 @@ def cluster() -> Iterator[Cluster]:
 
 
 def _states(study_dir: Path) -> Counter[str]:
+    """Trials per state; none while the journal exists but the study is not yet written to it."""
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(study_dir / JOURNAL_FILE)))
-    return Counter(t.state.name for t in optuna.load_study(study_name="omnikick", storage=storage).get_trials())
+    try:
+        study = optuna.load_study(study_name="omnikick", storage=storage)
+    except KeyError:  # the study process has opened the journal but not yet created the study (seen in CI)
+        return Counter()
+    return Counter(t.state.name for t in study.get_trials())
 
 
 def test_a_study_runs_on_the_cluster(cluster: Cluster, tmp_path: Path) -> None:
