@@ -114,19 +114,31 @@ class EnvelopeReport:
     torque_ratio: np.ndarray | None = None
 
 
-def inverse_dynamics(kin: Kinematics, side: Side, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                     armature: np.ndarray, gravity_mps2: float) -> tuple[np.ndarray, np.ndarray]:
-    """Joint torques (n, 6) [N·m] of a leg fixed at the torso moving along q, q̇, q̈ (n, 6), and their gravity part.
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The cross product over the last axis (3), broadcast: :func:`numpy.cross`'s arithmetic, without its overhead."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
 
-    Newton–Euler, outwards for the links' motion and inwards for the wrenches: for joint j,
-    ``τ_j = a_j · Σ_{i ≥ j} [(c_i − p_j) × m_i (c̈_i − g) + I_i α_i + ω_i × I_i ω_i] + armature_j q̈_j``
-    with the links' CoM accelerations c̈_i and angular accelerations α_i from the chain's
-    velocity recursion (exact, no differencing of positions).
-    """
+
+class LegFrames(NamedTuple):
+    """A leg's links along joint angles q (n, 6), in the torso frame: what its inverse dynamics needs of q alone."""
+
+    pos: np.ndarray  # (n, 6, 3) joint origins [m]
+    axes: np.ndarray  # (n, 6, 3) unit joint axes
+    com: np.ndarray  # (n, 6, 3) link CoMs [m]
+    inertia: np.ndarray  # (n, 6, 3, 3) link inertias about their CoMs [kg·m²]
+
+
+def leg_frames(kin: Kinematics, side: Side, q: np.ndarray) -> LegFrames:
+    """:class:`LegFrames` of the ``side`` leg along ``q`` (n, 6), by forward kinematics."""
     robot = kin.robot
     names = LEG_JOINTS[side]
     links = [robot.link(name) for name in names]
-    mass = np.array([link.mass_kg for link in links])
     com_local = np.array([link.com_m for link in links])
     inertia_local = []
     for link in links:
@@ -134,31 +146,50 @@ def inverse_dynamics(kin: Kinematics, side: Side, q: np.ndarray, qd: np.ndarray,
         inertia_local.append(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
     axis_local = np.array([robot.joint(name).axis for name in names], dtype=float)
     axis_local /= np.linalg.norm(axis_local, axis=1, keepdims=True)
-    g = np.array([0.0, 0.0, -gravity_mps2])
     n = len(q)
     pos, rot = np.empty((n, 6, 3)), np.empty((n, 6, 3, 3))
     for k in range(n):
         pos[k], rot[k] = kin.leg_link_poses(side, q[k])
-    axes = np.einsum("knij,nj->kni", rot, axis_local)  # joint axes in the torso frame (n, 6, 3)
-    com = pos + np.einsum("knij,nj->kni", rot, com_local)
+    inertia = np.empty((n, 6, 3, 3))
+    for i in range(6):
+        inertia[:, i] = rot[:, i] @ inertia_local[i] @ np.swapaxes(rot[:, i], 1, 2)
+    return LegFrames(pos, np.einsum("knij,nj->kni", rot, axis_local), pos + np.einsum("knij,nj->kni", rot, com_local),
+                     inertia)
+
+
+def inverse_dynamics(kin: Kinematics, side: Side, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                     armature: np.ndarray, gravity_mps2: float,
+                     frames: LegFrames | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Joint torques (n, 6) [N·m] of a leg fixed at the torso moving along q, q̇, q̈ (n, 6), and their gravity part.
+
+    Newton–Euler, outwards for the links' motion and inwards for the wrenches: for joint j,
+    ``τ_j = a_j · Σ_{i ≥ j} [(c_i − p_j) × m_i (c̈_i − g) + I_i α_i + ω_i × I_i ω_i] + armature_j q̈_j``
+    with the links' CoM accelerations c̈_i and angular accelerations α_i from the chain's
+    velocity recursion (exact, no differencing of positions). ``frames``: :func:`leg_frames` of ``q``,
+    where the caller has them (several motions along the same q).
+    """
+    pos, axes, com, inertias = leg_frames(kin, side, q) if frames is None else frames
+    mass = np.array([kin.robot.link(name).mass_kg for name in LEG_JOINTS[side]])
+    g = np.array([0.0, 0.0, -gravity_mps2])
+    n = len(q)
     w, wd, a = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))  # link i's ω, α; joint i's origin's acceleration
     force, moment = np.empty((n, 6, 3)), np.empty((n, 6, 3))
     for i in range(6):
         if i > 0:  # the origin of joint i rides on link i − 1
             r = pos[:, i] - pos[:, i - 1]
-            a = a + np.cross(wd, r) + np.cross(w, np.cross(w, r))
-        wd = wd + axes[:, i] * qdd[:, i, None] + np.cross(w, axes[:, i] * qd[:, i, None])
+            a = a + _cross(wd, r) + _cross(w, _cross(w, r))
+        wd = wd + axes[:, i] * qdd[:, i, None] + _cross(w, axes[:, i] * qd[:, i, None])
         w = w + axes[:, i] * qd[:, i, None]
         rc = com[:, i] - pos[:, i]
-        acc = a + np.cross(wd, rc) + np.cross(w, np.cross(w, rc))
-        inertia = rot[:, i] @ inertia_local[i] @ np.swapaxes(rot[:, i], 1, 2)
+        acc = a + _cross(wd, rc) + _cross(w, _cross(w, rc))
+        inertia = inertias[:, i]
         force[:, i] = mass[i] * (acc - g)
-        moment[:, i] = np.einsum("kij,kj->ki", inertia, wd) + np.cross(w, np.einsum("kij,kj->ki", inertia, w))
+        moment[:, i] = np.einsum("kij,kj->ki", inertia, wd) + _cross(w, np.einsum("kij,kj->ki", inertia, w))
     tau, tau_g = np.empty((n, 6)), np.empty((n, 6))
     for j in range(6):
         lever = com[:, j:] - pos[:, j, None]
-        total = (np.cross(lever, force[:, j:]) + moment[:, j:]).sum(axis=1)
-        total_g = np.cross(lever, -mass[j:, None] * g).sum(axis=1)
+        total = (_cross(lever, force[:, j:]) + moment[:, j:]).sum(axis=1)
+        total_g = _cross(lever, -mass[j:, None] * g).sum(axis=1)
         tau[:, j] = np.einsum("ki,ki->k", axes[:, j], total) + armature[j] * qdd[:, j]
         tau_g[:, j] = np.einsum("ki,ki->k", axes[:, j], total_g)
     return tau, tau_g
@@ -182,8 +213,7 @@ def strike_joints(ik: LegIK, side: Side, path: StrikePath, torso: TorsoPose) -> 
     """The kick leg's joints (n, 6) [rad] along ``path`` with the sole flat, the torso fixed at ``torso``."""
     r_torso = rot_z(torso.yaw_rad)
     r_sole = r_torso.T @ rot_z(path.sole_yaw_rad)
-    return np.array([ik.solve_sole(side, r_sole, r_torso.T @ (p - torso.position)).angles_rad
-                     for p in path.sole_positions])
+    return ik.solve_soles(side, r_sole, np.array([r_torso.T @ (p - torso.position) for p in path.sole_positions]))
 
 
 def joint_motion(kin: Kinematics, side: Side, q: np.ndarray, dt_s: float, armature: np.ndarray,

@@ -180,6 +180,14 @@ def leg_ik(left: bool, r: np.ndarray, ankle: np.ndarray, hip: np.ndarray, leg: t
 
 
 @jit
+def leg_ik_many(left: bool, r: np.ndarray, ankles: np.ndarray, hip: np.ndarray, leg: tuple[float, float, float, float],
+                bounds: tuple[np.ndarray, np.ndarray], out: np.ndarray) -> None:
+    """:func:`leg_ik` for ``ankles`` (n, 3) at one orientation ``r``, HipYawPitch free; angles into ``out`` (n, 6)."""
+    for k in range(ankles.shape[0]):
+        leg_ik(left, r, ankles[k], hip, leg, math.nan, bounds, out[k])
+
+
+@jit
 def links_moment(pos: np.ndarray, rot: np.ndarray, mass: np.ndarray, com_local: np.ndarray) -> np.ndarray:
     """Σ m_i (p_i + R_i c_i) over a chain's links (3,) [kg m]; shapes (n, 3), (n, 3, 3), (n,), (n, 3)."""
     out = np.zeros(3)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from omnikick.kinematics.forward import Kinematics
-from omnikick.kinematics.kernels import leg_ik
+from omnikick.kinematics.kernels import leg_ik, leg_ik_many
 from omnikick.robot.nao import Side
 
 
@@ -78,6 +78,21 @@ class LegIK:
         """IK for a sole pose (sole frame = ankle orientation, on the sole plane) in the torso frame."""
         ankle = sole_position + sole_rotation[:, 2] * self.kin.foot_height_m
         return self.solve(side, sole_rotation, ankle, hip_yaw_pitch_rad)
+
+    def solve_soles(self, side: Side, sole_rotation: np.ndarray, sole_positions: np.ndarray) -> np.ndarray:
+        """The angles (n, 6) [rad] of :meth:`solve_sole` for sole positions (n, 3) at one orientation, in one call.
+
+        Clamped as :meth:`solve_sole` clamps them; its flags (reachable, limited joints) are not kept.
+        """
+        lower, upper, _ = self._limits[side]
+        r = np.ascontiguousarray(sole_rotation, dtype=float)
+        ankles = np.ascontiguousarray(sole_positions + r[:, 2] * self.kin.foot_height_m, dtype=float)
+        angles = np.empty((len(ankles), 6))
+        leg_ik_many(side == "left", r, ankles, self.kin.hip_in_torso(side),
+                    (self.l1, self.l2, self.min_reach_m, self.max_reach_m), (lower, upper), angles)
+        outside = np.any((angles < lower - 1e-12) | (angles > upper + 1e-12), axis=1)
+        angles[outside] = np.clip(angles[outside], lower, upper)
+        return angles
 
     def solve(self, side: Side, foot_rotation: np.ndarray, ankle_position: np.ndarray,
               hip_yaw_pitch_rad: float | None = None) -> LegIKResult:

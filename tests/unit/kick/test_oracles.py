@@ -64,3 +64,44 @@ def test_the_compiled_dry_run_is_the_step_by_step_one(direction: float) -> None:
     np.testing.assert_allclose(compiled[0], stepwise[0], rtol=0.0, atol=1e-9)
     np.testing.assert_allclose(compiled[1], stepwise[1], rtol=0.0, atol=1e-9)
     assert np.ptp(compiled[0][:, :, 2], axis=0).max() > 0.02  # the kick foot rose
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_the_batched_sole_ik_is_the_single_one_bit_for_bit(side: str) -> None:
+    """``LegIK.solve_soles`` (one compiled loop) against ``solve_sole`` per target, out-of-reach and NaN targets included."""
+    from omnikick.kinematics.forward import Kinematics
+    from omnikick.kinematics.leg_ik import LegIK
+    from omnikick.robot.nao import nao_h25
+
+    ik = LegIK(Kinematics(nao_h25()))
+    rng = np.random.default_rng(3)
+    y0 = 0.05 if side == "left" else -0.05
+    targets = np.c_[rng.uniform(-0.1, 0.15, 300), y0 + rng.uniform(-0.08, 0.08, 300), rng.uniform(-0.34, -0.2, 300)]
+    targets[:20] *= 2.0  # out of reach
+    targets[:2] = np.nan
+    reached = []
+    for yaw in (0.0, 0.3, -0.6):
+        r = rot_z(yaw)
+        one_by_one = [ik.solve_sole(side, r, p) for p in targets]  # type: ignore[arg-type]
+        reached += [res.reachable for res in one_by_one]
+        assert np.array_equal(np.array([res.angles_rad for res in one_by_one]), ik.solve_soles(side, r, targets),
+                              equal_nan=True)  # type: ignore[arg-type]
+    assert any(reached) and not all(reached)  # clamped targets among them
+
+
+def test_inverse_dynamics_on_shared_frames_is_the_same_and_cross_is_numpys() -> None:
+    """The leg's frames computed once for several motions along q give the same torques; ``_cross`` is ``np.cross``."""
+    from omnikick.kick.envelope import _cross, inverse_dynamics, leg_frames
+    from omnikick.kinematics.forward import Kinematics
+    from omnikick.robot.nao import nao_h25
+
+    kin = Kinematics(nao_h25())
+    rng = np.random.default_rng(4)
+    q, qd, qdd = rng.uniform(-1.0, 1.0, (3, 50, 6))
+    armature = rng.uniform(0.0, 0.05, 6)
+    own = inverse_dynamics(kin, "right", q, qd, qdd, armature, 9.81)
+    shared = inverse_dynamics(kin, "right", q, qd, qdd, armature, 9.81, leg_frames(kin, "right", q))
+    assert all(np.array_equal(a, b) for a, b in zip(own, shared, strict=True))
+    a, b = rng.uniform(-1.0, 1.0, (50, 4, 3)), rng.uniform(-1.0, 1.0, (4, 3))
+    assert np.array_equal(_cross(a, b), np.cross(a, b)) and np.array_equal(_cross(a[:, 0], a[:, 1]),
+                                                                            np.cross(a[:, 0], a[:, 1]))
