@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 
+def one_line(error: object) -> str:
+    """``str(error)`` on one line: every run of whitespace, newlines included, one space (messages quote other libraries)."""
+    return " ".join(str(error).split())
+
+
 class OmnikickError(Exception):
     """Root of omnikick's errors; the CLI prints these as one line, without a traceback."""
 

@@ -27,7 +27,7 @@ from typing import IO
 
 from omnikick import __version__
 from omnikick.cli.options import FRAME_HELP, Parser, UsageError
-from omnikick.errors import OmnikickError
+from omnikick.errors import OmnikickError, one_line
 from omnikick.report.output import dumps_json, format_table, format_value, json_ready
 
 __all__ = ["COMMANDS", "EXIT_INTERRUPTED", "EXIT_USAGE", "UsageError", "build_parser", "dumps_json", "format_table",
@@ -114,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exit_:  # --help and --version
         return exit_.code if isinstance(exit_.code, int) else 0
     except OmnikickError as error:
-        message = " ".join(str(error).split())  # one line, whatever the message holds
+        message = one_line(error)
         print(f"omnikick: error: {message}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

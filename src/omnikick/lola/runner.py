@@ -46,6 +46,7 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
+from omnikick.errors import one_line
 from omnikick.interface import SensorReadings
 from omnikick.kick.engine import KickEngine
 from omnikick.kick.parameters import KickParameters
@@ -427,7 +428,7 @@ class LolaRunner:
                     elif planning is not None and planning.ready:
                         report.planning_ms = planning.seconds * 1000.0
                         if planning.error is not None:
-                            raise SafeExit(f"kick refused: {' '.join(str(planning.error).split())}")
+                            raise SafeExit(f"kick refused: {one_line(planning.error)}")
                         plan = planning.plan
                         assert plan is not None and planning.engine is not None
                         report.ball_x_m, report.ball_y_m = (float(v) for v in plan.ball_xy_m)

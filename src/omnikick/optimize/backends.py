@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from omnikick._optional import require
-from omnikick.errors import OmnikickError
+from omnikick.errors import OmnikickError, one_line
 from omnikick.optimize.config import StudyConfig
 from omnikick.optimize.objectives import (
     EvalResult,
@@ -145,7 +145,7 @@ class DaskBackend:
         try:
             self._client = distributed.Client(address, timeout="20s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as error:
-            raise OmnikickError(f"cannot connect to the Dask scheduler at {address}: {error}") from None
+            raise OmnikickError(f"cannot connect to the Dask scheduler at {address}: {one_line(error)}") from None
         self._finished = distributed.as_completed(loop=self._client.loop)  # each submitted future once done
         threads = sum(self._client.nthreads().values())
         self.capacity = workers or max(threads, 1)
@@ -184,7 +184,8 @@ class DaskBackend:
                 else:  # "cancelled" or "lost": the scheduler dropped it
                     raise comm_closed(f"the scheduler {future.status} an evaluation")
         except (comm_closed, OSError, TimeoutError, asyncio.CancelledError, concurrent.futures.CancelledError) as error:
-            detail = f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
+            text = one_line(error)  # Dask's cancellation texts span several lines
+            detail = f"{type(error).__name__}: {text}" if text else type(error).__name__
             raise OmnikickError(f"lost the Dask scheduler at {self._address} ({detail}); the trials in flight "
                                 "are queued again, run the same command to resume") from None
         return out

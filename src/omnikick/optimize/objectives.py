@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from omnikick.errors import OmnikickError, ParameterError
+from omnikick.errors import OmnikickError, ParameterError, one_line
 from omnikick.robot.servos import DEFAULT_SERVO
 
 Metrics = dict[str, Any]
@@ -375,7 +375,7 @@ def evaluate(task: EvalTask) -> EvalResult:
         episodes = [_synthetic_metrics(task)] if objective.synthetic else _episodes(task)
     except OmnikickError as error:
         episodes = [{"ball_distance_m": 0.0, "fell": False, "ground_strike": False, "infeasible": True,
-                     "error": " ".join(str(error).split())}]
+                     "error": one_line(error)}]
     scores = np.array([objective.score(m) for m in episodes], dtype=float)
     values = tuple(float(v) for v in scores.mean(axis=0))
     return EvalResult(values, _mean_metrics(episodes), time.perf_counter() - start)

@@ -155,6 +155,15 @@ def test_user_errors_are_one_line_with_exit_code_2(argv: list[str], expected: st
     assert expected in err
 
 
+def test_an_error_quoting_a_multi_line_message_is_one_line() -> None:
+    """Messages quote other libraries' texts (Dask's span lines): ``one_line`` makes any of them one line."""
+    from omnikick.errors import one_line
+
+    assert one_line(OSError("Client lost the connection.\n  Please check\tit. ")) == \
+        "Client lost the connection. Please check it."
+    assert one_line("") == ""
+
+
 def test_missing_matplotlib_gives_the_pip_extra(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.setitem(__import__("sys").modules, "matplotlib", None)  # makes `import matplotlib` fail
     code, _, err = run_cli(["kick", "--direction", "0", "--plot", str(tmp_path / "k.png")])
