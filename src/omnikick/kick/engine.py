@@ -290,7 +290,8 @@ class KickEngine:
             else phase.foot_pitch(t)
         if pitch != 0.0:
             command[KICK_ANKLE_PITCH[plan.kick_side]] += pitch
-        lead = self.yaw_lead.step(phase.kind, float(self.posture.q[HIP_YAW_PITCH[0]]))
+        lead = self.yaw_lead.step(phase.kind, float(self.posture.q[HIP_YAW_PITCH[0]])) \
+            if self.yaw_lead.gain_s > 0.0 else 0.0  # off by default: no call on the tick's path
         if lead != 0.0:
             command[HIP_YAW_PITCH[0]] += lead
             command[HIP_YAW_PITCH[1]] += lead
