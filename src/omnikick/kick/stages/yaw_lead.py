@@ -5,7 +5,7 @@ joint that follows a command turning at a steady rate ``q̇`` trails it by ``(k_
 the servo's damping lag. The NAO's two legs share one HipYawPitch motor, and it turns the
 kick foot to the kick's yaw and keeps it there while the hip swings: in a −45° kick it turns
 22° within the strike. On the soft ``hulks`` servos (k_p 21 N·m/rad, ``(k_d + b)/k_p`` = 0.051 s) it
-trailed by up to 13° then, and the foot met the ball late and with the corner of its sole (16.5°
+trailed by up to 15° then, and the foot met the ball late and with the corner of its sole (16.5°
 off, measured; ``docs/measurements.md``). While the kick foot is off the floor (lift to put-down)
 its command is led by ``foot.yaw_servo_lead`` × that lag × the rate of the planned joint,
 the posture's own from one tick to the next.
