@@ -34,6 +34,11 @@ from omnikick.kinematics.kernels import leg_ik, leg_ik_many
 from omnikick.robot.nao import Side
 
 
+def _beyond(angles: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Where ``angles`` lie beyond their limits by more than rounding (1e-12 rad): the joints to clamp."""
+    return (angles < lower - 1e-12) | (angles > upper + 1e-12)
+
+
 @dataclass(frozen=True)
 class LegIKResult:
     """Angles (6,) [rad] in leg order HipYawPitch … AnkleRoll, and whether the target was met.
@@ -90,7 +95,7 @@ class LegIK:
         angles = np.empty((len(ankles), 6))
         leg_ik_many(side == "left", r, ankles, self.kin.hip_in_torso(side),
                     (self.l1, self.l2, self.min_reach_m, self.max_reach_m), (lower, upper), angles)
-        outside = np.any((angles < lower - 1e-12) | (angles > upper + 1e-12), axis=1)
+        outside = np.any(_beyond(angles, lower, upper), axis=1)
         angles[outside] = np.clip(angles[outside], lower, upper)
         return angles
 
@@ -103,9 +108,9 @@ class LegIK:
         clamped = leg_ik(side == "left", np.ascontiguousarray(foot_rotation, dtype=float),
                          np.ascontiguousarray(ankle_position, dtype=float), self.kin.hip_in_torso(side),
                          (self.l1, self.l2, self.min_reach_m, self.max_reach_m), fixed, (lower, upper), angles)
-        if np.any((angles < lower - 1e-12) | (angles > upper + 1e-12)):
-            limited = tuple(name for name, x, lo, hi in zip(names, angles, lower, upper, strict=True)
-                            if x < lo - 1e-12 or x > hi + 1e-12)
+        beyond = _beyond(angles, lower, upper)
+        if np.any(beyond):
+            limited = tuple(name for name, out in zip(names, beyond, strict=True) if out)
             angles = np.clip(angles, lower, upper)
         else:
             limited = ()
