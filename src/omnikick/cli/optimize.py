@@ -86,8 +86,11 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
     add_servo(optimize, many=True, default_help="the nominal episode runs the first, robust episode k the k-th, "
               "cycling (default: the default profile)")
     add_params(optimize, "seed parameters: TOML file laid over the package defaults")
-    optimize.add_argument("--direction", type=direction, default=0.0, metavar="DEG",
-                          help="kick direction [deg] (default 0 ahead); the ball is where the planner puts it")
+    optimize.add_argument("--direction", type=direction, nargs="+", default=[0.0], metavar="DEG",
+                          help="kick direction [deg] (default 0 ahead); the ball is where the planner puts it. "
+                          "Several: the nominal episode kicks towards the first, and with S --servo profiles "
+                          "robust episode k towards the (k // S)-th, cycling (--robust S × D meets every profile "
+                          "in every direction once)")
     optimize.add_argument("--popsize", type=int_within(2, 10_000), default=None, metavar="P",
                           help="CMA-ES population (NSGA-II generation) size (default: the sampler's)")
     add_json(optimize)
@@ -107,7 +110,8 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
     compile_notice()
     summary = run_study(StudyConfig(args.space, args.trials, study_dir, objective=args.objective, seed=args.seed,
                                     robust=args.robust, workers=args.workers, storage=args.storage,
-                                    dask_address=args.dask, params=params, direction_deg=args.direction,
+                                    dask_address=args.dask, params=params, direction_deg=args.direction[0],
+                                    extra_directions_deg=tuple(args.direction[1:]),
                                     popsize=args.popsize, progress=not args.json,
                                     servos=tuple(args.servo or (servo_profile(DEFAULT_SERVO),))))
     if args.json:

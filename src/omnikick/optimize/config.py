@@ -19,7 +19,8 @@ SUMMARY_FILE = "summary.json"
 CONVERGENCE_PLOT = "convergence.png"
 STUDY_NAME = "omnikick"
 #: The options a study folder is bound to: resuming it with others is refused.
-CONFIG_KEYS = ("space", "objective", "seed", "robust", "direction_deg", "base_params", "servos")
+CONFIG_KEYS = ("space", "objective", "seed", "robust", "direction_deg", "base_params", "servos",
+               "extra_directions_deg")
 
 
 @dataclass
@@ -45,6 +46,10 @@ class StudyConfig:
         servos: The simulated servo profiles (or their names): the nominal episode runs the first, robust
             episode k (``robust`` > 1) the k-th of the list, cycling, so that a robust study over several
             profiles meets each of them.
+        extra_directions_deg: More kick directions [deg] for the robust episodes: with the directions
+            ``(direction_deg, *extra_directions_deg)`` (D of them) and S servo profiles, episode k kicks
+            towards direction ``(k // S) % D`` on profile ``k % S``, so that ``robust`` = S × D meets every
+            pair once (:attr:`directions_deg`). Empty (default): every episode kicks towards ``direction_deg``.
 
     """
 
@@ -63,6 +68,7 @@ class StudyConfig:
     progress: bool = True
     outputs: bool = True
     servos: tuple[str | ServoProfile, ...] = field(default=(DEFAULT_SERVO,))
+    extra_directions_deg: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         self.study_dir = Path(self.study_dir)
@@ -79,7 +85,19 @@ class StudyConfig:
             raise ParameterError(f"workers must be >= 1, got {self.workers}", field="workers")
         if self.popsize is not None and self.popsize < 2:
             raise ParameterError(f"population size must be >= 2, got {self.popsize}", field="popsize")
-        if not math.isfinite(self.direction_deg):
-            raise ParameterError(f"direction must be finite, got {self.direction_deg}", field="direction_deg")
+        self.extra_directions_deg = tuple(float(d) for d in self.extra_directions_deg)
+        for direction in self.directions_deg:
+            if not math.isfinite(direction):
+                raise ParameterError(f"direction must be finite, got {direction}", field="direction_deg")
+        if self.extra_directions_deg and self.robust <= len(self.servos):
+            raise ParameterError(f"more than one --direction needs --robust K above the {len(self.servos)} servo "
+                                 f"profile(s), up to {len(self.servos) * len(self.directions_deg)} to meet every "
+                                 f"profile in every direction; got {self.robust}: only the first direction would run",
+                                 field="robust")
         get_space(self.space)
         get_objective(self.objective)
+
+    @property
+    def directions_deg(self) -> tuple[float, ...]:
+        """Every kick direction of the study [deg]: ``direction_deg`` (the nominal episode's) first."""
+        return (float(self.direction_deg), *self.extra_directions_deg)

@@ -34,7 +34,9 @@ uses the simulator seed ``seed + k``. The
 offsets depend on ``(seed, k)`` only, so every candidate meets the same ones
 (common random numbers). Robust episodes also add sensor noise, latency and
 model error from :mod:`omnikick.sim.perturbations` when it is there (see
-:func:`_perturbed_factory`).
+:func:`_perturbed_factory`). Episode k runs servo profile k mod S of the task's S, and kicks
+towards direction ⌊k / S⌋ mod D of its D (:func:`episode_direction`; one, the task's, unless more
+are given).
 
 :func:`evaluate` is a pure, top-level function of an :class:`EvalTask` (plain,
 picklable data), so the same code runs inline, in a local process pool and on a
@@ -228,6 +230,7 @@ class EvalTask:
         seed: Simulator seed of the nominal episode.
         robust: Episodes per candidate, K >= 1.
         servos: The servo profiles: episode k runs ``servos[k % len(servos)]``.
+        extra_directions: More directions [deg] (:func:`episode_direction`).
 
     """
 
@@ -240,6 +243,17 @@ class EvalTask:
     seed: int = 0
     robust: int = 1
     servos: tuple[Any, ...] = (DEFAULT_SERVO,)
+    extra_directions: tuple[float, ...] = ()
+
+
+def episode_direction(task: EvalTask, k: int) -> float:
+    """The kick direction [deg] of episode ``k``; episode 0 kicks towards ``direction_deg``.
+
+    Of ``(direction_deg, *extra_directions)`` (D of them) the ``(k // S) % D``-th, S being the number of
+    servo profiles, so that K = S × D episodes meet every profile in every direction once.
+    """
+    directions = (task.direction_deg, *task.extra_directions)
+    return float(directions[(k // max(1, len(task.servos))) % len(directions)])
 
 
 @dataclass(frozen=True)
@@ -348,15 +362,14 @@ def _episodes(task: EvalTask) -> list[Metrics]:
     from omnikick.sim.simulation import Simulation
 
     params = _kick_parameters(task)
-    request = KickRequest(task.direction_deg)
     servos = task.servos or (DEFAULT_SERVO,)
-    episodes = [dict(run_kick(request, params, seed=task.seed, servo=servos[0]).metrics)]
+    episodes = [dict(run_kick(KickRequest(task.direction_deg), params, seed=task.seed, servo=servos[0]).metrics)]
     for k in range(1, task.robust):
         offset = robust_ball_offset(task.seed, k)
         factory = partial(_offset_ball_simulation, (float(offset[0]), float(offset[1])),
                           _perturbed_factory(task.seed, k) or Simulation)
-        episodes.append(dict(run_kick(request, params, seed=task.seed + k, sim_factory=factory,
-                                      servo=servos[k % len(servos)]).metrics))
+        episodes.append(dict(run_kick(KickRequest(episode_direction(task, k)), params, seed=task.seed + k,
+                                      sim_factory=factory, servo=servos[k % len(servos)]).metrics))
     return episodes
 
 

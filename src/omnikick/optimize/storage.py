@@ -171,6 +171,9 @@ def check_config(study: optuna.Study, expected: dict[str, Any], study_dir: Path)
         for key, value in expected.items():
             study.set_user_attr(key, value)
         return
+    for key in sorted(stored.keys() - expected.keys()):  # an option set then and not now (only set when used)
+        raise OmnikickError(f"study {study_dir} was started with {key} = {stored[key]!r}; "
+                            "resume with the same options or choose another --study")
     for key, value in expected.items():
         if json.dumps(stored.get(key), sort_keys=True) == json.dumps(value, sort_keys=True):
             continue

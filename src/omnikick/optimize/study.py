@@ -146,7 +146,10 @@ def run_study(config: StudyConfig) -> dict[str, Any]:
             check_config(study, {"space": space.name, "objective": objective.name, "seed": config.seed,
                                   "robust": config.robust, "direction_deg": float(config.direction_deg),
                                   "base_params": parameters_to_dict(base),
-                                  "servos": [dataclasses.asdict(servo_profile(s)) for s in config.servos]}, config.study_dir)
+                                  "servos": [dataclasses.asdict(servo_profile(s)) for s in config.servos],
+                                  # only when set, so that the folders of studies before it resume
+                                  **({"extra_directions_deg": list(config.extra_directions_deg)}
+                                     if config.extra_directions_deg else {})}, config.study_dir)
             requeued = recover_stale_trials(study, runner, local_storage=config.storage is None)
             if not study.get_trials(deepcopy=False):
                 study.enqueue_trial(space.from_parameters(base), user_attrs={"role": "seed"})
@@ -212,7 +215,7 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
                 is_seed = trial.user_attrs.get("role") == "seed"
                 task = EvalTask(objective.name, values, {} if is_seed else space.overrides(values), base_dict,
                                 bounds, float(config.direction_deg), config.seed, config.robust,
-                                tuple(config.servos))
+                                tuple(config.servos), config.extra_directions_deg)
                 pending[backend.submit(task)] = trial
             if not pending:  # only a peer's trials are in flight: wait for them (or for their heartbeat to stop)
                 time.sleep(_PEER_POLL_S)

@@ -140,6 +140,7 @@ def summarize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
                                                        else "processes"),
         "study_dir": str(config.study_dir),
         "direction_deg": float(config.direction_deg),
+        "directions_deg": list(config.directions_deg),
         "seed": config.seed,
         "servos": [servo_profile(s).name for s in config.servos],
         "replay": f"omnikick kick --direction {config.direction_deg:g} --params {best_file} --seed {config.seed} "

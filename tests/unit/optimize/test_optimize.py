@@ -30,6 +30,8 @@ from omnikick.optimize.objectives import (
     OBJECTIVES,
     ROBUST_BALL_OFFSET_M,
     SYNTHETIC_OPTIMUM,
+    EvalTask,
+    episode_direction,
     get_objective,
     robust_ball_offset,
 )
@@ -145,6 +147,65 @@ def test_robust_episodes_move_the_simulated_ball_not_the_plan() -> None:
     assert _offset_ball_simulation((0.004, -0.003), factory, "nao", control_dt_s=0.01, ball_xy=(0.21, 0.045),
                                    seed=3) == "sim"
     assert seen["ball_xy"] == pytest.approx((0.214, 0.042)) and seen["seed"] == 3 and seen["robot"] == "nao"
+
+
+def test_robust_episodes_meet_every_servo_in_every_direction_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    import omnikick.runs.episode as episode
+    from omnikick.optimize import objectives
+
+    servos = ("datasheet", "soft", "stiff", "webots", "simrobot", "hulks")
+    task = EvalTask("distance", {}, {}, bounds={}, direction_deg=0.0, seed=3, robust=24, servos=servos,
+                    extra_directions=(-45.0, 90.0, 135.0))
+    assert episode_direction(task, 0) == 0.0 and episode_direction(task, 5) == 0.0 and episode_direction(task, 6) == -45.0
+    assert episode_direction(task, 24) == 0.0  # cycling
+    run: list[tuple[float, str, int]] = []
+
+    class Result:
+        metrics = {"ball_distance_m": 1.0, "fell": False, "ground_strike": False}
+
+    def fake_run_kick(request: object, params: object, seed: int = 0, servo: object = None, **_: object) -> Result:
+        run.append((request.direction_deg, str(servo), seed))  # type: ignore[attr-defined]
+        return Result()
+
+    monkeypatch.setattr(episode, "run_kick", fake_run_kick)
+    assert len(objectives._episodes(task)) == 24
+    assert run[0] == (0.0, "datasheet", 3)  # the nominal episode
+    assert sorted((d, s) for d, s, _ in run) == sorted((d, s) for d in (0.0, -45.0, 90.0, 135.0) for s in servos)
+    assert [seed for _, _, seed in run] == list(range(3, 27))
+    single = EvalTask("distance", {}, {}, bounds={}, direction_deg=30.0, robust=4, servos=servos)
+    assert {episode_direction(single, k) for k in range(8)} == {30.0}  # one direction: every episode
+
+
+def test_more_directions_without_the_episodes_to_run_them_are_refused(tmp_path: Path,
+                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(ParameterError, match="needs --robust K above the 2 servo profile"):
+        StudyConfig("run1", 3, tmp_path, robust=2, servos=("datasheet", "hulks"), extra_directions_deg=(45.0,))
+    with pytest.raises(ParameterError, match="direction must be finite"):
+        StudyConfig("run1", 3, tmp_path, robust=4, servos=("datasheet", "hulks"), extra_directions_deg=(math.nan,))
+    config = StudyConfig("run1", 3, tmp_path, robust=3, servos=("datasheet", "hulks"), direction_deg=10.0,
+                         extra_directions_deg=(45,))
+    assert config.directions_deg == (10.0, 45.0)
+    assert cli.main(["optimize", "--space", "run3", "--trials", "3", "--direction", "0", "45",
+                     "--study", str(tmp_path / "cli")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("omnikick: error:") and "--robust" in err
+    assert not (tmp_path / "cli").exists()  # nothing ran
+
+
+def test_a_study_of_several_directions_resumes_only_with_them(tmp_path: Path) -> None:
+    study_dir = tmp_path / "dirs"
+
+    def config(*extra: float) -> StudyConfig:
+        return StudyConfig("run1", 3, study_dir, objective="_quadratic", workers=1, progress=False, robust=4,
+                           servos=("datasheet", "hulks"), extra_directions_deg=extra)
+
+    summary = run_study(config(45.0))
+    assert summary["directions_deg"] == [0.0, 45.0] and summary["trials_completed"] == 3
+    with pytest.raises(OmnikickError, match="started with extra_directions_deg"):
+        run_study(config())
+    with pytest.raises(OmnikickError, match="started with extra_directions_deg"):
+        run_study(config(-45.0))
+    assert run_study(config(45.0))["trials_completed"] == 3  # the same options: it resumes
 
 
 def test_summary_helpers() -> None:
