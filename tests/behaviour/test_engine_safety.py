@@ -53,7 +53,7 @@ def engine(gain: float) -> KickEngine:
     """The engine with the balance feedback at ``gain``; with the feedback on, the gyro damping is on too.
 
     With ``gain`` 0 every use of the sensors is off (the ankle ZMP control, the hip's gyro damping, the
-    kick foot's unloading and its landing), so the engine runs the plan open loop.
+    kick foot's unloading, its landing and its encoder feedback), so the engine runs the plan open loop.
     """
     if gain > 0.0:
         return KickEngine(None, with_overrides(default_parameters(), {
@@ -63,7 +63,8 @@ def engine(gain: float) -> KickEngine:
         "balance.zmp_feedback_gain": 0.0, "balance.gyro_damping_pitch_s": 0.0, "balance.gyro_damping_roll_s": 0.0,
         "balance.gyro_damping_roll_after_s": 0.0, "balance.gyro_damping_roll_kick_nms": 0.0,
         "balance.gyro_damping_hip_pitch_s": 0.0, "balance.ankle_zmp_gain": 0.0, "foot.unload_gain": 0.0,
-        "foot.hold_landing": "off", "recovery.step": "off"}))
+        "foot.hold_landing": "off", "recovery.step": "off", "foot.hip_yaw_feedback": 0.0,
+        "foot.strike_tracking": 0.0}))
 
 
 def nominal(engine_: KickEngine, tick: int, command: JointCommand, kick_side: str) -> SensorReadings:

@@ -51,6 +51,7 @@ from omnikick.kick.stages.measurement import Measurement
 from omnikick.kick.stages.placement import ComPlacement, PlacementInputs, Posture
 from omnikick.kick.stages.sag import SagCompensation
 from omnikick.kick.stages.stillness import Stillness
+from omnikick.kick.stages.tracking import FootTracking, tracking_lags_s
 from omnikick.kick.stages.yaw_lead import YawLead, hip_yaw_lag_s
 from omnikick.kick.telemetry import KickCommand, Telemetry
 from omnikick.kinematics import tick
@@ -146,6 +147,8 @@ class KickEngine:
         self.sag = SagCompensation(dt, b.sag_compensation_s, b.sag_max_offset_rad, b.sag_plausible_factor)
         self.stillness = Stillness(b, dt)
         self.yaw_lead = YawLead(self.params.foot, hip_yaw_lag_s(self.robot, self.planner.servo), dt)
+        self.tracking = FootTracking(self.params.foot, self.kin, self.stand,
+                                     tracking_lags_s(self.robot, self.planner.servo), dt)
         self._sent = self.posture.q.copy()  # the command meant last: the posture plus the ankle offsets
         self._command = self._sent.copy()  # the command last sent: that plus the sag offsets
         self._fused_tick = FusedTick(BalanceStages(self.measurement, self.observer, self.preview, self.feedback,
@@ -189,6 +192,7 @@ class KickEngine:
         self.placement.configure(plan, p.balance.com_method)
         self.unload.configure(plan, self.timeline)
         self.landing.configure(plan, self.timeline)
+        self.tracking.configure(plan, self.timeline)
         n = int(math.ceil(self.timeline.total_s / self.dt)) + 1
         times = np.arange(n + self.gains.n_preview) * self.dt
         desired = zmp_references(times, self.timeline, self.stand_com_g[:2], plan.zmp_support_m)
@@ -256,6 +260,7 @@ class KickEngine:
         # 1. the kick foot's target
         phase.sense(clock, sensors)  # the recovery step's floor seek
         kick_sole, kick_yaw = self._target(phase, t)
+        kick_sole = self.tracking.sole(phase.kind, t, kick_sole, sensors.joint_positions_rad, self.posture.q)
         if phase.kind in push_recovery.STEP_PHASES:
             direction = self.push.step(push_recovery.PushInputs(
                 self.observer.com_xy, self.preview.com_xy, kick_sole, plan,
@@ -290,8 +295,10 @@ class KickEngine:
             else phase.foot_pitch(t)
         if pitch != 0.0:
             command[KICK_ANKLE_PITCH[plan.kick_side]] += pitch
-        lead = self.yaw_lead.step(phase.kind, float(self.posture.q[HIP_YAW_PITCH[0]])) \
+        planned_yaw = float(self.posture.q[HIP_YAW_PITCH[0]])
+        lead = self.yaw_lead.step(phase.kind, planned_yaw) \
             if self.yaw_lead.gain_s > 0.0 else 0.0  # off by default: no call on the tick's path
+        lead += self.tracking.hip_yaw(phase.kind, planned_yaw, sensors.joint_positions_rad)
         if lead != 0.0:
             command[HIP_YAW_PITCH[0]] += lead
             command[HIP_YAW_PITCH[1]] += lead

@@ -328,6 +328,15 @@ class FootParams(_Section):
             :mod:`omnikick.kick.stages.yaw_lead`). A soft servo trails a turning foot, and the
             foot meets the ball turned wrong. Off by default: 1 helps the soft servos' angled
             kicks and costs the stiff ones a little aim (``docs/measurements.md``).
+        hip_yaw_feedback: While the kick foot is off the floor, the shared HipYawPitch's command
+            gets this × its servo's damping lag ``(k_d + b)/k_p`` ÷ the control period ×
+            (planned − measured angle) added [-] (0 = off;
+            :mod:`omnikick.kick.stages.tracking`): the encoder closes the loop a soft servo
+            leaves open, and a stiff one, which barely trails, gets little of it.
+        strike_tracking: During the strike, the kick-sole target moves across the strike's line
+            by this × the HipRoll servo's lag ÷ the control period × the measured sole's distance
+            from the planned one across it [-] (0 = off; the kick leg's encoders' forward
+            kinematics; :mod:`omnikick.kick.stages.tracking`).
 
     """
 
@@ -357,6 +366,8 @@ class FootParams(_Section):
     landing_blend_s: Annotated[float, Range(0.0, 2.0)]
     landing_max_offset_m: Annotated[float, Range(0.0, 0.1)]
     yaw_servo_lead: Annotated[float, Range(0.0, 3.0)]
+    hip_yaw_feedback: Annotated[float, Range(0.0, 3.0)]
+    strike_tracking: Annotated[float, Range(0.0, 3.0)]
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,9 @@ off, measured; ``docs/measurements.md``). While the kick foot is off the floor (
 its command is led by ``foot.yaw_servo_lead`` × that lag × the rate of the planned joint,
 the posture's own from one tick to the next.
 
-It is off by default (``foot.yaw_servo_lead`` = 0). At 1, measured with ``omnikick transfer``: the
+It is off by default (``foot.yaw_servo_lead`` = 0); the engine closes that loop on the encoder
+instead (:mod:`omnikick.kick.stages.tracking`). At 1, measured with ``omnikick transfer`` before
+that feedback (it off): the
 ``hulks`` and ``soft`` angled kicks go closer to where asked (mean direction error 5.3 → 4.0° and
 2.2 → 1.5°), the robust run 3's kick above 9.6° off; but on ``datasheet`` the ±30–45° kicks, whose
 aim had been right with the joint trailing, go 1.3–1.5° off instead of 0.0–0.3°, one perturbed
