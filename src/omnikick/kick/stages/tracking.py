@@ -39,12 +39,11 @@ import numpy as np
 from omnikick.kick.parameters import FootParams
 from omnikick.kick.phases import Phase, PhaseTimeline
 from omnikick.kick.planner import KickPlan, StandGeometry
+from omnikick.kick.stages.yaw_lead import IN_THE_AIR, hip_yaw_lag_s, servo_lag_s
 from omnikick.kinematics.forward import Kinematics, leg_angles
 from omnikick.robot.nao import JOINT_INDEX, RobotModel
 from omnikick.robot.servos import ServoProfile
 
-#: The phases in which the kick foot is off the floor (planned ones: a recovery step gets no feedback).
-IN_THE_AIR = frozenset({Phase.LIFT, Phase.RETRACT, Phase.KICK, Phase.RETURN, Phase.PUT_DOWN})
 HIP_YAW_PITCH = JOINT_INDEX["LHipYawPitch"]  # the one motor of both legs' HipYawPitch
 #: The striking surfaces whose kicks get the feedback: the sole's front face, whose angled strikes turn the
 #: hip yaw. Measured with it on every surface (``omnikick sweep --step 15``, ``datasheet``): the heel kicks went
@@ -55,11 +54,7 @@ FED_SURFACES = frozenset({"front"})
 
 def tracking_lags_s(robot: RobotModel, profile: ServoProfile) -> tuple[float, float]:
     """The damping lags ``(k_d + b) / k_p`` [s] of the HipYawPitch and the HipRoll servos under ``profile``."""
-    lags = []
-    for name in ("LHipYawPitch", "LHipRoll"):
-        servo = profile.joint(robot.joint(name))
-        lags.append((servo.kd + servo.damping) / servo.kp)
-    return lags[0], lags[1]
+    return hip_yaw_lag_s(robot, profile), servo_lag_s(robot, profile, "LHipRoll")
 
 
 class FootTracking:

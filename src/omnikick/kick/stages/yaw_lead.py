@@ -35,10 +35,15 @@ from omnikick.robot.servos import ServoProfile
 IN_THE_AIR = frozenset({Phase.LIFT, Phase.RETRACT, Phase.KICK, Phase.RETURN, Phase.PUT_DOWN})
 
 
+def servo_lag_s(robot: RobotModel, profile: ServoProfile, joint: str) -> float:
+    """The damping lag ``(k_d + b) / k_p`` [s] of ``joint``'s servo under ``profile``."""
+    servo = profile.joint(robot.joint(joint))
+    return (servo.kd + servo.damping) / servo.kp
+
+
 def hip_yaw_lag_s(robot: RobotModel, profile: ServoProfile) -> float:
     """The HipYawPitch servo's damping lag ``(k_d + b) / k_p`` [s] under ``profile``."""
-    servo = profile.joint(robot.joint("LHipYawPitch"))
-    return (servo.kd + servo.damping) / servo.kp
+    return servo_lag_s(robot, profile, "LHipYawPitch")
 
 
 class YawLead:
