@@ -13,7 +13,16 @@ from pathlib import Path
 from typing import IO, Any
 
 from omnikick.cli.argtypes import direction, int_within
-from omnikick.cli.options import MAX_WORKERS, add_json, add_params, add_seed, add_servo, compile_notice, given_params
+from omnikick.cli.options import (
+    MAX_WORKERS,
+    add_json,
+    add_params,
+    add_seed,
+    add_servo,
+    compile_notice,
+    control_period,
+    given_params,
+)
 from omnikick.errors import ParameterError
 
 #: The names of :data:`~omnikick.optimize.spaces.SPACES` and of the command-line objectives of
@@ -68,8 +77,8 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                           help="study folder (default: studies/SPACE-OBJECTIVE)")
     add_seed(optimize, "sampler and simulator seed")
     optimize.add_argument("--objective", choices=OBJECTIVE_NAMES, default="distance",
-                          help="distance (default): maximize the ball distance, falls and ground strikes "
-                          "penalized; accuracy: minimize the direction error; fast: minimize the kick "
+                          help="distance (default): maximize the ball distance, falls, ground strikes and direction "
+                          "errors beyond 5 deg penalized; accuracy: minimize the direction error; fast: minimize the kick "
                           "duration; efficient: minimize the energy (fast and efficient kicks must move the "
                           "ball >= 1 m); balance: minimize the largest ZMP error in single support, FSR or true centre of "
                           "pressure (the ball must move >= 2 m); steady-balance: balance without the two sensor "
@@ -91,6 +100,10 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                           "Several: the nominal episode kicks towards the first, and with S --servo profiles "
                           "robust episode k towards the (k // S)-th, cycling (--robust S × D meets every profile "
                           "in every direction once)")
+    optimize.add_argument("--control-dt", type=control_period, nargs="+", default=[0.01], metavar="S",
+                          help="control period(s) [s] (default 0.01; 0.012 is the NAO V6's LoLA cycle). Several: "
+                          "the nominal episode runs the first, robust episode k the (k % S + k // S)-th, cycling, so "
+                          "that every profile and every direction meets every period")
     optimize.add_argument("--popsize", type=int_within(2, 10_000), default=None, metavar="P",
                           help="CMA-ES population (NSGA-II generation) size (default: the sampler's)")
     add_json(optimize)
@@ -107,13 +120,14 @@ def run(args: argparse.Namespace, out: IO[str]) -> int:
 
     params = given_params(args.params)
     study_dir = Path(args.study) if args.study else Path("studies") / f"{args.space}-{args.objective}"
-    compile_notice()
-    summary = run_study(StudyConfig(args.space, args.trials, study_dir, objective=args.objective, seed=args.seed,
-                                    robust=args.robust, workers=args.workers, storage=args.storage,
-                                    dask_address=args.dask, params=params, direction_deg=args.direction[0],
-                                    extra_directions_deg=tuple(args.direction[1:]),
-                                    popsize=args.popsize, progress=not args.json,
-                                    servos=tuple(args.servo or (servo_profile(DEFAULT_SERVO),))))
+    config = StudyConfig(args.space, args.trials, study_dir, objective=args.objective, seed=args.seed,
+                         robust=args.robust, workers=args.workers, storage=args.storage, dask_address=args.dask,
+                         params=params, direction_deg=args.direction[0],
+                         extra_directions_deg=tuple(args.direction[1:]), control_dts_s=tuple(args.control_dt),
+                         popsize=args.popsize, progress=not args.json,
+                         servos=tuple(args.servo or (servo_profile(DEFAULT_SERVO),)))
+    compile_notice()  # after the configuration is checked: a bad option is one line, nothing else
+    summary = run_study(config)
     if args.json:
         print(dumps_json(summary), file=out)
         return 0

@@ -27,8 +27,6 @@ MAX_WORKERS = 256
 MAX_BALL_M = 1.0  # a ball coordinate: the ball is within reach of the robot's feet
 MAX_SIM_SECONDS = 3600.0  # an hour of simulated time
 MAX_PERTURB_LEVEL = 10.0  # ten times the default perturbations
-#: The simulator's integration step [s]; a control period is a whole number of them.
-SIM_STEP_S = 0.002
 
 
 class UsageError(OmnikickError):
@@ -110,8 +108,10 @@ def load_params(path: str | None) -> KickParameters:
 
 def control_period(text: str) -> float:
     """A control period [s]: a whole number of the simulator's 2 ms steps within the engine's [0.002, 0.05] s."""
+    from omnikick.sim.simulation import PHYSICS_DT_S  # only when the option is given: --help stays light
+
     value = positive_float(text)
-    steps = value / SIM_STEP_S
+    steps = value / PHYSICS_DT_S
     if not 1 <= round(steps) <= 25 or abs(steps - round(steps)) > 1e-6:
         raise argparse.ArgumentTypeError(f"{text!r} is not a multiple of 0.002 s between 0.002 and 0.05 s")
     return value

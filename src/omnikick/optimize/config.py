@@ -20,7 +20,9 @@ CONVERGENCE_PLOT = "convergence.png"
 STUDY_NAME = "omnikick"
 #: The options a study folder is bound to: resuming it with others is refused.
 CONFIG_KEYS = ("space", "objective", "seed", "robust", "direction_deg", "base_params", "servos",
-               "extra_directions_deg")
+               "extra_directions_deg", "control_dts_s")
+#: The control period of a study that names none [s].
+DEFAULT_CONTROL_DT_S = 0.01
 
 
 @dataclass
@@ -50,6 +52,9 @@ class StudyConfig:
             ``(direction_deg, *extra_directions_deg)`` (D of them) and S servo profiles, episode k kicks
             towards direction ``(k // S) % D`` on profile ``k % S``, so that ``robust`` = S × D meets every
             pair once (:attr:`directions_deg`). Empty (default): every episode kicks towards ``direction_deg``.
+        control_dts_s: The control periods [s] (whole numbers of the simulator's 2 ms step, 2 to 50 ms): the
+            nominal episode runs the first, episode k the ``(k % S + k // S) % P``-th, so that every profile and
+            every direction meets every period (default: 10 ms only).
 
     """
 
@@ -69,6 +74,7 @@ class StudyConfig:
     outputs: bool = True
     servos: tuple[str | ServoProfile, ...] = field(default=(DEFAULT_SERVO,))
     extra_directions_deg: tuple[float, ...] = ()
+    control_dts_s: tuple[float, ...] = (DEFAULT_CONTROL_DT_S,)
 
     def __post_init__(self) -> None:
         self.study_dir = Path(self.study_dir)
@@ -93,6 +99,20 @@ class StudyConfig:
             raise ParameterError(f"more than one --direction needs --robust K above the {len(self.servos)} servo "
                                  f"profile(s), up to {len(self.servos) * len(self.directions_deg)} to meet every "
                                  f"profile in every direction; got {self.robust}: only the first direction would run",
+                                 field="robust")
+        from omnikick.sim.simulation import PHYSICS_DT_S
+
+        self.control_dts_s = tuple(float(dt) for dt in self.control_dts_s)
+        if not self.control_dts_s:
+            raise ParameterError("control_dts_s must name at least one control period", field="control_dts_s")
+        for dt in self.control_dts_s:
+            steps = dt / PHYSICS_DT_S
+            if not math.isfinite(steps) or not 1 <= round(steps) <= 25 or abs(steps - round(steps)) > 1e-6:
+                raise ParameterError(f"control period must be a multiple of 0.002 s between 0.002 and 0.05 s, "
+                                     f"got {dt}", field="control_dts_s")
+        if len(self.control_dts_s) > 1 and self.robust < len(self.control_dts_s):
+            raise ParameterError(f"{len(self.control_dts_s)} control periods need --robust K of at least "
+                                 f"{len(self.control_dts_s)}; got {self.robust}: only the first would run",
                                  field="robust")
         get_space(self.space)
         get_objective(self.objective)

@@ -26,6 +26,10 @@ moved, minus :data:`FALL_PENALTY` or :data:`GROUND_STRIKE_PENALTY`.
   for a multi-objective sampler; falls and ground strikes are reported as a
   constraint (feasible when ``<= 0``) besides the penalties.
 
+The ``distance`` score also loses :data:`DIRECTION_PENALTY_M_PER_DEG` for every degree the ball
+goes off beyond :data:`DIRECTION_TOLERANCE_DEG`: a long kick that misses its direction is not a good
+kick, and a robust study would otherwise trade one far-off episode for distance in the others.
+
 Robust mode (``robust = K > 1``): a candidate's score is the mean over K
 episodes; episode 0 is the nominal one (ball where the planner puts it, the
 study's seed), episode k >= 1 puts the simulated ball a random offset of up to
@@ -36,7 +40,8 @@ offsets depend on ``(seed, k)`` only, so every candidate meets the same ones
 model error from :mod:`omnikick.sim.perturbations` when it is there (see
 :func:`_perturbed_factory`). Episode k runs servo profile k mod S of the task's S, and kicks
 towards direction ⌊k / S⌋ mod D of its D (:func:`episode_direction`; one, the task's, unless more
-are given).
+are given), at control period (k mod S + ⌊k / S⌋) mod P of its P (:func:`episode_control_dt`: each profile and
+each direction meets every period).
 
 :func:`evaluate` is a pure, top-level function of an :class:`EvalTask` (plain,
 picklable data), so the same code runs inline, in a local process pool and on a
@@ -72,6 +77,8 @@ ENERGY_PENALTY_J = 1000.0  # added to the energy of a failed or useless kick [J]
 BALANCE_MIN_DISTANCE_M = 2.0  # a "balance" kick must move the ball this far (the paper's seed kick) [m]
 BALANCE_SHORT_PENALTY = 0.05  # added to its ZMP error per metre it falls short [m/m]
 BALANCE_FAIL_PENALTY_M = 0.5  # added to the ZMP error of a kick that falls or strikes the ground [m]
+DIRECTION_TOLERANCE_DEG = 5.0  # direction error a "distance" kick may have unpenalized [deg]
+DIRECTION_PENALTY_M_PER_DEG = 0.1  # subtracted from its distance per degree beyond it [m/deg]
 ROBUST_BALL_OFFSET_M = 0.01  # largest random ball offset of a robust episode [m]
 SYNTHETIC_OPTIMUM = {  # optimum of the synthetic objectives, inside every space's bounds
     "kick.duration_s": 0.3, "kick.percent": 0.62, "kick.via": 0.4,
@@ -125,9 +132,15 @@ def failure_penalty(metrics: Metrics) -> float:
     return (FALL_PENALTY if fell else 0.0) + (GROUND_STRIKE_PENALTY if metrics.get("ground_strike") else 0.0)
 
 
+def direction_penalty(metrics: Metrics) -> float:
+    """What a ``distance`` kick loses for going off its direction [m]: 0 within :data:`DIRECTION_TOLERANCE_DEG`."""
+    excess = _number(metrics, "direction_error_deg", 0.0) - DIRECTION_TOLERANCE_DEG
+    return DIRECTION_PENALTY_M_PER_DEG * excess if excess > 0.0 else 0.0
+
+
 def _distance(metrics: Metrics) -> tuple[float, ...]:
     penalty = failure_penalty(metrics)
-    return (-penalty if penalty else _number(metrics, "ball_distance_m", 0.0),)
+    return (-penalty if penalty else _number(metrics, "ball_distance_m", 0.0) - direction_penalty(metrics),)
 
 
 def _accuracy(metrics: Metrics) -> tuple[float, ...]:
@@ -176,7 +189,8 @@ OBJECTIVES: dict[str, Objective] = {
     o.name: o
     for o in (
         Objective("distance", ("maximize",), ("ball_distance_m",), _distance,
-                  "maximize the ball distance; falls and ground strikes are penalized"),
+                  "maximize the ball distance; falls, ground strikes and direction errors beyond "
+                  f"{DIRECTION_TOLERANCE_DEG:g} deg are penalized"),
         Objective("accuracy", ("minimize",), ("direction_error_deg",), _accuracy,
                   "minimize the direction error"),
         Objective("fast", ("minimize",), ("kick_duration_s",), _fast,
@@ -231,6 +245,7 @@ class EvalTask:
         robust: Episodes per candidate, K >= 1.
         servos: The servo profiles: episode k runs ``servos[k % len(servos)]``.
         extra_directions: More directions [deg] (:func:`episode_direction`).
+        control_dts_s: The control periods [s] (:func:`episode_control_dt`); the nominal episode runs the first.
 
     """
 
@@ -244,6 +259,7 @@ class EvalTask:
     robust: int = 1
     servos: tuple[Any, ...] = (DEFAULT_SERVO,)
     extra_directions: tuple[float, ...] = ()
+    control_dts_s: tuple[float, ...] = (0.01,)
 
 
 def episode_direction(task: EvalTask, k: int) -> float:
@@ -254,6 +270,19 @@ def episode_direction(task: EvalTask, k: int) -> float:
     """
     directions = (task.direction_deg, *task.extra_directions)
     return float(directions[(k // max(1, len(task.servos))) % len(directions)])
+
+
+def episode_control_dt(task: EvalTask, k: int) -> float:
+    """The control period [s] of episode ``k``; episode 0 runs the first of ``control_dts_s``.
+
+    Of the P periods the ``(k % S + k // S) % P``-th, S being the number of servo profiles: profile s in
+    the r-th round of S episodes (the r-th direction when there are several) runs period ``(s + r) % P``,
+    a Latin square, so every profile meets every period (in other directions) and every direction every
+    period (on other profiles) without K growing to S × D × P.
+    """
+    periods = task.control_dts_s or (0.01,)
+    servos = max(1, len(task.servos))
+    return float(periods[(k % servos + k // servos) % len(periods)])
 
 
 @dataclass(frozen=True)
@@ -363,13 +392,15 @@ def _episodes(task: EvalTask) -> list[Metrics]:
 
     params = _kick_parameters(task)
     servos = task.servos or (DEFAULT_SERVO,)
-    episodes = [dict(run_kick(KickRequest(task.direction_deg), params, seed=task.seed, servo=servos[0]).metrics)]
+    episodes = [dict(run_kick(KickRequest(task.direction_deg), params, seed=task.seed, servo=servos[0],
+                              control_dt_s=episode_control_dt(task, 0)).metrics)]
     for k in range(1, task.robust):
         offset = robust_ball_offset(task.seed, k)
         factory = partial(_offset_ball_simulation, (float(offset[0]), float(offset[1])),
                           _perturbed_factory(task.seed, k) or Simulation)
         episodes.append(dict(run_kick(KickRequest(episode_direction(task, k)), params, seed=task.seed + k,
-                                      sim_factory=factory, servo=servos[k % len(servos)]).metrics))
+                                      sim_factory=factory, servo=servos[k % len(servos)],
+                                      control_dt_s=episode_control_dt(task, k)).metrics))
     return episodes
 
 

@@ -49,7 +49,7 @@ from omnikick._optional import require
 from omnikick.errors import OmnikickError
 from omnikick.kick.parameters import KickParameters, default_parameters, parameters_to_dict
 from omnikick.optimize.backends import Timing, make_backend
-from omnikick.optimize.config import BEST_PARAMS_FILE, SUMMARY_FILE, StudyConfig
+from omnikick.optimize.config import BEST_PARAMS_FILE, DEFAULT_CONTROL_DT_S, SUMMARY_FILE, StudyConfig
 from omnikick.optimize.objectives import (
     EvalTask,
     Objective,
@@ -149,7 +149,9 @@ def run_study(config: StudyConfig) -> dict[str, Any]:
                                   "servos": [dataclasses.asdict(servo_profile(s)) for s in config.servos],
                                   # only when set, so that the folders of studies before it resume
                                   **({"extra_directions_deg": list(config.extra_directions_deg)}
-                                     if config.extra_directions_deg else {})}, config.study_dir)
+                                     if config.extra_directions_deg else {}),
+                                  **({"control_dts_s": list(config.control_dts_s)}
+                                     if config.control_dts_s != (DEFAULT_CONTROL_DT_S,) else {})}, config.study_dir)
             requeued = recover_stale_trials(study, runner, local_storage=config.storage is None)
             if not study.get_trials(deepcopy=False):
                 study.enqueue_trial(space.from_parameters(base), user_attrs={"role": "seed"})
@@ -215,7 +217,7 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
                 is_seed = trial.user_attrs.get("role") == "seed"
                 task = EvalTask(objective.name, values, {} if is_seed else space.overrides(values), base_dict,
                                 bounds, float(config.direction_deg), config.seed, config.robust,
-                                tuple(config.servos), config.extra_directions_deg)
+                                tuple(config.servos), config.extra_directions_deg, config.control_dts_s)
                 pending[backend.submit(task)] = trial
             if not pending:  # only a peer's trials are in flight: wait for them (or for their heartbeat to stop)
                 time.sleep(_PEER_POLL_S)

@@ -141,10 +141,11 @@ def summarize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
         "study_dir": str(config.study_dir),
         "direction_deg": float(config.direction_deg),
         "directions_deg": list(config.directions_deg),
+        "control_dts_s": list(config.control_dts_s),
         "seed": config.seed,
         "servos": [servo_profile(s).name for s in config.servos],
         "replay": f"omnikick kick --direction {config.direction_deg:g} --params {best_file} --seed {config.seed} "
-                  f"--servo {servo_profile(config.servos[0]).name}",
+                  f"--servo {servo_profile(config.servos[0]).name} --control-dt {config.control_dts_s[0]:g}",
     }
     if objective.multi:
         summary["pareto_front"] = front

@@ -44,6 +44,10 @@ _NEWTON_STEPS = 6
 _BALL_NEAR_FOOT_M = 0.25
 
 
+#: The simulator's integration step [s]; a control period is a whole number of them.
+PHYSICS_DT_S = 0.002
+
+
 @dataclass(frozen=True)
 class GroundTruth:
     """What the simulator knows and the controller must not, in the ground frame at reset.
@@ -353,7 +357,8 @@ class Simulation:
 
     """
 
-    def __init__(self, robot: RobotModel | None = None, physics_dt_s: float = 0.002, control_dt_s: float = 0.01,
+    def __init__(self, robot: RobotModel | None = None, physics_dt_s: float = PHYSICS_DT_S,
+                 control_dt_s: float = 0.01,
                  ball_xy: tuple[float, float] | None = (0.15, 0.05), seed: int = 0,
                  servo: str | ServoProfile = DEFAULT_SERVO) -> None:
         self.robot = robot if robot is not None else nao_h25()

@@ -31,6 +31,7 @@ from omnikick.optimize.objectives import (
     ROBUST_BALL_OFFSET_M,
     SYNTHETIC_OPTIMUM,
     EvalTask,
+    episode_control_dt,
     episode_direction,
     get_objective,
     robust_ball_offset,
@@ -119,6 +120,10 @@ def test_penalties_and_robust_offsets() -> None:
     assert distance(clean) == (2.5,)
     assert distance({**clean, "fell": True})[0] < 0.0 < distance({**clean, "ball_distance_m": 0.01})[0]
     assert distance({**clean, "fell": True})[0] < distance({**clean, "ground_strike": True})[0]
+    # off its direction: 0.1 m per degree beyond 5 deg, nothing within it
+    assert distance({**clean, "direction_error_deg": 5.0}) == (2.5,)
+    assert distance({**clean, "direction_error_deg": 12.0})[0] == pytest.approx(2.5 - 0.7)
+    assert distance({**clean, "direction_error_deg": math.nan}) == (2.5,)  # a ball that did not move: no angle
     fast = get_objective("fast").score
     assert fast({**clean, "ball_distance_m": 0.2})[0] > fast(clean)[0]  # not kicking is not fast
     balance = get_objective("balance").score
@@ -174,6 +179,35 @@ def test_robust_episodes_meet_every_servo_in_every_direction_once(monkeypatch: p
     assert [seed for _, _, seed in run] == list(range(3, 27))
     single = EvalTask("distance", {}, {}, bounds={}, direction_deg=30.0, robust=4, servos=servos)
     assert {episode_direction(single, k) for k in range(8)} == {30.0}  # one direction: every episode
+    assert {episode_control_dt(single, k) for k in range(8)} == {0.01}  # one period: every episode
+
+
+def test_robust_episodes_meet_every_period_on_every_servo_and_in_every_direction(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import omnikick.runs.episode as episode
+    from omnikick.optimize import objectives
+
+    servos = ("datasheet", "soft", "stiff")
+    task = EvalTask("distance", {}, {}, bounds={}, direction_deg=0.0, seed=1, robust=6, servos=servos,
+                    extra_directions=(90.0,), control_dts_s=(0.01, 0.012))
+    run: list[tuple[float, str, float]] = []
+
+    class Result:
+        metrics = {"ball_distance_m": 1.0, "fell": False, "ground_strike": False}
+
+    def fake_run_kick(request: object, params: object, seed: int = 0, servo: object = None,
+                      control_dt_s: float = 0.01, **_: object) -> Result:
+        run.append((request.direction_deg, str(servo), control_dt_s))  # type: ignore[attr-defined]
+        return Result()
+
+    monkeypatch.setattr(episode, "run_kick", fake_run_kick)
+    objectives._episodes(task)
+    assert run[0] == (0.0, "datasheet", 0.01)  # the nominal episode runs the first period
+    assert sorted((d, s) for d, s, _ in run) == sorted((d, s) for d in (0.0, 90.0) for s in servos)
+    for servo in servos:
+        assert {dt for _, s, dt in run if s == servo} == {0.01, 0.012}
+    for direction in (0.0, 90.0):
+        assert {dt for d, _, dt in run if d == direction} == {0.01, 0.012}
 
 
 def test_more_directions_without_the_episodes_to_run_them_are_refused(tmp_path: Path,
@@ -182,6 +216,14 @@ def test_more_directions_without_the_episodes_to_run_them_are_refused(tmp_path: 
         StudyConfig("run1", 3, tmp_path, robust=2, servos=("datasheet", "hulks"), extra_directions_deg=(45.0,))
     with pytest.raises(ParameterError, match="direction must be finite"):
         StudyConfig("run1", 3, tmp_path, robust=4, servos=("datasheet", "hulks"), extra_directions_deg=(math.nan,))
+    with pytest.raises(ParameterError, match="2 control periods need --robust K of at least 2"):
+        StudyConfig("run1", 3, tmp_path, control_dts_s=(0.01, 0.012))
+    with pytest.raises(ParameterError, match="multiple of 0.002 s"):
+        StudyConfig("run1", 3, tmp_path, robust=2, control_dts_s=(0.01, 0.011))
+    assert cli.main(["optimize", "--space", "run3", "--trials", "3", "--control-dt", "0.013",
+                     "--study", str(tmp_path / "cli")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("omnikick: error:") and "0.013" in err
     config = StudyConfig("run1", 3, tmp_path, robust=3, servos=("datasheet", "hulks"), direction_deg=10.0,
                          extra_directions_deg=(45,))
     assert config.directions_deg == (10.0, 45.0)
