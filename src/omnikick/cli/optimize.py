@@ -102,7 +102,7 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                           "in every direction once)")
     optimize.add_argument("--control-dt", type=control_period, nargs="+", default=[0.01], metavar="S",
                           help="control period(s) [s] (default 0.01; 0.012 is the NAO V6's LoLA cycle). Several: "
-                          "the nominal episode runs the first, robust episode k the (k % S + k // S)-th, cycling, so "
+                          "the nominal episode runs the first, robust episode k the (k %% S + k // S)-th, cycling, so "
                           "that every profile and every direction meets every period")
     optimize.add_argument("--popsize", type=int_within(2, 10_000), default=None, metavar="P",
                           help="CMA-ES population (NSGA-II generation) size (default: the sampler's)")

@@ -250,6 +250,21 @@ def test_a_study_of_several_directions_resumes_only_with_them(tmp_path: Path) ->
     assert run_study(config(45.0))["trials_completed"] == 3  # the same options: it resumes
 
 
+def test_a_study_of_several_control_periods_resumes_only_with_them(tmp_path: Path) -> None:
+    study_dir = tmp_path / "periods"
+
+    def config(*periods: float) -> StudyConfig:
+        return StudyConfig("run1", 3, study_dir, objective="_quadratic", workers=1, progress=False, robust=2,
+                           control_dts_s=periods)
+
+    summary = run_study(config(0.01, 0.012))
+    assert summary["control_dts_s"] == [0.01, 0.012] and summary["trials_completed"] == 3
+    assert summary["replay"].endswith("--control-dt 0.01")
+    with pytest.raises(OmnikickError, match="started with control_dts_s"):
+        run_study(config(0.01))
+    assert run_study(config(0.01, 0.012))["trials_completed"] == 3  # the same options: it resumes
+
+
 def test_summary_helpers() -> None:
     assert evals_to_fraction([0.1, 0.5, 0.96, 0.9, 1.0], maximize=True) == 3
     assert evals_to_fraction([5.0, 3.0, 2.05, 2.0], maximize=False) == 3
