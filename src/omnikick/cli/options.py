@@ -108,11 +108,10 @@ def load_params(path: str | None) -> KickParameters:
 
 def control_period(text: str) -> float:
     """A control period [s]: a whole number of the simulator's 2 ms steps within the engine's [0.002, 0.05] s."""
-    from omnikick.sim.simulation import PHYSICS_DT_S  # only when the option is given: --help stays light
+    from omnikick.sim.simulation import is_control_period  # only when the option is given: --help stays light
 
     value = positive_float(text)
-    steps = value / PHYSICS_DT_S
-    if not 1 <= round(steps) <= 25 or abs(steps - round(steps)) > 1e-6:
+    if not is_control_period(value):
         raise argparse.ArgumentTypeError(f"{text!r} is not a multiple of 0.002 s between 0.002 and 0.05 s")
     return value
 

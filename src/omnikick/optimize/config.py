@@ -8,7 +8,7 @@ from pathlib import Path
 
 from omnikick.errors import ParameterError
 from omnikick.kick.parameters import KickParameters
-from omnikick.optimize.objectives import get_objective
+from omnikick.optimize.objectives import DEFAULT_CONTROL_DT_S, get_objective
 from omnikick.optimize.spaces import get_space
 from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile, servo_profile
 
@@ -21,8 +21,6 @@ STUDY_NAME = "omnikick"
 #: The options a study folder is bound to: resuming it with others is refused.
 CONFIG_KEYS = ("space", "objective", "seed", "robust", "direction_deg", "base_params", "servos",
                "extra_directions_deg", "control_dts_s")
-#: The control period of a study that names none [s].
-DEFAULT_CONTROL_DT_S = 0.01
 
 
 @dataclass
@@ -100,14 +98,13 @@ class StudyConfig:
                                  f"profile(s), up to {len(self.servos) * len(self.directions_deg)} to meet every "
                                  f"profile in every direction; got {self.robust}: only the first direction would run",
                                  field="robust")
-        from omnikick.sim.simulation import PHYSICS_DT_S
+        from omnikick.sim.simulation import is_control_period
 
         self.control_dts_s = tuple(float(dt) for dt in self.control_dts_s)
         if not self.control_dts_s:
             raise ParameterError("control_dts_s must name at least one control period", field="control_dts_s")
         for dt in self.control_dts_s:
-            steps = dt / PHYSICS_DT_S
-            if not math.isfinite(steps) or not 1 <= round(steps) <= 25 or abs(steps - round(steps)) > 1e-6:
+            if not is_control_period(dt):
                 raise ParameterError(f"control period must be a multiple of 0.002 s between 0.002 and 0.05 s, "
                                      f"got {dt}", field="control_dts_s")
         if len(self.control_dts_s) > 1 and self.robust < len(self.control_dts_s):

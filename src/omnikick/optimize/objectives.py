@@ -79,6 +79,7 @@ BALANCE_SHORT_PENALTY = 0.05  # added to its ZMP error per metre it falls short 
 BALANCE_FAIL_PENALTY_M = 0.5  # added to the ZMP error of a kick that falls or strikes the ground [m]
 DIRECTION_TOLERANCE_DEG = 5.0  # direction error a "distance" kick may have unpenalized [deg]
 DIRECTION_PENALTY_M_PER_DEG = 0.1  # subtracted from its distance per degree beyond it [m/deg]
+DEFAULT_CONTROL_DT_S = 0.01  # the control period of a study that names none [s]
 ROBUST_BALL_OFFSET_M = 0.01  # largest random ball offset of a robust episode [m]
 SYNTHETIC_OPTIMUM = {  # optimum of the synthetic objectives, inside every space's bounds
     "kick.duration_s": 0.3, "kick.percent": 0.62, "kick.via": 0.4,
@@ -259,7 +260,7 @@ class EvalTask:
     robust: int = 1
     servos: tuple[Any, ...] = (DEFAULT_SERVO,)
     extra_directions: tuple[float, ...] = ()
-    control_dts_s: tuple[float, ...] = (0.01,)
+    control_dts_s: tuple[float, ...] = (DEFAULT_CONTROL_DT_S,)
 
 
 def episode_direction(task: EvalTask, k: int) -> float:
@@ -280,7 +281,7 @@ def episode_control_dt(task: EvalTask, k: int) -> float:
     a Latin square, so every profile meets every period (in other directions) and every direction every
     period (on other profiles) without K growing to S × D × P.
     """
-    periods = task.control_dts_s or (0.01,)
+    periods = task.control_dts_s or (DEFAULT_CONTROL_DT_S,)
     servos = max(1, len(task.servos))
     return float(periods[(k % servos + k // servos) % len(periods)])
 

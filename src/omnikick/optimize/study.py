@@ -49,8 +49,9 @@ from omnikick._optional import require
 from omnikick.errors import OmnikickError
 from omnikick.kick.parameters import KickParameters, default_parameters, parameters_to_dict
 from omnikick.optimize.backends import Timing, make_backend
-from omnikick.optimize.config import BEST_PARAMS_FILE, DEFAULT_CONTROL_DT_S, SUMMARY_FILE, StudyConfig
+from omnikick.optimize.config import BEST_PARAMS_FILE, SUMMARY_FILE, StudyConfig
 from omnikick.optimize.objectives import (
+    DEFAULT_CONTROL_DT_S,
     EvalTask,
     Objective,
     constraint_of,

@@ -46,6 +46,17 @@ _BALL_NEAR_FOOT_M = 0.25
 
 #: The simulator's integration step [s]; a control period is a whole number of them.
 PHYSICS_DT_S = 0.002
+#: The most integration steps in one control period (50 ms, the engine's longest period).
+MAX_CONTROL_STEPS = 25
+
+
+def is_control_period(dt_s: float) -> bool:
+    """Whether ``dt_s`` [s] is a control period the command line and the studies accept.
+
+    That is 1 to :data:`MAX_CONTROL_STEPS` whole integration steps of :data:`PHYSICS_DT_S`.
+    """
+    steps = dt_s / PHYSICS_DT_S
+    return math.isfinite(steps) and 1 <= round(steps) <= MAX_CONTROL_STEPS and abs(steps - round(steps)) <= 1e-6
 
 
 @dataclass(frozen=True)
