@@ -6,7 +6,7 @@ import fcntl
 import json
 import os
 import socket
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from contextlib import contextmanager
 from datetime import datetime, timedelta
 from pathlib import Path
@@ -131,23 +131,37 @@ def runner_id(study_dir: Path) -> str:
     return f"{socket.gethostname()}:{study_dir.resolve()}"
 
 
-def requeue(study: optuna.Study, trial: Any) -> None:
-    """Fail the RUNNING ``trial`` and queue its parameters again (its seed role kept), for a later run."""
-    from optuna.trial import TrialState
+def queue_again(study: optuna.Study, trial: Any, names: Collection[str], **attrs: Any) -> None:
+    """Queue the parameters of the failed ``trial`` again (its seed role kept), if it holds all of ``names``.
 
-    study.tell(trial.number, state=TrialState.FAIL)
-    attrs: dict[str, Any] = {"requeued_from": trial.number}
+    A trial killed inside ``ask`` holds only some of the space's parameters (its storage writes
+    them one by one), or none: it was never a candidate, and queued, its first coordinates would
+    run with fresh others. Such a trial stays failed, and the sampler proposes anew.
+    """
+    if not set(names) <= set(trial.params):
+        return
+    attrs = {"requeued_from": trial.number, **attrs}
     if trial.user_attrs.get("role") == "seed":
         attrs["role"] = "seed"
     study.enqueue_trial(trial.params, user_attrs=attrs, skip_if_exists=False)
 
 
-def recover_stale_trials(study: optuna.Study, runner: str, local_storage: bool) -> list[int]:
+def requeue(study: optuna.Study, trial: Any, names: Collection[str]) -> None:
+    """Fail the RUNNING ``trial`` and queue its parameters again (:func:`queue_again`), for a later run."""
+    from optuna.trial import TrialState
+
+    study.tell(trial.number, state=TrialState.FAIL)
+    queue_again(study, trial, names)
+
+
+def recover_stale_trials(study: optuna.Study, runner: str, local_storage: bool,
+                         names: Collection[str]) -> list[int]:
     """Fail the RUNNING trials a dead process left and enqueue their parameters again; returns their numbers.
 
     With the folder-local journal every RUNNING trial is stale (the caller holds
     the folder lock). With a shared RDB only the trials of ``runner`` are, and
-    those older than ``_ORPHAN_AGE`` that no runner claimed.
+    those older than ``_ORPHAN_AGE`` that no runner claimed. Only a trial holding every
+    parameter of the space's ``names`` is queued again (:func:`queue_again`).
     """
     from optuna.trial import TrialState
 
@@ -157,7 +171,7 @@ def recover_stale_trials(study: optuna.Study, runner: str, local_storage: bool) 
         owner = trial.user_attrs.get("runner")
         orphan = owner is None and trial.datetime_start is not None and now - trial.datetime_start > _ORPHAN_AGE
         if local_storage or owner == runner or orphan:
-            requeue(study, trial)
+            requeue(study, trial, names)
             stale.append(trial.number)
     return stale
 

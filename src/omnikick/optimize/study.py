@@ -64,6 +64,7 @@ from omnikick.optimize.storage import (
     check_config,
     folder_lock,
     open_storage,
+    queue_again,
     recover_stale_trials,
     requeue,
     runner_id,
@@ -153,7 +154,8 @@ def run_study(config: StudyConfig) -> dict[str, Any]:
                                      if config.extra_directions_deg else {}),
                                   **({"control_dts_s": list(config.control_dts_s)}
                                      if config.control_dts_s != (DEFAULT_CONTROL_DT_S,) else {})}, config.study_dir)
-            requeued = recover_stale_trials(study, runner, local_storage=config.storage is None)
+            requeued = recover_stale_trials(study, runner, local_storage=config.storage is None,
+                                            names=space.names)
             if not study.get_trials(deepcopy=False):
                 study.enqueue_trial(space.from_parameters(base), user_attrs={"role": "seed"})
             distributions = {d.name: FloatDistribution(d.low, d.high) for d in space.dimensions}
@@ -184,7 +186,7 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
 
     base_dict = parameters_to_dict(base)
     bounds = {d.name: (d.low, d.high) for d in space.dimensions}
-    shared = _SharedStudy(study, config.trials, runner) if config.storage is not None else None
+    shared = _SharedStudy(study, config.trials, runner, space.names) if config.storage is not None else None
     complete = _n_complete(study)
     if complete >= config.trials and shared is None:
         return
@@ -262,7 +264,7 @@ def _optimize(config: StudyConfig, study: optuna.Study, space: ParameterSpace, o
         bar.close()
         for trial in pending.values():  # interrupted: no trial of this process stays RUNNING or is lost
             try:
-                requeue(study, trial)
+                requeue(study, trial, space.names)
             except Exception:  # noqa: BLE001 - best effort while already failing; the next run recovers it
                 pass
         backend.close()
@@ -292,8 +294,8 @@ class _SharedStudy:
       and its parameters are queued again, so a survivor evaluates them.
     """
 
-    def __init__(self, study: optuna.Study, trials: int, runner: str) -> None:
-        self.study, self.trials, self.runner = study, trials, runner
+    def __init__(self, study: optuna.Study, trials: int, runner: str, names: Sequence[str]) -> None:
+        self.study, self.trials, self.runner, self.names = study, trials, runner, names
         self._checked = 0.0
         self._stamp()
 
@@ -348,11 +350,8 @@ class _SharedStudy:
                 failed = storage.set_trial_state_values(trial._trial_id, state=TrialState.FAIL)  # noqa: SLF001
             except optuna_update_finished_error():
                 failed = False
-            if failed and trial.params:  # (a peer killed inside ``ask`` may leave a trial without its parameters)
-                attrs: dict[str, Any] = {"requeued_from": trial.number, "lost_runner": owner or "unclaimed"}
-                if trial.user_attrs.get("role") == "seed":
-                    attrs["role"] = "seed"
-                self.study.enqueue_trial(trial.params, user_attrs=attrs, skip_if_exists=False)
+            if failed:  # (a peer killed inside ``ask`` may leave a trial with some or none of its parameters)
+                queue_again(self.study, trial, self.names, lost_runner=owner or "unclaimed")
 
     def beat(self, pending: dict[Any, Any]) -> threading.Event:
         """Start the thread that stamps this process alive; set the returned event to stop it."""

@@ -515,3 +515,25 @@ def test_a_broken_study_folder_is_one_error_line_and_nothing_runs(case: str, tmp
     # nothing evaluated: no journal record, summary or parameters written
     new = [p for p in tmp_path.rglob("*") if p.name not in before]
     assert all(p.name == "study.lock" or (p.name == JOURNAL_FILE and p.stat().st_size == 0) for p in new), new
+
+
+def test_a_trial_killed_inside_ask_is_not_queued_again() -> None:
+    from optuna.trial import TrialState
+
+    from omnikick.optimize.storage import requeue
+
+    study = optuna.create_study(direction="maximize")
+    names = ("kick.duration_s", "kick.percent")
+    half = study.ask()  # as if killed after its first parameter was written
+    half.suggest_float("kick.duration_s", 0.1, 1.0)
+    whole = study.ask()
+    whole.set_user_attr("role", "seed")
+    for name in names:
+        whole.suggest_float(name, 0.1, 1.0)
+    requeue(study, half, names)
+    requeue(study, whole, names)
+    trials = study.get_trials(deepcopy=False)
+    assert [t.state for t in trials[:2]] == [TrialState.FAIL, TrialState.FAIL]
+    queued = [t for t in trials if t.state == TrialState.WAITING]
+    assert len(queued) == 1 and queued[0].user_attrs == {"requeued_from": whole.number, "role": "seed"}
+    assert queued[0].system_attrs["fixed_params"] == whole.params

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from omnikick.optimize.spaces import get_space
+
 optuna = pytest.importorskip("optuna")
 pytest.importorskip("psycopg")
 
@@ -112,10 +114,14 @@ def test_a_killed_peers_trials_are_run_again_by_the_survivor(postgres_url: str, 
     states = _states(study)
     assert states["COMPLETE"] == trials and states["RUNNING"] == 0
     by_number = {t.number: t for t in study}
+    names = set(get_space("run2").names)
     for number in left:  # each trial the kill left was failed and its parameters evaluated by the survivor
         assert by_number[number].state.name == "FAIL"
-        if by_number[number].params:  # (killed inside ``ask``, a trial may have none yet: nothing to run again)
-            assert tuple(sorted(by_number[number].params.items())) in set(_evaluated(study))
+        params = by_number[number].params
+        if set(params) == names:
+            assert tuple(sorted(params.items())) in set(_evaluated(study))
+        else:  # killed inside ``ask``: some or none of its parameters, never a candidate, not queued again
+            assert not any(t.user_attrs.get("requeued_from") == number for t in study)
     evaluated = _evaluated(study)
     assert len(set(evaluated)) == len(evaluated)
 
@@ -174,7 +180,7 @@ def test_a_claim_discards_a_second_identical_candidate_and_one_beyond_the_count(
     claims = []
     for peer, trial, runner in zip(peers, asked, ("A", "B"), strict=True):
         trial.set_user_attr("runner", runner)
-        claims.append(_SharedStudy(peer, trials, runner).claim(trial))
+        claims.append(_SharedStudy(peer, trials, runner, tuple(space)).claim(trial))
     assert claims == [True, False]
     later = peers[0].get_trials(deepcopy=False)[asked[1].number]
     assert later.state.name == "FAIL" and later.user_attrs["discarded"] == reason
@@ -200,7 +206,7 @@ def test_a_trial_nobody_claimed_goes_stale_and_a_live_peers_does_not(postgres_ur
     later = time.time() + GRACE_S + 5.0
     study.set_user_attr("alive:B", later)  # peer B stamps itself alive at that time
     monkeypatch.setattr(study_module.time, "time", lambda: later)
-    study_module._SharedStudy(study, 8, "A").fail_stale()  # noqa: SLF001 - the rule under test
+    study_module._SharedStudy(study, 8, "A", tuple(space)).fail_stale()  # noqa: SLF001 - the rule under test
     trials = study.get_trials(deepcopy=False)
     assert trials[orphan.number].state.name == "FAIL" and trials[alive.number].state.name == "RUNNING"
     (queued,) = [t for t in trials if t.state.name == "WAITING"]
