@@ -1,4 +1,4 @@
-"""Steps 2–5 of the engine's tick, from the measurement on, fused into one compiled kernel.
+"""Steps 2–5 of the engine's tick, from the measurement on, fused into one compiled kernel; steps 6–7 into another.
 
 :meth:`omnikick.kick.engine.KickEngine.step` runs, per tick, the measurement, the observer's predict and
 update, the preview controller's advance, the balance feedback, the CoM placement with
@@ -10,12 +10,15 @@ readable version and its test oracle (``tests/behaviour/test_engine_safety.py``)
 
 The engine takes this path (:class:`FusedTick`) in the usual case (exact CoM method, no
 capture-point feedback, a finite reference and jerk); anything else goes stage by stage.
+:func:`command_tick` (:class:`CommandTick`) does the same for steps 6–7, the ankle ZMP control, the
+gyro damping and the command's sag, pitch and lead offsets within the limits, whenever the engine is
+``fused``; the stages of :mod:`omnikick.kick.stages.ankle` are its oracle.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -27,6 +30,7 @@ from omnikick.kick.model import LegModel, pack
 from omnikick.kick.parameters import BalanceParams
 from omnikick.kick.planner import KickPlan, StandGeometry
 from omnikick.kick.references import ZmpReferences
+from omnikick.kick.stages.ankle import ANKLES, HIP_PITCH, AnkleZmpControl, GyroDamping
 from omnikick.kick.stages.feedback import ComZmpFeedback
 from omnikick.kick.stages.measurement import SIDE_CODE, Measurement
 from omnikick.kick.stages.placement import ComPlacement, Posture
@@ -54,7 +58,8 @@ class TickInputs(NamedTuple):
     q_meas: np.ndarray  # (26,) encoders (the command where they are of the wrong shape: not measurable)
     measurable: bool  # the encoders have the right shape
     tilt: np.ndarray  # (2,) the inertial unit's roll and pitch (NaN if unusable)
-    forces: np.ndarray  # (2, 4) FSR readings [N]
+    fsr: tuple[np.ndarray, np.ndarray]  # (4,) each: the left and the right foot's FSR readings [N]
+    forces: np.ndarray  # (2, 4) where they go (Measurement.forces), a foot bearing less than ``contact_n`` zeroed
     feedforward: np.ndarray  # (2,) the preview's Σ f_i p_ref(k + i)
     zmp_desired: np.ndarray  # (2,) [m]
     psi: float  # torso yaw [rad]
@@ -88,7 +93,8 @@ class TickOutputs(NamedTuple):
 def plan_record(fields: dict[str, object]) -> np.ndarray:
     """The constants of a plan for :func:`control_tick` as one record (:func:`omnikick.kick.model.pack`).
 
-    Fields: ``support``, ``kick`` (0 left, 1 right), ``support_sole`` (3,), the torso height ``z``, ``iterations``; the
+    Fields: ``support``, ``kick`` (0 left, 1 right), ``support_sole`` (3,), the torso height ``z``, ``iterations``,
+    ``contact_n`` (``balance.fsr_contact_n``); the
     observer's ``obs_a`` (3, 3), ``obs_b`` (3,), ``obs_q`` (3, 3), ``h_com`` (3,), ``r_com``, ``h_zmp``
     (3,), ``r_zmp``; the preview's ``pre_a``, ``pre_b``, ``pre_k``, ``pre_c``; the feedback's
     ``feedback_gain``, ``com_gain``, ``zmp_gain``, ``com_x_fraction``, ``zmp_x_fraction``,
@@ -102,7 +108,8 @@ def control_tick(inputs: TickInputs, posture: Warmstart, state: TickState, out: 
                  model: np.ndarray) -> int:
     """One tick from the sensor readings to the new command; returns the status bits.
 
-    In order: the measured CoM and FSR ZMP (:func:`omnikick.kinematics.tick.measure`, if
+    In order: the FSR readings into ``forces`` (a foot bearing less than ``contact_n`` in all zeroed); the
+    measured CoM and FSR ZMP (:func:`omnikick.kinematics.tick.measure`, if
     ``measurable``) into ``measured``; observer predict with the preview's last jerk
     ``pre_u`` and update with the usable measurements; the preview advance with
     ``feedforward``; the feedback offset ``new_delta`` from ``delta`` (with the ZMP term when
@@ -112,12 +119,18 @@ def control_tick(inputs: TickInputs, posture: Warmstart, state: TickState, out: 
     (in G). ``zmp_model`` gets the preview's model ZMP. ``plan``: :func:`plan_record`; ``model``:
     :attr:`omnikick.kick.model.LegModel.packed`.
     """
-    q_meas, measurable, tilt, forces, feedforward, zmp_desired, psi, kick_yaw, kick_sole = inputs
+    q_meas, measurable, tilt, fsr, forces, feedforward, zmp_desired, psi, kick_yaw, kick_sole = inputs
     q_prev, _, upper_moment = posture
     obs_x, obs_p, pre_x, pre_u, delta = state
     measured, new_delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model = out
     c = plan[0]
     m = model[0]
+    # 1. the FSR readings (Measurement.readings)
+    for i in range(4):
+        forces[0, i] = fsr[0][i]
+        forces[1, i] = fsr[1][i]
+    if c.contact_n > 0.0:
+        tick.drop_light_feet(forces, c.contact_n)
     found = 0
     if measurable:
         found = tick.measure(q_meas, c.support, tilt, upper_moment, c.support_sole, forces, model, measured)
@@ -170,6 +183,139 @@ def control_tick(inputs: TickInputs, posture: Warmstart, state: TickState, out: 
     for a in range(3):
         com_cmd[a] = g[a]
     return status | COMMANDED
+
+
+class CommandInputs(NamedTuple):
+    """What :func:`command_tick` reads of one tick (steps 6–7 of :meth:`omnikick.kick.engine.KickEngine.step`)."""
+
+    q: np.ndarray  # (26,) the posture's joints [rad]
+    zmp: tuple[np.ndarray, np.ndarray]  # (2,) each: the measured FSR ZMP (any values if not ``zmp_measured``), the desired one
+    zmp_measured: bool
+    single_support: bool
+    gyro: np.ndarray  # (3,) [rad/s] (NaN if unusable)
+    psi: float  # torso yaw [rad]
+    shares: tuple[float, float]  # :func:`omnikick.kick.stages.ankle.roll_shares`: support, kick
+    sag: np.ndarray  # (26,) the sag compensation's offsets [rad]
+    pitch: float  # the kick foot's pitch [rad] (omnikick.kick.timing)
+    lead: float  # the hip yaw's lead [rad] (yaw lead and hip-yaw tracking)
+
+
+class CommandState(NamedTuple):
+    """What :func:`command_tick` updates: the ankle offsets (2,) [rad] in place, the new commands into the buffers."""
+
+    ankle: np.ndarray  # (2,) the ankle ZMP control's pitch and roll offsets [rad]
+    last_sent: np.ndarray  # (26,) the command meant last tick [rad]
+    last_command: np.ndarray  # (26,) the command sent last tick [rad]
+    sent: np.ndarray  # (26,) out: the command meant (posture, ankle offsets, gyro damping)
+    command: np.ndarray  # (26,) out: the command sent (with sag, pitch and lead)
+
+
+def command_record(fields: dict[str, object]) -> np.ndarray:
+    """The constants of :func:`command_tick` for a plan as one record (:func:`omnikick.kick.model.pack`).
+
+    Joint indices ``sup_pitch``, ``sup_roll`` (the support ankle), ``sup_hip_pitch``, ``kick_roll``,
+    ``kick_pitch`` (the kick ankle); the ``balance`` gains ``ankle_gain``, ``ankle_leak_s``, ``ankle_bound``,
+    ``pitch_s``, ``roll_s``, ``roll_after_s``, ``roll_kick_nms``, ``hip_pitch_s``; ``kick_roll_kp`` (the kick
+    ankle roll servo's stiffness) and ``dt``.
+    """
+    return pack(fields)
+
+
+@jit
+def command_tick(inputs: CommandInputs, state: CommandState, consts: np.ndarray, model: np.ndarray) -> None:
+    """Steps 6–7 of the tick in one call, the arithmetic of the stages in their order.
+
+    :class:`omnikick.kick.stages.ankle.AnkleZmpControl` (the offsets), :class:`~omnikick.kick.stages.ankle.GyroDamping`
+    (``sent``, within the limits from ``last_sent``), then ``sent`` plus the sag offsets, the kick foot's
+    pitch and the hip yaw's lead, within the limits from ``last_command`` (``command``).
+    """
+    q, zmp, zmp_measured, single_support, gyro, psi, shares, sag, pitch, lead = inputs
+    ankle, last_sent, last_command, sent, command = state
+    c = consts[0]
+    m = model[0]
+    # 6. the ankle ZMP control
+    a_pitch, a_roll = ankle[0], ankle[1]
+    if not (c.ankle_gain <= 0.0 and a_pitch == 0.0 and a_roll == 0.0):
+        r_pitch, r_roll = -a_pitch / c.ankle_leak_s, -a_roll / c.ankle_leak_s
+        if c.ankle_gain > 0.0 and single_support and zmp_measured:
+            measured, desired = zmp
+            r_pitch -= c.ankle_gain * (measured[0] - desired[0])
+            r_roll += c.ankle_gain * (measured[1] - desired[1])
+        ankle[0] = np_clip(a_pitch + c.dt * r_pitch, -c.ankle_bound, c.ankle_bound)
+        ankle[1] = np_clip(a_roll + c.dt * r_roll, -c.ankle_bound, c.ankle_bound)
+    # ... and the gyro damping
+    for i in range(q.shape[0]):
+        sent[i] = q[i]
+    d_pitch, d_roll = ankle[0], ankle[1]
+    roll_gain = c.roll_s + shares[0] * (c.roll_after_s - c.roll_s)
+    kick_gain = shares[1] * c.roll_kick_nms / c.kick_roll_kp
+    if c.pitch_s > 0.0 or roll_gain > 0.0 or kick_gain > 0.0 or c.hip_pitch_s != 0.0:
+        gx, gy = gyro[0], gyro[1]
+        if math.isfinite(gx) and math.isfinite(gy):
+            cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+            roll_rate = cos_psi * gx - sin_psi * gy
+            d_pitch += c.pitch_s * (sin_psi * gx + cos_psi * gy)
+            d_roll += roll_gain * roll_rate
+            sent[c.sup_hip_pitch] += c.hip_pitch_s * gy
+            if kick_gain > 0.0:
+                sent[c.kick_roll] += kick_gain * roll_rate
+    sent[c.sup_pitch] += d_pitch
+    sent[c.sup_roll] += d_roll
+    tick.limit(sent, last_sent, m.max_step, m.lower, m.upper, m.hyp_left, m.hyp_right)
+    # 7. the sag offsets, the kick foot's pitch and the hip yaw's lead
+    for i in range(sent.shape[0]):
+        command[i] = sent[i] + sag[i]
+    if pitch != 0.0:
+        command[c.kick_pitch] += pitch
+    if lead != 0.0:
+        command[m.hyp_left] += lead
+        command[m.hyp_right] += lead
+    tick.limit(command, last_command, m.max_step, m.lower, m.upper, m.hyp_left, m.hyp_right)
+
+
+class CommandTick:
+    """Steps 6–7 of the tick in one call of :func:`command_tick`, on the ankle ZMP control's own state.
+
+    Args:
+        ankle: the ankle ZMP control it stands in for (its ``offsets`` are updated).
+        gyro: the gyro damping it stands in for (its gains and the ankle roll stiffnesses).
+        model: the legs' tables.
+        dt: control period [s].
+
+    """
+
+    def __init__(self, ankle: AnkleZmpControl, gyro: GyroDamping, model: LegModel, dt: float) -> None:
+        self.ankle = ankle
+        self.gyro = gyro
+        self.model = model
+        self.dt = dt
+        self.consts = np.zeros(0)  # command_record of the plan
+
+    def configure(self, plan: KickPlan) -> None:
+        """Gather the constants of :func:`command_tick` for ``plan``."""
+        a, b = self.ankle.balance, self.gyro.balance
+        support, kick = plan.support_side, plan.kick_side
+        self.consts = command_record({
+            "sup_pitch": ANKLES[support][0], "sup_roll": ANKLES[support][1], "sup_hip_pitch": HIP_PITCH[support],
+            "kick_roll": ANKLES[kick][1], "kick_pitch": ANKLES[kick][0],
+            "ankle_gain": a.ankle_zmp_gain, "ankle_leak_s": a.ankle_leak_s, "ankle_bound": a.ankle_max_offset_rad,
+            "pitch_s": b.gyro_damping_pitch_s, "roll_s": b.gyro_damping_roll_s,
+            "roll_after_s": b.gyro_damping_roll_after_s, "roll_kick_nms": b.gyro_damping_roll_kick_nms,
+            "hip_pitch_s": b.gyro_damping_hip_pitch_s, "kick_roll_kp": float(self.gyro.roll_stiffness[kick]),
+            "dt": float(self.ankle.dt)})
+
+    def step(self, inputs: CommandInputs | tuple[Any, ...], last_sent: np.ndarray,
+             last_command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The command meant (posture, ankle offsets, gyro damping) and the command sent, (26,) each [rad].
+
+        ``inputs``: :class:`CommandInputs`, or a plain tuple of its fields in their order (its ``shares`` a plain
+        tuple too), which numba reads twice as fast.
+        """
+        ankle = np.array(self.ankle.offsets)
+        sent, command = np.empty_like(last_sent), np.empty_like(last_sent)
+        command_tick(inputs, (ankle, last_sent, last_command, sent, command), self.consts, self.model.packed)
+        self.ankle.offsets = (float(ankle[0]), float(ankle[1]))
+        return sent, command
 
 
 class BalanceResult(NamedTuple):
@@ -225,7 +371,7 @@ class FusedTick:
         self.plan = plan_record({
             "support": SIDE_CODE[plan.support_side], "kick": SIDE_CODE[plan.kick_side],
             "support_sole": self.stand.sole_xyz[plan.support_side], "z": float(self.stand.torso_xyz[2]),
-            "iterations": st.placement.com_iterations,
+            "iterations": st.placement.com_iterations, "contact_n": float(st.measurement.contact_n),
             "obs_a": obs_a, "obs_b": obs_b, "obs_q": obs_q, "h_com": h_com, "r_com": r_com, "h_zmp": h_zmp,
             "r_zmp": r_zmp, "pre_a": pre_a, "pre_b": pre_b, "pre_k": pre_k, "pre_c": pre_c,
             "feedback_gain": b.zmp_feedback_gain, "com_gain": fb.com_gain, "zmp_gain": fb.zmp_gain,
@@ -236,7 +382,8 @@ class FusedTick:
              posture: Posture) -> BalanceResult | None:
         """One tick at reference row ``k`` for ``target``: kick sole (3,) [m], its yaw and the torso's [rad].
 
-        Updates ``posture``.
+        Updates ``posture``. ``sensors`` are the sensor guard's (:mod:`omnikick.kick.sensor_guard`): float64 arrays of
+        the right shapes, NaN where a reading was implausible.
 
         None (nothing done) where the stages would do something else than the kernel: a jerk
         that is not finite (the observer raises) or an empty reference slice (the preview raises).
@@ -252,13 +399,13 @@ class FusedTick:
         kick_sole, kick_yaw, psi = target
         delta, com_target, q = np.empty(2), np.empty(2), np.empty_like(posture.q)
         torso, com_in_torso, com_cmd, zmp_model = np.empty(3), np.empty(3), np.empty(3), np.empty(2)
-        q_meas, tilt = st.measurement.readings(sensors)
         measured = np.empty(4)
         planned_com = st.preview.com_xy
         # plain tuples in the order of the named ones (numba reads those a few times faster)
         status = control_tick(
-            (posture.q if q_meas is None else q_meas, q_meas is not None, tilt, st.measurement.forces, feedforward,
-             refs.desired[k], psi, float(kick_yaw), np.asarray(kick_sole, dtype=float)),
+            (sensors.joint_positions_rad, True, sensors.torso_roll_pitch_rad, (sensors.fsr_left_n, sensors.fsr_right_n),
+             st.measurement.forces, feedforward, refs.desired[k], psi, float(kick_yaw),
+             np.asarray(kick_sole, dtype=float)),
             (posture.q, posture.com_in_torso, posture.upper_moment),
             (obs_x, obs_p, pre_x, pre_u, st.feedback.offset),
             (measured, delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model),

@@ -17,8 +17,8 @@ Pure: no simulator, no I/O, no global state; the same inputs give the same outpu
 6. the ankle ZMP control and the gyro damping add the support ankle's offsets to the command sent,
    the strike's timing (:mod:`omnikick.kick.timing`) the kick foot's pitch.
 
-Steps 2–5 run as one compiled call (:mod:`omnikick.kick.control`) in the usual case, with the
-same arithmetic as the stages. The support sole stays where it stood; G is the stand pose's
+Steps 2–5 run as one compiled call (:mod:`omnikick.kick.control`) in the usual case, and steps 6–7
+as another, with the same arithmetic as the stages. The support sole stays where it stood; G is the stand pose's
 ground frame.
 """
 
@@ -33,7 +33,7 @@ from omnikick.balance.preview import PreviewController, preview_gains
 from omnikick.errors import ParameterError
 from omnikick.interface import SensorReadings
 from omnikick.kick import recovery as push_recovery
-from omnikick.kick.control import BalanceResult, BalanceStages, FusedTick
+from omnikick.kick.control import BalanceResult, BalanceStages, CommandTick, FusedTick
 from omnikick.kick.dry_run import DryRun
 from omnikick.kick.model import LegModel
 from omnikick.kick.parameters import KickParameters, default_parameters
@@ -77,8 +77,9 @@ class KickEngine:
         control_dt_s: control period [s].
         stand_q: the stand pose (26,) the kick starts from and returns to.
         com_iterations: torso corrections per tick of the exact CoM method.
-        fused: run steps 2–5 as one compiled call where it applies (:mod:`omnikick.kick.control`);
-            False runs every tick stage by stage (the same results: the fused call's test oracle).
+        fused: run steps 2–5 as one compiled call where it applies, and steps 6–7 as another
+            (:mod:`omnikick.kick.control`); False runs every tick stage by stage (the same results: the
+            compiled calls' test oracle).
         servo: the robot's servo profile (name or :class:`~omnikick.robot.servos.ServoProfile`): the planner
             checks each strike against its torque–speed envelope (:mod:`omnikick.kick.envelope`).
 
@@ -107,6 +108,7 @@ class KickEngine:
         self.kin = Kinematics(self.robot)
         self.ik = LegIK(self.kin)
         self.stand_q = np.array(bent_knee_stand() if stand_q is None else stand_q, dtype=float)
+        self._full_stiffness = np.ones_like(self.stand_q)  # every command's stiffness (copied: np.ones_like costs more)
         self.planner = KickPlanner(self.robot, self.kin, self.ik, self.stand_q, self.params, servo)
         self.stand = self.planner.stand
         self.stand_com_g = self.stand.torso_xyz + self.stand.com_in_torso
@@ -153,6 +155,7 @@ class KickEngine:
         self._command = self._sent.copy()  # the command last sent: that plus the sag offsets
         self._fused_tick = FusedTick(BalanceStages(self.measurement, self.observer, self.preview, self.feedback,
                                                    self.placement), self.model, self.stand, b, dt)
+        self._command_tick = CommandTick(self.ankle, self.gyro, self.model, dt)
         self._use_fused = False
 
     # -- planning --------------------------------------------------------------
@@ -211,6 +214,7 @@ class KickEngine:
         self._use_fused = self.fused and self.references.finite and self.placement.exact \
             and not self.capture_point.active
         self._fused_tick.configure(plan)
+        self._command_tick.configure(plan)
         self._tick = 0
         return plan
 
@@ -248,7 +252,7 @@ class KickEngine:
         dropped first (:mod:`omnikick.kick.sensor_guard`); the engine then runs on the model.
         """
         if self.plan is None or self._phase is None:
-            return KickCommand(self.posture.q.copy(), np.ones_like(self.posture.q), Phase.IDLE.value, done=False)
+            return KickCommand(self.posture.q.copy(), self._full_stiffness.copy(), Phase.IDLE.value, done=False)
         clock = Clock(self._tick, self._tick * self.dt, self.balance_after_kick)
         phase = self._phase = self._phase.advanced(clock)
         if phase.holds:  # the kick is over: hold the last pose
@@ -283,31 +287,38 @@ class KickEngine:
         self.last = Telemetry(t, phase.kind, zmp_desired.copy(), result.zmp_measured, result.zmp_model,
                               result.com_target, self.observer.com_xy, result.com_commanded, kick_sole,
                               result.reachable, self._guard.saturated)
-        # 6. the support ankle's offsets in the command sent
-        offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
-        self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent,
-                                    roll_shares(phase.kind, t, self.timeline, self.params.foot.return_blend_s,
-                                                phase.recovery is not None))
-        # 7. the support leg's sag compensation, the kick foot's pitch (omnikick.kick.timing) and the shared
-        # hip yaw's lead (omnikick.kick.stages.yaw_lead), within the joint and speed limits from the command last sent
-        command = self._sent + sag
+        # 6. the support ankle's offsets (ZMP control, gyro damping) in the command sent; 7. the support leg's sag
+        # compensation, the kick foot's pitch (omnikick.kick.timing) and the shared hip yaw's lead
+        # (omnikick.kick.stages.yaw_lead), within the joint and speed limits from the command last sent
+        shares = roll_shares(phase.kind, t, self.timeline, self.params.foot.return_blend_s, phase.recovery is not None)
         pitch = self._pitches[self._tick - 1] if phase.planned and self._tick <= len(self._pitches) \
             else phase.foot_pitch(t)
-        if pitch != 0.0:
-            command[KICK_ANKLE_PITCH[plan.kick_side]] += pitch
         planned_yaw = float(self.posture.q[HIP_YAW_PITCH[0]])
         lead = self.yaw_lead.step(phase.kind, planned_yaw) \
             if self.yaw_lead.gain_s > 0.0 else 0.0  # off by default: no call on the tick's path
         lead += self.tracking.hip_yaw(phase.kind, planned_yaw, sensors.joint_positions_rad)
-        if lead != 0.0:
-            command[HIP_YAW_PITCH[0]] += lead
-            command[HIP_YAW_PITCH[1]] += lead
-        self.limits.step(command, self._command)
+        if self.fused:  # one kernel call, the stages' arithmetic
+            zmp_measured = result.zmp_measured
+            self._sent, command = self._command_tick.step((  # CommandInputs, as a plain tuple (numba reads it faster)
+                self.posture.q, (zmp_desired if zmp_measured is None else zmp_measured, zmp_desired),
+                zmp_measured is not None, phase.single_support, sensors.gyro_radps, psi, (shares.support, shares.kick),
+                sag, pitch, lead), self._sent, self._command)
+        else:
+            offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
+            self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi,
+                                        self._sent, shares)
+            command = self._sent + sag
+            if pitch != 0.0:
+                command[KICK_ANKLE_PITCH[plan.kick_side]] += pitch
+            if lead != 0.0:
+                command[HIP_YAW_PITCH[0]] += lead
+                command[HIP_YAW_PITCH[1]] += lead
+            self.limits.step(command, self._command)
         self._command = command
         # 8. past the timetable, done once the robot is still (it stands balanced until then, and after)
         done = phase.done and self.stillness.step(self.observer.com_vel_xy, result.zmp_measured, zmp_desired)
         name = phase.command_phase if done or not phase.done else Phase.STAND.value
-        return KickCommand(command.copy(), np.ones_like(command), name, done=done, telemetry=self.last)
+        return KickCommand(command.copy(), self._full_stiffness.copy(), name, done=done, telemetry=self.last)
 
     def _target(self, phase: KickPhase, t: float) -> tuple[np.ndarray, float]:
         """The phase's kick-sole target at kick time ``t``: the dry run's, for a planned phase at that very t."""
@@ -341,7 +352,7 @@ class KickEngine:
         out = self.posture.q.copy()
         self.limits.step(out, self._command)
         self._sent, self._command = out, out.copy()
-        return KickCommand(out.copy(), np.ones_like(out), Phase.DONE.value, done=True)
+        return KickCommand(out.copy(), self._full_stiffness.copy(), Phase.DONE.value, done=True)
 
     def _start_recovery(self, k: int, direction: push_recovery.StepDirection,
                         target: tuple[np.ndarray, float]) -> Recover:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from omnikick._jit import jit
 from omnikick.errors import ParameterError, SimulationError
 from omnikick.interface import JointCommand
 from omnikick.kick.engine import KickEngine, Telemetry
@@ -374,9 +375,8 @@ class _ServoLoad:
 
     def sample(self, support: bool) -> None:
         torque = self.sim.actuator_torques()
-        self.peak_torque_ratio = max(self.peak_torque_ratio, float(np.max(np.abs(torque) * self._inv_stall)))
-        speed = self.sim.actuator_speeds()
-        self.peak_speed_ratio = max(self.peak_speed_ratio, float(np.max(np.abs(speed) * self._inv_speed)))
+        self.peak_torque_ratio = _peak_ratio(torque, self._inv_stall, self.peak_torque_ratio)
+        self.peak_speed_ratio = _peak_ratio(self.sim.actuator_speeds(), self._inv_speed, self.peak_speed_ratio)
         if support:
             self._square_sum += float(torque[self._hip]) ** 2
             self._samples += 1
@@ -384,6 +384,19 @@ class _ServoLoad:
     @property
     def rms_torque_ratio(self) -> float:
         return math.sqrt(self._square_sum / self._samples) / self._rating if self._samples else float("nan")
+
+
+@jit
+def _peak_ratio(values: np.ndarray, inv_rating: np.ndarray, peak: float) -> float:
+    """``max(peak, float(np.max(np.abs(values) * inv_rating)))`` in one pass: a NaN anywhere keeps ``peak``."""
+    largest = -math.inf
+    for i in range(values.shape[0]):
+        v = abs(values[i]) * inv_rating[i]
+        if math.isnan(v):
+            return peak
+        if v > largest:
+            largest = v
+    return largest if largest > peak else peak
 
 
 def _norm(v: np.ndarray) -> float:
