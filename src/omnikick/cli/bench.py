@@ -24,6 +24,6 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
     bench = sub.add_parser(name, help=help_text, description="Benchmarks: engine tick time, episode cost over "
                            "bare physics, and kick episodes per second with all cores busy.")
     bench.add_argument("--episodes", type=int_within(1, 10_000), default=None, metavar="N",
-                       help="episodes for evals_per_s, 1 to 10000 (default: 2 x cores)")
+                       help="episodes for evals_per_s, 1 to 10000 (default: 4 x cores)")
     add_json(bench)
     bench.set_defaults(handler=run)

@@ -18,8 +18,9 @@
 * ``physics_floor_evals_per_s``: the episodes per second that bare physics alone would
   allow on ``eval_workers`` workers: workers ÷ (``simulated_s`` × ``physics_wall_per_sim_s``).
 * ``evals_per_s``: kick episodes per second with a process pool of
-  ``os.cpu_count()`` workers running ``episodes`` episodes (default 2 × cores),
-  after a warm-up task per worker that imports the simulator.
+  ``os.cpu_count()`` workers running ``episodes`` episodes (default 4 × cores),
+  once every worker has imported the simulator and run one untimed kick, as a study's
+  long-lived workers have (``worker_warmup_s``: how long that took, pool start included).
 """
 
 from __future__ import annotations
@@ -151,10 +152,18 @@ def episode_cost(repeats: int = 5) -> dict[str, float]:
             "episode_cost_repeats": float(len(episodes))}
 
 
-def _warm_worker(_index: int) -> int:
-    """Import the simulator and the engine in a pool worker (so the timed tasks do not pay for it)."""
-    import omnikick.runs.episode  # noqa: F401
+def _warm_worker() -> None:
+    """A pool worker's initializer: import the simulator and the engine and run one untimed kick.
 
+    A fresh process pays once for its imports and for loading the compiled kernels (about a second
+    here); a study's workers pay it once for hundreds of trials, so the timed episodes do not.
+    """
+    _episode_worker(_FORWARD_KICK_DEG)
+
+
+def _worker_pid(pause_s: float) -> int:
+    """The worker's process id, after ``pause_s`` (so that each worker takes one of a batch)."""
+    time.sleep(pause_s)
     return os.getpid()
 
 
@@ -166,15 +175,23 @@ def _episode_worker(direction_deg: float) -> float:
 
 
 def evals_per_second(episodes: int | None = None, workers: int | None = None) -> dict[str, float]:
-    """Episodes per second [1/s] of a pool of ``workers`` (default all cores) running ``episodes`` kicks."""
+    """Episodes per second [1/s] of a pool of ``workers`` (default all cores) running ``episodes`` kicks.
+
+    Every worker first runs :func:`_warm_worker` (``worker_warmup_s``: the wall time until all have);
+    then the ``episodes`` (default 4 per worker) are timed.
+    """
     workers = workers or os.cpu_count() or 1
-    episodes = episodes or 2 * workers
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        list(pool.map(_warm_worker, range(workers)))
+    episodes = episodes or 4 * workers
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=workers, initializer=_warm_worker) as pool:
+        # a worker runs a task only once its initializer is done: one task on each, and all are warm
+        pids = set(pool.map(_worker_pid, [0.2] * workers))
+        warmup = time.perf_counter() - start
         start = time.perf_counter()
         list(pool.map(_episode_worker, [_FORWARD_KICK_DEG] * episodes))
         wall = time.perf_counter() - start
-    return {"evals_per_s": episodes / wall, "eval_workers": workers, "eval_episodes": episodes}
+    return {"evals_per_s": episodes / wall, "eval_workers": workers, "eval_episodes": episodes,
+            "eval_workers_warmed": len(pids), "worker_warmup_s": warmup}
 
 
 def run_bench(episodes: int | None = None, progress: bool = True) -> dict[str, Any]:
@@ -205,5 +222,7 @@ def run_bench(episodes: int | None = None, progress: bool = True) -> dict[str, A
         **{k: v for k, v in cost.items() if k not in ("episode_cost_ratio", "episode_cost_physics_s")},
         "eval_workers": evals["eval_workers"],
         "eval_episodes": evals["eval_episodes"],
+        "eval_workers_warmed": evals["eval_workers_warmed"],
+        "worker_warmup_s": evals["worker_warmup_s"],
         **machine_info(),
     }
