@@ -72,22 +72,30 @@ class SensorGuard:
         self._shapes = (self.lower.shape, (4,), (4,), (3,), (3,), (2,))
 
     def __call__(self, sensors: SensorReadings) -> SensorReadings:
-        # the usual case, checked cheaply: the readings pass through
-        out = sensors if self._plausible(sensors) else _guard(sensors, self.lower, self.upper, self.ranges)
-        # both paths give float64 (4,) FSR arrays: the checked readings, or the guard's own
-        self.saturated = _at_or_above(out.fsr_left_n, out.fsr_right_n, self.fsr_max_n)
+        # the usual case, checked cheaply (one compiled call, which also counts the saturated FSRs): the readings
+        # pass through
+        saturated = self._plausible(sensors)
+        if saturated < 0:
+            out = _guard(sensors, self.lower, self.upper, self.ranges)
+            # float64 (4,) FSR arrays, the guard's own
+            saturated = _at_or_above(out.fsr_left_n, out.fsr_right_n, self.fsr_max_n)
+        else:
+            out = sensors
+        self.saturated = saturated
         return out
 
-    def _plausible(self, s: SensorReadings) -> bool:
+    def _plausible(self, s: SensorReadings) -> int:
+        """How many FSRs read at or above their range if the readings are plausible, else -1."""
         arrays = (s.joint_positions_rad, s.fsr_left_n, s.fsr_right_n, s.gyro_radps, s.accel_mps2,
                   s.torso_roll_pitch_rad)
         for a, shape in zip(arrays, self._shapes, strict=True):
             # the native float64 dtype object itself: any other (a byte-swapped one too) takes the slow path
             if type(a) is not np.ndarray or a.shape != shape or a.dtype is not _FLOAT64:
-                return False
-        return bool(isinstance(s.time_s, int | float) and math.isfinite(s.time_s)
-                    and _plausible_values(s.joint_positions_rad, self.joint_range, s.fsr_left_n, s.fsr_right_n,
-                                          self.ranges, s.gyro_radps, s.accel_mps2, s.torso_roll_pitch_rad))
+                return -1
+        if not (isinstance(s.time_s, int | float) and math.isfinite(s.time_s)):
+            return -1
+        return int(_plausible_saturated(s.joint_positions_rad, self.joint_range, (s.fsr_left_n, s.fsr_right_n),
+                                        self.ranges, s.gyro_radps, s.accel_mps2, s.torso_roll_pitch_rad))
 
 
 _FLOAT64 = np.dtype(np.float64)
@@ -129,6 +137,15 @@ def _plausible_values(q: np.ndarray, joint_range: np.ndarray, fsr_left: np.ndarr
     return (_within(fsr_left, 0.0, ranges[0]) and _within(fsr_right, 0.0, ranges[0])
             and _within(gyro, -ranges[1], ranges[1]) and _within(accel, -ranges[2], ranges[2])
             and _within(tilt, -ranges[3], ranges[3]))
+
+
+@jit
+def _plausible_saturated(q: np.ndarray, joint_range: np.ndarray, fsr: tuple[np.ndarray, np.ndarray],
+                         ranges: np.ndarray, gyro: np.ndarray, accel: np.ndarray, tilt: np.ndarray) -> int:
+    """:func:`_at_or_above` of both feet's FSRs (``fsr``) if :func:`_plausible_values`, else -1."""
+    if not _plausible_values(q, joint_range, fsr[0], fsr[1], ranges, gyro, accel, tilt):
+        return -1
+    return _at_or_above(fsr[0], fsr[1], ranges[0])
 
 
 def guard_sensors(sensors: SensorReadings, robot: RobotModel) -> SensorReadings:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -10,9 +11,12 @@ from omnikick.interface import JointCommand
 from omnikick.kick.phases import Phase
 
 
-@dataclass(frozen=True)
-class Telemetry:
-    """What the engine computed at one tick, for metrics and plots (ground frame G, m)."""
+class Telemetry(NamedTuple):
+    """What the engine computed at one tick, for metrics and plots (ground frame G, m).
+
+    Immutable; a named tuple rather than a frozen dataclass, which takes four times as long to make
+    (the engine makes one every tick).
+    """
 
     time_s: float
     phase: Phase
