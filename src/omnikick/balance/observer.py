@@ -24,7 +24,7 @@ from typing import Final, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from omnikick._jit import jit
+from omnikick._jit import jit, mm
 from omnikick.balance.preview import cart_table_model
 from omnikick.balance.zmp import GRAVITY_MPS2
 from omnikick.errors import ParameterError
@@ -176,12 +176,12 @@ class ComKalmanFilter:
 
 @jit
 def predict_state(a: np.ndarray, b: np.ndarray, q_proc: np.ndarray, u: np.ndarray, x: np.ndarray, p: np.ndarray) -> None:
-    """``x ← A x + b uᵀ``, ``P ← A P Aᵀ + Q_proc`` in place (the products as NumPy forms them)."""
-    ax = a @ x
+    """``x ← A x + b uᵀ``, ``P ← A P Aᵀ + Q_proc`` in place (the products as plain loops, :func:`omnikick._jit.mm`)."""
+    ax = mm(a, x)
     for i in range(3):
         for j in range(2):
             x[i, j] = ax[i, j] + b[i] * u[j]
-    apa = a @ p @ a.T
+    apa = mm(mm(a, p), a.T)
     for i in range(3):
         for j in range(3):
             p[i, j] = apa[i, j] + q_proc[i, j]
@@ -212,7 +212,7 @@ def scalar_update(x: np.ndarray, p: np.ndarray, h: np.ndarray, z: np.ndarray, r:
     for a in range(3):
         for b in range(3):
             i_kh[a, b] -= k[a] * h[b]
-    new = i_kh @ p @ i_kh.T
+    new = mm(mm(i_kh, p), i_kh.T)
     for a in range(3):
         for b in range(3):
             new[a, b] += r * k[a] * k[b]

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from omnikick._jit import jit
+from omnikick._jit import jit, mm
 
 _QUARTER_PI = math.pi / 4.0
 
@@ -100,8 +100,8 @@ def _branch(left: bool, r: np.ndarray, v: np.ndarray, q3: float, sign: float, le
     wz = sign * math.hypot(v[1], v[2])
     q4 = math.atan2(-l1 * math.sin(q3), l1 * math.cos(q3) + l2) - math.atan2(v[0], wz)
     q4 = q4 - 2.0 * math.pi * math.floor((q4 + math.pi) / (2.0 * math.pi))
-    m = r @ _rx(-q5) @ _ry(-q3 - q4)
-    n = (_rx(-_QUARTER_PI) if left else _rx(_QUARTER_PI)) @ m  # Rz(∓q0) Rx(q1 ∓ π/4) Ry(q2)
+    m = mm(mm(r, _rx(-q5)), _ry(-q3 - q4))
+    n = mm(_rx(-_QUARTER_PI) if left else _rx(_QUARTER_PI), m)  # Rz(∓q0) Rx(q1 ∓ π/4) Ry(q2)
     if math.isnan(fixed_q0):
         b = math.asin(min(1.0, max(-1.0, n[2, 1])))
         c = math.atan2(-n[2, 0], n[2, 2])

@@ -6,12 +6,14 @@ solves, the joint and speed limits and the CoM of the command. Written with NumP
 3-vectors, the per-call overhead dominates; here each of those steps is one kernel
 call on preallocated buffers.
 
-The kernels repeat the arithmetic of the NumPy code they replace operation by
-operation, so the results are the same bit for bit: element-wise operations become
-scalar loops in the same order, and every matrix product stays a matrix product
-(``@``) on operands of the same memory layout, which numba hands to the same BLAS
-routine NumPy calls (its fused multiply-adds included). Without numba the kernels
-run as plain Python on the same arrays (same results, slower).
+The kernels repeat the arithmetic of the NumPy code they replace (:class:`omnikick.kinematics.forward.Kinematics`,
+:class:`omnikick.kinematics.leg_ik.LegIK`, their test oracles) operation by operation, element-wise
+operations as scalar loops in the same order; the small matrix products are plain loops too
+(:func:`omnikick._jit.mm`), where NumPy's BLAS may fuse multiplies and adds, so the two agree to
+rounding (about 1e-16 relative), not to the bit. A BLAS call cost more than the 3×3 product it made:
+the per-tick kernels took 24.6 → 17.2 µs (median of 2000 calls, this machine), 36 → 28 µs with the
+simulator's five steps between calls. Without numba the kernels run as plain Python on the same
+arrays (same results, slower).
 
 Leg data is stacked per side: index 0 is the left leg, 1 the right one. The robot's tables come
 as one structured array ``model`` of one record (:meth:`omnikick.kick.model.LegModel.packed`:
@@ -27,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from omnikick._jit import jit
+from omnikick._jit import jit, mm, mv
 from omnikick.balance.zmp import weighted_mean_zmp
 from omnikick.kinematics import transforms
 from omnikick.kinematics.kernels import chain_fk, leg_ik, links_moment, np_clip
@@ -99,15 +101,15 @@ def _measure_in(r_t: np.ndarray, support: int, sole_g: np.ndarray, com_t: np.nda
     sole_t = np.empty(3)
     for a in range(3):
         sole_t[a] = pos[support, 5, a] - rot[support, 5, a, 2] * m.foot_height_m
-    p_t = sole_g - r_t @ sole_t
-    com = p_t + r_t @ com_t
+    p_t = sole_g - mv(r_t, sole_t)
+    com = p_t + mv(r_t, com_t)
     out[0] = com[0]
     out[1] = com[1]
     # FSR ZMP (paper eq. 5): the force-weighted mean of both feet's sensor points in G
     points = np.empty((8, 2))
     for side in range(2):
-        in_torso = pos[side, 5] + m.fsr[side] @ rot[side, 5].T
-        in_g = p_t + in_torso @ r_t.T
+        in_torso = pos[side, 5] + mm(m.fsr[side], rot[side, 5].T)
+        in_g = p_t + mm(in_torso, r_t.T)
         for i in range(4):
             points[4 * side + i, 0] = in_g[i, 0]
             points[4 * side + i, 1] = in_g[i, 1]
@@ -209,10 +211,10 @@ def whole_body(target: SoleTargets, previous: Warmstart, stance: Stance, model: 
     m = model[0]
     sup = 1 - kick
     r_t = rot_z(psi)
-    r_kick = r_t.T @ rot_z(kick_yaw)
+    r_kick = mm(r_t.T, rot_z(kick_yaw))
     r_sup = np.ascontiguousarray(r_t.T)
     if exact:
-        c_g = r_t @ com_prev_in_torso
+        c_g = mv(r_t, com_prev_in_torso)
         torso[0] = com_target[0] - c_g[0]
         torso[1] = com_target[1] - c_g[1]
     for i in range(q.shape[0]):
@@ -225,10 +227,10 @@ def whole_body(target: SoleTargets, previous: Warmstart, stance: Stance, model: 
     for it in range(iterations):
         for a in range(3):
             rel[a] = kick_sole[a] - torso[a]
-        ok_k = _solve_sole(r_kick, r_t.T @ rel, kick, model, math.nan, angles_k)
+        ok_k = _solve_sole(r_kick, mv(r_t.T, rel), kick, model, math.nan, angles_k)
         for a in range(3):
             rel[a] = sup_sole[a] - torso[a]
-        ok_s = _solve_sole(r_sup, r_t.T @ rel, sup, model, angles_k[0], angles_s)
+        ok_s = _solve_sole(r_sup, mv(r_t.T, rel), sup, model, angles_k[0], angles_s)
         reachable = ok_k and ok_s
         for j in range(6):
             q[m.joints[kick, j]] = angles_k[j]
@@ -236,7 +238,7 @@ def whole_body(target: SoleTargets, previous: Warmstart, stance: Stance, model: 
         if it + 1 < iterations:
             legs_fk(q, m.joints, m.offsets, m.k, m.k2, m.pos, m.rot)
             legs_com(upper_moment, m.pos, m.rot, m.mass, m.com, m.total_mass_kg, com_t)
-            c_g = r_t @ com_t
+            c_g = mv(r_t, com_t)
             torso[0] = com_target[0] - c_g[0]
             torso[1] = com_target[1] - c_g[1]
     return reachable
@@ -268,7 +270,7 @@ def command_com(q: np.ndarray, upper_moment: np.ndarray, model: np.ndarray, out:
 @jit
 def com_in_ground(torso: np.ndarray, psi: float, com_in_torso: np.ndarray) -> np.ndarray:
     """``torso + rot_z(psi) @ com_in_torso`` (3,)."""
-    return torso + rot_z(psi) @ com_in_torso
+    return torso + mv(rot_z(psi), com_in_torso)
 
 
 @jit
@@ -285,10 +287,10 @@ def hip_yaw_pitch_mismatch(psi: float, kick_yaw: float, kick_sole: np.ndarray, s
         rel[a] = kick_sole[a] - torso[a]
     angles_k = np.empty(6)
     angles_s = np.empty(6)
-    _solve_sole(r_t.T @ rot_z(kick_yaw), r_t.T @ rel, kick, model, math.nan, angles_k)
+    _solve_sole(mm(r_t.T, rot_z(kick_yaw)), mv(r_t.T, rel), kick, model, math.nan, angles_k)
     for a in range(3):
         rel[a] = sup_sole[a] - torso[a]
-    _solve_sole(np.ascontiguousarray(r_t.T), r_t.T @ rel, sup, model, math.nan, angles_s)
+    _solve_sole(np.ascontiguousarray(r_t.T), mv(r_t.T, rel), sup, model, math.nan, angles_s)
     return angles_k[0] - angles_s[0]
 
 
@@ -317,7 +319,7 @@ def dry_run_links(q: np.ndarray, torso: np.ndarray, psi: float, upper: tuple[np.
                 local[6 * side + n, i] = pos[side, n, i] + ((p0 + p2) + p1)
     for i in range(3):
         local[12, i] = upper_moment[i] / upper_mass
-    in_ground = local @ rot_z(psi).T
+    in_ground = mm(local, rot_z(psi).T)
     for n in range(13):
         for i in range(3):
             links[n, i] = torso[i] + in_ground[n, i]
