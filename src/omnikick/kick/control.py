@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from omnikick._jit import jit
+from omnikick._jit import jit, vm
 from omnikick.balance.observer import ComKalmanFilter, predict_state, scalar_update
 from omnikick.balance.preview import PreviewController, advance_state
 from omnikick.interface import SensorReadings
@@ -161,7 +161,7 @@ def control_tick(inputs: TickInputs, posture: Warmstart, state: TickState, out: 
         new_delta[1] = np_clip(delta[1] + c.dt * ry, -c.max_offset, c.max_offset)
     com_target[0] = pre_x[0, 0] + new_delta[0]
     com_target[1] = pre_x[0, 1] + new_delta[1]
-    zm = c.pre_c @ pre_x
+    zm = vm(c.pre_c, pre_x)
     zmp_model[0] = zm[0]
     zmp_model[1] = zm[1]
     # 4.–5. CoM placement, leg IK, limits
