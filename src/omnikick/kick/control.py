@@ -273,6 +273,42 @@ def command_tick(inputs: CommandInputs, state: CommandState, consts: np.ndarray,
     tick.limit(command, last_command, m.max_step, m.lower, m.upper, m.hyp_left, m.hyp_right)
 
 
+class FinishInputs(NamedTuple):
+    """What :func:`tick_and_command` needs for steps 6–7 besides :class:`TickInputs` (see :class:`CommandInputs`)."""
+
+    single_support: bool
+    gyro: np.ndarray  # (3,) [rad/s]
+    shares: tuple[float, float]
+    sag: np.ndarray  # (26,) [rad]
+    pitch: float  # [rad]
+    lead_gain: float  # the hip-yaw tracking's gain this tick (0 outside the kick foot's flight)
+    consts: np.ndarray  # command_record of the plan
+
+
+@jit
+def tick_and_command(inputs: TickInputs, posture: Warmstart, state: TickState, out: TickOutputs, plan: np.ndarray,
+                     model: np.ndarray, finish: FinishInputs, command_state: CommandState) -> int:
+    """:func:`control_tick`, then :func:`command_tick` on the posture it leaves, in one call; its status bits.
+
+    The hip yaw's lead is the hip-yaw tracking's (:meth:`omnikick.kick.stages.tracking.FootTracking.hip_yaw`:
+    ``lead_gain`` × (planned − measured HipYawPitch) where the encoder is finite); the yaw lead
+    (:mod:`omnikick.kick.stages.yaw_lead`) must be off.
+    """
+    status = control_tick(inputs, posture, state, out, plan, model)
+    q_meas, _, _, _, _, _, zmp_desired, psi, _, _ = inputs
+    measured, _, _, q_new, _, _, _, _ = out
+    single_support, gyro, shares, sag, pitch, lead_gain, consts = finish
+    m = model[0]
+    q = q_new if status & (COMMANDED | POSTURE_CHANGED) else posture[0]  # the posture after the tick
+    lead = 0.0
+    if lead_gain > 0.0:
+        encoder = q_meas[m.hyp_left]
+        lead += lead_gain * (q[m.hyp_left] - encoder) if math.isfinite(encoder) else 0.0
+    command_tick((q, (measured[2:4], zmp_desired), (status & ZMP_MEASURED) != 0, single_support, gyro, psi, shares,
+                  sag, pitch, lead), command_state, consts, model)
+    return status
+
+
 class CommandTick:
     """Steps 6–7 of the tick in one call of :func:`command_tick`, on the ankle ZMP control's own state.
 
@@ -388,6 +424,29 @@ class FusedTick:
         None (nothing done) where the stages would do something else than the kernel: a jerk
         that is not finite (the observer raises) or an empty reference slice (the preview raises).
         """
+        return self._run(k, refs, target, sensors, posture, None)
+
+    def step_and_command(self, k: int, refs: ZmpReferences, target: tuple[np.ndarray, float, float],
+                         sensors: SensorReadings, posture: Posture,
+                         finish: tuple[CommandTick, tuple[Any, ...], np.ndarray, np.ndarray],
+                         ) -> tuple[BalanceResult, np.ndarray, np.ndarray] | None:
+        """:meth:`step` and steps 6–7 in one call (:func:`tick_and_command`): its result, the command meant and sent.
+
+        The commands are :meth:`CommandTick.step`'s. ``finish``: the command stage, its :class:`FinishInputs` but ``consts`` (a plain tuple, ``shares`` too),
+        the command meant and the command sent last tick.
+        """
+        command_tick_, extra, last_sent, last_command = finish
+        ankle = np.array(command_tick_.ankle.offsets)
+        sent, command = np.empty_like(last_sent), np.empty_like(last_sent)
+        result = self._run(k, refs, target, sensors, posture,
+                           ((*extra, command_tick_.consts), (ankle, last_sent, last_command, sent, command)))
+        if result is None:
+            return None
+        command_tick_.ankle.offsets = (float(ankle[0]), float(ankle[1]))
+        return result, sent, command
+
+    def _run(self, k: int, refs: ZmpReferences, target: tuple[np.ndarray, float, float], sensors: SensorReadings,
+             posture: Posture, finish: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None) -> BalanceResult | None:
         st = self.stages
         pre_x, pre_u = st.preview.kernel_state()[4:]
         if not (math.isfinite(pre_u[0]) and math.isfinite(pre_u[1])):
@@ -402,14 +461,14 @@ class FusedTick:
         measured = np.empty(4)
         planned_com = st.preview.com_xy
         # plain tuples in the order of the named ones (numba reads those a few times faster)
-        status = control_tick(
-            (sensors.joint_positions_rad, True, sensors.torso_roll_pitch_rad, (sensors.fsr_left_n, sensors.fsr_right_n),
-             st.measurement.forces, feedforward, refs.desired[k], psi, float(kick_yaw),
-             np.asarray(kick_sole, dtype=float)),
-            (posture.q, posture.com_in_torso, posture.upper_moment),
-            (obs_x, obs_p, pre_x, pre_u, st.feedback.offset),
-            (measured, delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model),
-            self.plan, self.model.packed)
+        args = ((sensors.joint_positions_rad, True, sensors.torso_roll_pitch_rad, (sensors.fsr_left_n, sensors.fsr_right_n),
+                 st.measurement.forces, feedforward, refs.desired[k], psi, float(kick_yaw),
+                 np.asarray(kick_sole, dtype=float)),
+                (posture.q, posture.com_in_torso, posture.upper_moment),
+                (obs_x, obs_p, pre_x, pre_u, st.feedback.offset),
+                (measured, delta, com_target, q, torso, com_in_torso, com_cmd, zmp_model),
+                self.plan, self.model.packed)
+        status = control_tick(*args) if finish is None else tick_and_command(*args, *finish)
         st.feedback.offset = delta
         if status & COMMANDED:
             posture.q = q

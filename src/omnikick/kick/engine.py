@@ -276,49 +276,63 @@ class KickEngine:
             self.push.pause()  # the sole's tilt of the tick before is that of a step phase
         if phase.recovery is None:
             kick_sole = self.landing.step(phase.kind, t, self.unload.step(phase.kind, t, kick_sole, sensors), sensors)
-        # 2.–5. observer, preview and feedback, placement and IK, limits
+        # 2.–7. observer, preview and feedback, placement and IK, limits; the support ankle's offsets (ZMP control,
+        # gyro damping), the support leg's sag compensation, the kick foot's pitch and the shared hip yaw's lead
         zmp_desired, psi = refs.desired[k], refs.yaw_at(k)
-        result = self._fused_tick.step(k, refs, (kick_sole, kick_yaw, psi), sensors, self.posture) \
-            if self._use_fused else None
-        if result is None:
-            result = self._balance(k, (kick_sole, kick_yaw), sensors)
+        result, self._sent, command = self._balance_and_command(phase, k, (kick_sole, kick_yaw, psi), sensors, sag)
         self.push.watch.observe(result.com_measured, result.planned_com)
         self._tick += 1
         self.last = Telemetry(t, phase.kind, zmp_desired.copy(), result.zmp_measured, result.zmp_model,
                               result.com_target, self.observer.com_xy, result.com_commanded, kick_sole,
                               result.reachable, self._guard.saturated)
-        # 6. the support ankle's offsets (ZMP control, gyro damping) in the command sent; 7. the support leg's sag
-        # compensation, the kick foot's pitch (omnikick.kick.timing) and the shared hip yaw's lead
-        # (omnikick.kick.stages.yaw_lead), within the joint and speed limits from the command last sent
+        self._command = command
+        # 8. past the timetable, done once the robot is still (it stands balanced until then, and after)
+        done = phase.done and self.stillness.step(self.observer.com_vel_xy, result.zmp_measured, zmp_desired)
+        name = phase.command_phase if done or not phase.done else Phase.STAND.value
+        return KickCommand(command.copy(), self._full_stiffness.copy(), name, done=done, telemetry=self.last)
+
+    def _balance_and_command(self, phase: KickPhase, k: int, target: tuple[np.ndarray, float, float],
+                             sensors: SensorReadings, sag: np.ndarray) -> tuple[BalanceResult, np.ndarray, np.ndarray]:
+        """Steps 2–7 at reference row ``k``: the balance, the command meant and the command sent.
+
+        ``target``: the kick sole (3,) [m], its yaw and the torso's [rad]. The command meant is the posture
+        with the ankle offsets; the command sent adds the sag, pitch and lead offsets. One compiled call in the usual case (:meth:`omnikick.kick.control.FusedTick.step_and_command`); the yaw lead
+        on, two (the lead between them); the two-link method or the capture-point feedback, the stages of 2–5.
+        """
+        t, plan = self._tick * self.dt, self.motion_of().plan
+        zmp_desired, psi = self.references.desired[k], target[2]
         shares = roll_shares(phase.kind, t, self.timeline, self.params.foot.return_blend_s, phase.recovery is not None)
-        pitch = self._pitches[self._tick - 1] if phase.planned and self._tick <= len(self._pitches) \
-            else phase.foot_pitch(t)
+        pitch = self._pitches[self._tick] if phase.planned and self._tick < len(self._pitches) else phase.foot_pitch(t)
+        if self._use_fused and self.yaw_lead.gain_s <= 0.0:
+            merged = self._fused_tick.step_and_command(k, self.references, target, sensors, self.posture, (
+                self._command_tick, (phase.single_support, sensors.gyro_radps, (shares.support, shares.kick), sag,
+                                     pitch, self.tracking.lead_gain(phase.kind)), self._sent, self._command))
+            if merged is not None:
+                return merged
+        result = self._fused_tick.step(k, self.references, target, sensors, self.posture) if self._use_fused else None
+        if result is None:
+            result = self._balance(k, target[:2], sensors)
         planned_yaw = float(self.posture.q[HIP_YAW_PITCH[0]])
         lead = self.yaw_lead.step(phase.kind, planned_yaw) \
             if self.yaw_lead.gain_s > 0.0 else 0.0  # off by default: no call on the tick's path
         lead += self.tracking.hip_yaw(phase.kind, planned_yaw, sensors.joint_positions_rad)
         if self.fused:  # one kernel call, the stages' arithmetic
             zmp_measured = result.zmp_measured
-            self._sent, command = self._command_tick.step((  # CommandInputs, as a plain tuple (numba reads it faster)
+            sent, command = self._command_tick.step((  # CommandInputs, as a plain tuple (numba reads it faster)
                 self.posture.q, (zmp_desired if zmp_measured is None else zmp_measured, zmp_desired),
                 zmp_measured is not None, phase.single_support, sensors.gyro_radps, psi, (shares.support, shares.kick),
                 sag, pitch, lead), self._sent, self._command)
-        else:
-            offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
-            self._sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi,
-                                        self._sent, shares)
-            command = self._sent + sag
-            if pitch != 0.0:
-                command[KICK_ANKLE_PITCH[plan.kick_side]] += pitch
-            if lead != 0.0:
-                command[HIP_YAW_PITCH[0]] += lead
-                command[HIP_YAW_PITCH[1]] += lead
-            self.limits.step(command, self._command)
-        self._command = command
-        # 8. past the timetable, done once the robot is still (it stands balanced until then, and after)
-        done = phase.done and self.stillness.step(self.observer.com_vel_xy, result.zmp_measured, zmp_desired)
-        name = phase.command_phase if done or not phase.done else Phase.STAND.value
-        return KickCommand(command.copy(), self._full_stiffness.copy(), name, done=done, telemetry=self.last)
+            return result, sent, command
+        offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
+        sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent, shares)
+        command = sent + sag
+        if pitch != 0.0:
+            command[KICK_ANKLE_PITCH[plan.kick_side]] += pitch
+        if lead != 0.0:
+            command[HIP_YAW_PITCH[0]] += lead
+            command[HIP_YAW_PITCH[1]] += lead
+        self.limits.step(command, self._command)
+        return result, sent, command
 
     def _target(self, phase: KickPhase, t: float) -> tuple[np.ndarray, float]:
         """The phase's kick-sole target at kick time ``t``: the dry run's, for a planned phase at that very t."""

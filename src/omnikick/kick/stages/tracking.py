@@ -89,6 +89,10 @@ class FootTracking:
         self.yaw_gain, self.line_gain = self.gains if plan.surface in FED_SURFACES else (0.0, 0.0)
         self.plan = plan
 
+    def lead_gain(self, phase: Phase) -> float:
+        """The gain :meth:`hip_yaw` applies in ``phase`` (0: no offset) [-]."""
+        return self.yaw_gain if self.yaw_gain > 0.0 and phase in IN_THE_AIR else 0.0
+
     def hip_yaw(self, phase: Phase, planned_rad: float, q_measured: np.ndarray) -> float:
         """The offset [rad] of the HipYawPitch command for its planned value ``planned_rad`` in ``phase``."""
         if self.yaw_gain <= 0.0 or phase not in IN_THE_AIR:
