@@ -440,7 +440,8 @@ def test_capture_point_feedback_moves_the_com_target_back_from_a_push() -> None:
 
 
 @pytest.mark.parametrize("overrides", [{}, {"balance.zmp_feedback_x_fraction": 0.5, "balance.com_feedback_x_fraction": 0.3,
-                                            "balance.ankle_zmp_gain": 5.0, "balance.zmp_feedback_gain": 0.6}])
+                                            "balance.ankle_zmp_gain": 5.0, "balance.zmp_feedback_gain": 0.6},
+                                       {"foot.yaw_servo_lead": 0.5}])  # the yaw lead on: two compiled calls a tick
 def test_fused_tick_gives_the_same_commands_as_the_step_by_step_code(overrides: dict) -> None:
     """The stages are the compiled tick's oracle: the same commands, to rounding (today: bit for bit)."""
     params = with_overrides(default_parameters(), overrides)

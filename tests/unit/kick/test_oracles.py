@@ -105,3 +105,19 @@ def test_inverse_dynamics_on_shared_frames_is_the_same_and_cross_is_numpys() -> 
     a, b = rng.uniform(-1.0, 1.0, (50, 4, 3)), rng.uniform(-1.0, 1.0, (4, 3))
     assert np.array_equal(_cross(a, b), np.cross(a, b)) and np.array_equal(_cross(a[:, 0], a[:, 1]),
                                                                             np.cross(a[:, 0], a[:, 1]))
+
+
+@pytest.mark.parametrize("shapes", [((3, 3), (3, 3)), ((4, 3), (3, 3)), ((13, 3), (3, 3)), ((3, 3), (3, 2))])
+def test_the_kernels_small_products_are_numpys_to_rounding(shapes: tuple[tuple[int, int], tuple[int, int]]) -> None:
+    """``mm``, ``mv`` and ``vm`` (plain loops, no BLAS call) against NumPy's ``@``, transposed operands too."""
+    from omnikick._jit import mm, mv, vm
+
+    rng = np.random.default_rng(7)
+    a, b = rng.normal(size=shapes[0]), rng.normal(size=shapes[1])
+    np.testing.assert_allclose(mm(a, b), a @ b, rtol=1e-14, atol=1e-15)
+    square = rng.normal(size=(3, 3))
+    np.testing.assert_allclose(mm(square.T, b[:3]), square.T @ b[:3], rtol=1e-14, atol=1e-15)
+    v = rng.normal(size=shapes[0][1])
+    np.testing.assert_allclose(mv(a, v), a @ v, rtol=1e-14, atol=1e-15)
+    w = rng.normal(size=shapes[1][0])
+    np.testing.assert_allclose(vm(w, b), w @ b, rtol=1e-14, atol=1e-15)

@@ -6,6 +6,7 @@ import dataclasses
 import json
 import math
 
+import numpy as np
 import pytest
 
 from omnikick.report.output import dumps_json
@@ -52,3 +53,16 @@ def test_a_request_turned_many_times_round_is_measured_against_its_wrapped_direc
     assert turned["ball_distance_m"] == ahead["ball_distance_m"]
     assert turned["direction_error_deg"] == pytest.approx(ahead["direction_error_deg"], abs=1e-9)
     assert float(turned["direction_error_deg"]) < 5.0
+
+
+def test_peak_ratio_is_pythons_max_of_numpys_max() -> None:
+    """The servo-load peak in one pass: ``max(peak, float(np.max(np.abs(v) * inv)))``, a NaN keeping the peak."""
+    from omnikick.runs.episode import _peak_ratio
+
+    rng = np.random.default_rng(5)
+    inv = 1.0 / rng.uniform(0.5, 2.0, 25)
+    for peak in (0.0, 0.3, 10.0):
+        v = rng.normal(size=25)
+        assert _peak_ratio(v, inv, peak) == max(peak, float(np.max(np.abs(v) * inv)))
+    v[3] = np.nan
+    assert _peak_ratio(v, inv, 0.3) == 0.3 == max(0.3, float(np.max(np.abs(v) * inv)))
