@@ -143,13 +143,13 @@ class KickEngine:
         self.ankle = AnkleZmpControl(b, dt)
         self.gyro = GyroDamping(b, self.limits, ankle_roll_stiffness(self.robot, self.planner.servo))
         self.unload = UnloadAid(self.params.foot, dt)
-        self.landing = LandingAid(self.params.foot, self.kin, self.stand)
+        self.landing = LandingAid(self.params.foot, self.model, self.stand)
         self.push = push_recovery.PushDetector(dt, omega, self.params.recovery)
         self.posture = Posture(self.kin, self.model, self.stand_q.copy())
         self.sag = SagCompensation(dt, b.sag_compensation_s, b.sag_max_offset_rad, b.sag_plausible_factor)
         self.stillness = Stillness(b, dt)
         self.yaw_lead = YawLead(self.params.foot, hip_yaw_lag_s(self.robot, self.planner.servo), dt)
-        self.tracking = FootTracking(self.params.foot, self.kin, self.stand,
+        self.tracking = FootTracking(self.params.foot, self.model, self.stand,
                                      tracking_lags_s(self.robot, self.planner.servo), dt)
         self._sent = self.posture.q.copy()  # the command meant last: the posture plus the ankle offsets
         self._command = self._sent.copy()  # the command last sent: that plus the sag offsets

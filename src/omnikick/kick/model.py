@@ -8,6 +8,7 @@ FSR positions, and two work buffers for the legs' link frames.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -29,11 +30,20 @@ def pack(fields: dict[str, object]) -> np.ndarray:
     layout = []
     for name, value in fields.items():
         array = np.asarray(value)
-        layout.append((name, array.dtype, array.shape))
-    record = np.zeros(1, dtype=np.dtype(layout, align=True))
+        layout.append((name, array.dtype.str, array.shape))
+    record = np.zeros(1, dtype=_record_dtype(tuple(layout)))
     for name, value in fields.items():
         record[0][name] = value
     return record
+
+
+@functools.lru_cache(maxsize=64)
+def _record_dtype(layout: tuple[tuple[str, str, tuple[int, ...]], ...]) -> np.dtype:
+    """One dtype object per record layout, so that a new plan's records reuse the last plan's.
+
+    numba types a record array by its dtype object, slowly the first time it meets one.
+    """
+    return np.dtype(list(layout), align=True)
 
 
 class LegModel(NamedTuple):

@@ -171,6 +171,34 @@ def measure(q: np.ndarray, support: int, tilt: np.ndarray, upper_moment: np.ndar
 
 
 @jit
+def kick_sole_in_ground(q_kick: np.ndarray, q_support: np.ndarray, kick: int, support_sole: np.ndarray,
+                        model: np.ndarray, out: np.ndarray) -> None:
+    """The kick leg's sole (3,) in G into ``out``, the support sole flat at ``support_sole`` (3,) in G.
+
+    The kick leg's joints from ``q_kick``, the support leg's from ``q_support`` (26,) each (one may be the
+    encoders, the other the command); ``kick`` 0 left, 1 right. The ground frame has the support sole's
+    orientation: ``out = support_sole + R_sᵀ (p_k − p_s)``, soles in the torso frame.
+    """
+    m = model[0]
+    sup = 1 - kick
+    pos, rot = m.pos, m.rot
+    angles = np.empty(6)
+    for side, q in ((sup, q_support), (kick, q_kick)):
+        for j in range(6):
+            angles[j] = q[m.joints[side, j]]
+        chain_fk(angles, m.offsets[side], m.k[side], m.k2[side], pos[side], rot[side])
+    h = m.foot_height_m
+    d = np.empty(3)
+    for a in range(3):
+        d[a] = (pos[kick, 5, a] - rot[kick, 5, a, 2] * h) - (pos[sup, 5, a] - rot[sup, 5, a, 2] * h)
+    for a in range(3):
+        acc = rot[sup, 5, 0, a] * d[0]
+        acc += rot[sup, 5, 1, a] * d[1]
+        acc += rot[sup, 5, 2, a] * d[2]
+        out[a] = support_sole[a] + acc
+
+
+@jit
 def _solve_sole(r: np.ndarray, sole: np.ndarray, side: int, model: np.ndarray, fixed_q0: float,
                 out: np.ndarray) -> bool:
     """:meth:`omnikick.kinematics.leg_ik.LegIK.solve_sole` of leg ``side`` into ``out`` (6,); whether the target was met.

@@ -10,10 +10,11 @@ import math
 import numpy as np
 
 from omnikick.interface import SensorReadings
+from omnikick.kick.model import LegModel
 from omnikick.kick.parameters import FootParams
 from omnikick.kick.phases import Phase, PhaseTimeline, smoothstep
 from omnikick.kick.planner import KickPlan, StandGeometry
-from omnikick.kinematics.forward import Kinematics, leg_angles
+from omnikick.kinematics import tick
 
 _LANDED_PHASES = (Phase.SHIFT_BACK, Phase.STAND)
 
@@ -77,9 +78,9 @@ class LandingAid:
     ``foot.landing_blend_s`` of the shift back and stays.
     """
 
-    def __init__(self, foot: FootParams, kin: Kinematics, stand: StandGeometry) -> None:
+    def __init__(self, foot: FootParams, model: LegModel, stand: StandGeometry) -> None:
         self.foot = foot
-        self.kin = kin
+        self.model = model
         self.stand = stand
         self.plan: KickPlan | None = None
         self.timeline: PhaseTimeline | None = None
@@ -105,12 +106,13 @@ class LandingAid:
     def _measured(self, plan: KickPlan, sensors: SensorReadings) -> np.ndarray:
         """The kick sole's measured place less its planned rest spot, in G (2,) [m] (zeros without encoders)."""
         q = np.asarray(sensors.joint_positions_rad, dtype=float)
-        if q.shape != (len(self.kin.robot.joints),) or not np.all(np.isfinite(q)):
+        if q.shape != self.model.lower.shape or not np.all(np.isfinite(q)):
             return np.zeros(2)
-        sup, kick = plan.support_side, plan.kick_side
-        r_sup, p_sup = self.kin.sole_in_torso(sup, leg_angles(q, sup))
-        _, p_kick = self.kin.sole_in_torso(kick, leg_angles(q, kick))
-        offset = (self.stand.sole_xyz[sup] + r_sup.T @ (p_kick - p_sup))[:2] - plan.kick_start_m[:2]
+        landed = np.empty(3)
+        tick.kick_sole_in_ground(np.ascontiguousarray(q), np.ascontiguousarray(q),
+                                 tick.LEFT if plan.kick_side == "left" else tick.RIGHT,
+                                 self.stand.sole_xyz[plan.support_side], self.model.packed, landed)
+        offset = landed[:2] - plan.kick_start_m[:2]
         size = float(np.linalg.norm(offset))
         bound = self.foot.landing_max_offset_m
         return offset if size <= bound else offset * (bound / size)

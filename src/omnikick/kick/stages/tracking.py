@@ -36,11 +36,12 @@ import math
 
 import numpy as np
 
+from omnikick.kick.model import LegModel
 from omnikick.kick.parameters import FootParams
 from omnikick.kick.phases import Phase, PhaseTimeline
 from omnikick.kick.planner import KickPlan, StandGeometry
 from omnikick.kick.stages.yaw_lead import IN_THE_AIR, hip_yaw_lag_s, servo_lag_s
-from omnikick.kinematics.forward import Kinematics, leg_angles
+from omnikick.kinematics import tick
 from omnikick.robot.nao import JOINT_INDEX, RobotModel
 from omnikick.robot.servos import ServoProfile
 
@@ -62,16 +63,16 @@ class FootTracking:
 
     Args:
         foot: the ``foot`` parameters (``hip_yaw_feedback``, ``strike_tracking``; 0 = off).
-        kin: forward kinematics of the robot table.
+        model: the legs' tables (:class:`omnikick.kick.model.LegModel`), for their forward kinematics.
         stand: the stand pose in G (the support sole stays where it stood).
 
     """
 
-    def __init__(self, foot: FootParams, kin: Kinematics, stand: StandGeometry, lags_s: tuple[float, float],
+    def __init__(self, foot: FootParams, model: LegModel, stand: StandGeometry, lags_s: tuple[float, float],
                  dt: float) -> None:
         self.gains = (foot.hip_yaw_feedback * lags_s[0] / dt, foot.strike_tracking * lags_s[1] / dt)
         self.yaw_gain, self.line_gain = self.gains  # of the plan configured (0 unless FED_SURFACES)
-        self.kin = kin
+        self.model = model
         self.stand = stand
         self.blend_s = foot.return_blend_s
         self.across = np.zeros(2)  # unit vector across the strike's line in G
@@ -130,10 +131,12 @@ class FootTracking:
     def measured_sole(self, plan: KickPlan, q: np.ndarray, q_support: np.ndarray | None = None) -> np.ndarray:
         """The kick sole's position (3,) in G, the support sole at its stand spot.
 
-        From the kick leg's joints in ``q`` (26,) and the support leg's in ``q_support`` (default ``q``).
+        From the kick leg's joints in ``q`` (26,) and the support leg's in ``q_support`` (default ``q``):
+        one compiled call (:func:`omnikick.kinematics.tick.kick_sole_in_ground`).
         """
-        support, kick = plan.support_side, plan.kick_side
-        r_support, p_support = self.kin.sole_in_torso(support, leg_angles(q if q_support is None else q_support,
-                                                                           support))
-        _, p_kick = self.kin.sole_in_torso(kick, leg_angles(q, kick))
-        return np.asarray(self.stand.sole_xyz[support] + r_support.T @ (p_kick - p_support), dtype=float)
+        q = np.ascontiguousarray(q, dtype=float)
+        out = np.empty(3)
+        tick.kick_sole_in_ground(q, q if q_support is None else np.ascontiguousarray(q_support, dtype=float),
+                                 tick.LEFT if plan.kick_side == "left" else tick.RIGHT,
+                                 self.stand.sole_xyz[plan.support_side], self.model.packed, out)
+        return out
