@@ -1,4 +1,4 @@
-"""Steps 2–5 of the engine's tick, from the measurement on, fused into one compiled kernel; steps 6–7 into another.
+"""Steps 2–7 of the engine's tick, from the measurement to the command sent, as compiled kernels.
 
 :meth:`omnikick.kick.engine.KickEngine.step` runs, per tick, the measurement, the observer's predict and
 update, the preview controller's advance, the balance feedback, the CoM placement with
@@ -12,7 +12,8 @@ The engine takes this path (:class:`FusedTick`) in the usual case (exact CoM met
 capture-point feedback, a finite reference and jerk); anything else goes stage by stage.
 :func:`command_tick` (:class:`CommandTick`) does the same for steps 6–7, the ankle ZMP control, the
 gyro damping and the command's sag, pitch and lead offsets within the limits, whenever the engine is
-``fused``; the stages of :mod:`omnikick.kick.stages.ankle` are its oracle.
+``fused``; the stages of :mod:`omnikick.kick.stages.ankle` are its oracle. :func:`tick_and_command`
+(:meth:`FusedTick.step_and_command`) runs both in one call, the engine's usual tick (the yaw lead off).
 """
 
 from __future__ import annotations
@@ -316,15 +317,13 @@ class CommandTick:
         ankle: the ankle ZMP control it stands in for (its ``offsets`` are updated).
         gyro: the gyro damping it stands in for (its gains and the ankle roll stiffnesses).
         model: the legs' tables.
-        dt: control period [s].
 
     """
 
-    def __init__(self, ankle: AnkleZmpControl, gyro: GyroDamping, model: LegModel, dt: float) -> None:
+    def __init__(self, ankle: AnkleZmpControl, gyro: GyroDamping, model: LegModel) -> None:
         self.ankle = ankle
         self.gyro = gyro
         self.model = model
-        self.dt = dt
         self.consts = np.zeros(0)  # command_record of the plan
 
     def configure(self, plan: KickPlan) -> None:
@@ -347,9 +346,18 @@ class CommandTick:
         ``inputs``: :class:`CommandInputs`, or a plain tuple of its fields in their order (its ``shares`` a plain
         tuple too), which numba reads twice as fast.
         """
-        ankle = np.array(self.ankle.offsets)
-        sent, command = np.empty_like(last_sent), np.empty_like(last_sent)
-        command_tick(inputs, (ankle, last_sent, last_command, sent, command), self.consts, self.model.packed)
+        state = self.state(last_sent, last_command)
+        command_tick(inputs, state, self.consts, self.model.packed)
+        return self.keep(state)
+
+    def state(self, last_sent: np.ndarray, last_command: np.ndarray) -> tuple[np.ndarray, ...]:
+        """A tick's :class:`CommandState`: the ankle offsets as an array, the last commands, fresh output buffers."""
+        return (np.array(self.ankle.offsets), last_sent, last_command, np.empty_like(last_sent),
+                np.empty_like(last_sent))
+
+    def keep(self, state: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Keep the ankle offsets a call left in ``state``; the command meant and the command sent it made."""
+        ankle, _, _, sent, command = state
         self.ankle.offsets = (float(ankle[0]), float(ankle[1]))
         return sent, command
 
@@ -436,17 +444,15 @@ class FusedTick:
         the command meant and the command sent last tick.
         """
         command_tick_, extra, last_sent, last_command = finish
-        ankle = np.array(command_tick_.ankle.offsets)
-        sent, command = np.empty_like(last_sent), np.empty_like(last_sent)
-        result = self._run(k, refs, target, sensors, posture,
-                           ((*extra, command_tick_.consts), (ankle, last_sent, last_command, sent, command)))
+        state = command_tick_.state(last_sent, last_command)
+        result = self._run(k, refs, target, sensors, posture, ((*extra, command_tick_.consts), state))
         if result is None:
             return None
-        command_tick_.ankle.offsets = (float(ankle[0]), float(ankle[1]))
-        return result, sent, command
+        return (result, *command_tick_.keep(state))
 
     def _run(self, k: int, refs: ZmpReferences, target: tuple[np.ndarray, float, float], sensors: SensorReadings,
              posture: Posture, finish: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None) -> BalanceResult | None:
+        """:meth:`step`, or with ``finish`` (:class:`FinishInputs` and :class:`CommandState`) steps 6–7 too."""
         st = self.stages
         pre_x, pre_u = st.preview.kernel_state()[4:]
         if not (math.isfinite(pre_u[0]) and math.isfinite(pre_u[1])):

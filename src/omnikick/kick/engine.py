@@ -17,9 +17,8 @@ Pure: no simulator, no I/O, no global state; the same inputs give the same outpu
 6. the ankle ZMP control and the gyro damping add the support ankle's offsets to the command sent,
    the strike's timing (:mod:`omnikick.kick.timing`) the kick foot's pitch.
 
-Steps 2–5 run as one compiled call (:mod:`omnikick.kick.control`) in the usual case, and steps 6–7
-as another, with the same arithmetic as the stages. The support sole stays where it stood; G is the stand pose's
-ground frame.
+Steps 2–7 run as one compiled call (:mod:`omnikick.kick.control`) in the usual case, with the same
+arithmetic as the stages. The support sole stays where it stood; G is the stand pose's ground frame.
 """
 
 from __future__ import annotations
@@ -77,7 +76,7 @@ class KickEngine:
         control_dt_s: control period [s].
         stand_q: the stand pose (26,) the kick starts from and returns to.
         com_iterations: torso corrections per tick of the exact CoM method.
-        fused: run steps 2–5 as one compiled call where it applies, and steps 6–7 as another
+        fused: run steps 2–7 as one compiled call where it applies, else steps 6–7 at least
             (:mod:`omnikick.kick.control`); False runs every tick stage by stage (the same results: the
             compiled calls' test oracle).
         servo: the robot's servo profile (name or :class:`~omnikick.robot.servos.ServoProfile`): the planner
@@ -155,7 +154,7 @@ class KickEngine:
         self._command = self._sent.copy()  # the command last sent: that plus the sag offsets
         self._fused_tick = FusedTick(BalanceStages(self.measurement, self.observer, self.preview, self.feedback,
                                                    self.placement), self.model, self.stand, b, dt)
-        self._command_tick = CommandTick(self.ankle, self.gyro, self.model, dt)
+        self._command_tick = CommandTick(self.ankle, self.gyro, self.model)
         self._use_fused = False
 
     # -- planning --------------------------------------------------------------
@@ -296,8 +295,10 @@ class KickEngine:
         """Steps 2–7 at reference row ``k``: the balance, the command meant and the command sent.
 
         ``target``: the kick sole (3,) [m], its yaw and the torso's [rad]. The command meant is the posture
-        with the ankle offsets; the command sent adds the sag, pitch and lead offsets. One compiled call in the usual case (:meth:`omnikick.kick.control.FusedTick.step_and_command`); the yaw lead
-        on, two (the lead between them); the two-link method or the capture-point feedback, the stages of 2–5.
+        with the ankle offsets; the command sent adds the sag, pitch and lead offsets. One compiled call in the
+        usual case (:meth:`omnikick.kick.control.FusedTick.step_and_command`); with the yaw lead on, two (the
+        lead between them); with the two-link method or the capture-point feedback, the stages of 2–5 and one
+        call of 6–7; with ``fused`` off, the stages.
         """
         t, plan = self._tick * self.dt, self.motion_of().plan
         zmp_desired, psi = self.references.desired[k], target[2]
