@@ -57,15 +57,3 @@ def mv(a: np.ndarray, v: np.ndarray) -> np.ndarray:
         out[i] = acc
     return out
 
-
-@jit
-def vm(v: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """``v @ a`` of a vector and a small 2-D array, as plain loops (:func:`mm`)."""
-    inner, cols = a.shape
-    out = np.empty(cols)
-    for j in range(cols):
-        acc = v[0] * a[0, j]
-        for k in range(1, inner):
-            acc += v[k] * a[k, j]
-        out[j] = acc
-    return out

@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 
-from omnikick._jit import jit, mm, vm
+from omnikick._jit import jit, mm, mv
 from omnikick.balance.zmp import GRAVITY_MPS2
 from omnikick.errors import ParameterError
 
@@ -292,7 +292,7 @@ class PreviewController:
 def advance_state(a: np.ndarray, b: np.ndarray, k: np.ndarray, feedforward: np.ndarray, x: np.ndarray,
              u_out: np.ndarray) -> None:
     """``u = feedforward − K x``, ``x ← A x + b uᵀ`` in place, ``u`` into ``u_out`` (products as plain loops, :func:`omnikick._jit.mm`)."""
-    u = feedforward - vm(k, x)
+    u = feedforward - mv(x.T, k)  # K x
     ax = mm(a, x)
     for i in range(3):
         for j in range(2):

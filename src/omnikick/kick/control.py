@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from omnikick._jit import jit, vm
+from omnikick._jit import jit, mv
 from omnikick.balance.observer import ComKalmanFilter, predict_state, scalar_update
 from omnikick.balance.preview import PreviewController, advance_state
 from omnikick.interface import SensorReadings
@@ -162,7 +162,7 @@ def control_tick(inputs: TickInputs, posture: Warmstart, state: TickState, out: 
         new_delta[1] = np_clip(delta[1] + c.dt * ry, -c.max_offset, c.max_offset)
     com_target[0] = pre_x[0, 0] + new_delta[0]
     com_target[1] = pre_x[0, 1] + new_delta[1]
-    zm = vm(c.pre_c, pre_x)
+    zm = mv(pre_x.T, c.pre_c)  # C x
     zmp_model[0] = zm[0]
     zmp_model[1] = zm[1]
     # 4.–5. CoM placement, leg IK, limits
@@ -440,8 +440,8 @@ class FusedTick:
                          ) -> tuple[BalanceResult, np.ndarray, np.ndarray] | None:
         """:meth:`step` and steps 6–7 in one call (:func:`tick_and_command`): its result, the command meant and sent.
 
-        The commands are :meth:`CommandTick.step`'s. ``finish``: the command stage, its :class:`FinishInputs` but ``consts`` (a plain tuple, ``shares`` too),
-        the command meant and the command sent last tick.
+        The commands are :meth:`CommandTick.step`'s. ``finish``: the command stage, its :class:`FinishInputs`
+        but ``consts`` (a plain tuple, ``shares`` too), the command meant and the command sent last tick.
         """
         command_tick_, extra, last_sent, last_command = finish
         state = command_tick_.state(last_sent, last_command)

@@ -300,17 +300,19 @@ class KickEngine:
         lead between them); with the two-link method or the capture-point feedback, the stages of 2–5 and one
         call of 6–7; with ``fused`` off, the stages.
         """
-        t, plan = self._tick * self.dt, self.motion_of().plan
+        t = self._tick * self.dt
         zmp_desired, psi = self.references.desired[k], target[2]
         shares = roll_shares(phase.kind, t, self.timeline, self.params.foot.return_blend_s, phase.recovery is not None)
         pitch = self._pitches[self._tick] if phase.planned and self._tick < len(self._pitches) else phase.foot_pitch(t)
+        result: BalanceResult | None = None
         if self._use_fused and self.yaw_lead.gain_s <= 0.0:
             merged = self._fused_tick.step_and_command(k, self.references, target, sensors, self.posture, (
                 self._command_tick, (phase.single_support, sensors.gyro_radps, (shares.support, shares.kick), sag,
                                      pitch, self.tracking.lead_gain(phase.kind)), self._sent, self._command))
             if merged is not None:
-                return merged
-        result = self._fused_tick.step(k, self.references, target, sensors, self.posture) if self._use_fused else None
+                return merged  # else the fused call does not apply this tick: the stages
+        elif self._use_fused:
+            result = self._fused_tick.step(k, self.references, target, sensors, self.posture)
         if result is None:
             result = self._balance(k, target[:2], sensors)
         planned_yaw = float(self.posture.q[HIP_YAW_PITCH[0]])
@@ -324,6 +326,7 @@ class KickEngine:
                 zmp_measured is not None, phase.single_support, sensors.gyro_radps, psi, (shares.support, shares.kick),
                 sag, pitch, lead), self._sent, self._command)
             return result, sent, command
+        plan = self.motion_of().plan
         offsets = self.ankle.step(phase.single_support, result.zmp_measured, zmp_desired)
         sent = self.gyro.step(self.posture.q, offsets, sensors.gyro_radps, plan.support_side, psi, self._sent, shares)
         command = sent + sag

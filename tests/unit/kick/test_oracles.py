@@ -109,8 +109,8 @@ def test_inverse_dynamics_on_shared_frames_is_the_same_and_cross_is_numpys() -> 
 
 @pytest.mark.parametrize("shapes", [((3, 3), (3, 3)), ((4, 3), (3, 3)), ((13, 3), (3, 3)), ((3, 3), (3, 2))])
 def test_the_kernels_small_products_are_numpys_to_rounding(shapes: tuple[tuple[int, int], tuple[int, int]]) -> None:
-    """``mm``, ``mv`` and ``vm`` (plain loops, no BLAS call) against NumPy's ``@``, transposed operands too."""
-    from omnikick._jit import mm, mv, vm
+    """``mm`` and ``mv`` (plain loops, no BLAS call) against NumPy's ``@``, transposed operands too."""
+    from omnikick._jit import mm, mv
 
     rng = np.random.default_rng(7)
     a, b = rng.normal(size=shapes[0]), rng.normal(size=shapes[1])
@@ -120,4 +120,4 @@ def test_the_kernels_small_products_are_numpys_to_rounding(shapes: tuple[tuple[i
     v = rng.normal(size=shapes[0][1])
     np.testing.assert_allclose(mv(a, v), a @ v, rtol=1e-14, atol=1e-15)
     w = rng.normal(size=shapes[1][0])
-    np.testing.assert_allclose(vm(w, b), w @ b, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(mv(b.T, w), w @ b, rtol=1e-14, atol=1e-15)  # a row vector times b
