@@ -37,7 +37,7 @@ from omnikick.errors import OmnikickError, OutOfReachError, ParameterError
 from omnikick.robot.servos import DEFAULT_SERVO, SERVO_PROFILES, ServoProfile, servo_profile
 from omnikick.runs.episode import kick_sim_factory
 from omnikick.runs.parallel import map_unordered
-from omnikick.runs.records import params_digest, read_record
+from omnikick.runs.records import code_options, params_digest, read_record, resume_notice
 
 if TYPE_CHECKING:
 
@@ -265,7 +265,7 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
         raise ParameterError(f"workers must be >= 1, got {workers}", field="workers")
     profile = servo_profile(servo)
     options = {"seed": seed, "level": level, "params_digest": params_digest(params),
-               "servo": dataclasses.asdict(profile)}
+               "servo": dataclasses.asdict(profile), **code_options()}
     finished: dict[int, Record] = {}
     if out is not None:  # resume: keep the kicks a previous run with the same options finished
         record = read_record(out, "stress", options)
@@ -277,6 +277,8 @@ def run_stress(kicks: int, seed: int = 0, level: float = 1.0, params: KickParame
                                 f"--kicks {kicks} (up to kick {beyond[-1] + 1}); ask for at least {beyond[-1] + 1} "
                                 f"kicks to resume it; choose another --out or move the file away")
         finished = {int(row["index"]): row for row in rows}
+        if progress:
+            resume_notice(out, "stress", len(finished), kicks)
 
     def payload(complete: bool) -> dict[str, Any]:
         rows = [finished[i] for i in sorted(finished)]

@@ -22,7 +22,7 @@ from omnikick.kick.parameters import KickParameters
 from omnikick.report.atomic import write_json_atomic
 from omnikick.robot.servos import DEFAULT_SERVO, ServoProfile, servo_profile
 from omnikick.runs.parallel import map_unordered
-from omnikick.runs.records import params_digest, read_record
+from omnikick.runs.records import code_options, params_digest, read_record, resume_notice
 
 Metrics = dict[str, Any]
 #: Columns of the per-direction table: (metric key, header, decimals or None for text).
@@ -109,13 +109,15 @@ def run_sweep(step_deg: float, params: KickParameters | None = None, seed: int =
     file = Path(out) if out is not None else None
     profile = servo_profile(servo)
     options = {"step_deg": step_deg, "seed": seed, "params_digest": params_digest(params),
-               "servo": dataclasses.asdict(profile)}
+               "servo": dataclasses.asdict(profile), **code_options()}
     finished: dict[int, Metrics] = {}
     if file is not None:  # resume: keep the kicks a previous run with the same options finished
         record = read_record(file, "sweep", options)
         done = {float(row["direction_deg"]): row for row in (record or {}).get("directions", [])
                 if isinstance(row, dict) and "direction_deg" in row}
         finished = {i: done[d] for i, d in enumerate(directions) if d in done}
+        if progress:
+            resume_notice(file, "sweep", len(finished), len(directions))
 
     def ordered() -> list[Metrics]:
         return [finished[i] for i in sorted(finished)]

@@ -29,7 +29,7 @@ from omnikick.kick.parameters import KickParameters
 from omnikick.report.atomic import write_json_atomic
 from omnikick.robot.servos import SERVO_PROFILES, ServoProfile, servo_profile
 from omnikick.runs.parallel import map_unordered
-from omnikick.runs.records import params_digest, read_record
+from omnikick.runs.records import code_options, params_digest, read_record, resume_notice
 
 Record = dict[str, Any]
 
@@ -142,13 +142,16 @@ def run_transfer(kicks: Sequence[TransferKick], params: KickParameters | None = 
     kick_set = [[dataclasses.asdict(k.servo), k.direction_deg, k.control_dt_s, k.perturb] for k in kicks]
     options = {"seed": seed, "params_digest": params_digest(params), "kicks": len(kicks),
                "servos": list(dict.fromkeys(k.servo.name for k in kicks)),
-               "kick_set_digest": hashlib.sha256(json.dumps(kick_set, sort_keys=True).encode()).hexdigest()[:16]}
+               "kick_set_digest": hashlib.sha256(json.dumps(kick_set, sort_keys=True).encode()).hexdigest()[:16],
+               **code_options()}
     finished: dict[int, Record] = {}
     file = Path(out) if out is not None else None
     if file is not None:
         record = read_record(file, "transfer", options)
         finished = {int(r["index"]): r for r in (record or {}).get("kicks", [])
                     if isinstance(r, dict) and isinstance(r.get("index"), int) and 0 <= r["index"] < len(kicks)}
+        if progress:
+            resume_notice(file, "transfer", len(finished), len(kicks))
 
     def ordered() -> list[Record]:
         return [finished[i] for i in sorted(finished)]

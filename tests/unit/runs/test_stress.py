@@ -12,9 +12,10 @@ from typing import Any
 
 import pytest
 
+import omnikick
 from omnikick.errors import OmnikickError
 from omnikick.report.atomic import write_json_atomic, write_text_atomic
-from omnikick.runs import stress
+from omnikick.runs import records, stress
 
 
 def strict_load(path: Path) -> Any:
@@ -138,6 +139,62 @@ def test_rerun_with_the_same_out_resumes_and_never_wipes(tmp_path: Path, monkeyp
     assert saved["complete"] is True and [k["index"] for k in saved["kicks"]] == [0, 1, 2, 3, 4]
     assert saved["kicks"][1]["fell"] is True  # the first run's kick, kept as it was
     assert result["kicks"] == saved["kicks"]
+
+
+def test_a_resumed_out_says_so_on_stderr(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    """Resuming is never silent: one line names the file and how many kicks were kept and are left."""
+    monkeypatch.setattr(stress, "_stress_one", fake_kick)
+    out = tmp_path / "stress.json"
+    with pytest.raises(KeyboardInterrupt):
+        stress.run_stress(5, seed=1, workers=1, out=out, progress=True)
+    assert "resuming" not in capsys.readouterr().err  # a new file: nothing to say
+    monkeypatch.setattr(stress, "_stress_one", counting_kick([]))
+    stress.run_stress(5, seed=1, workers=1, out=out, progress=True)
+    err = capsys.readouterr().err
+    assert f"resuming --out {out}: 2 of 5 kicks already finished there are kept, 3 to run" in err
+
+
+@pytest.mark.parametrize("key", ["omnikick", "code_digest"])
+def test_an_out_made_by_other_code_is_refused_untouched(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                        key: str) -> None:
+    """A record names the code that kicked (version, digest of the package's files); other code refuses it."""
+    monkeypatch.setattr(stress, "_stress_one", fake_kick)
+    out = tmp_path / "stress.json"
+    with pytest.raises(KeyboardInterrupt):
+        stress.run_stress(5, seed=1, workers=1, out=out, progress=False)
+    saved = strict_load(out)
+    assert saved["options"]["omnikick"] == omnikick.__version__
+    assert saved["options"]["code_digest"] == records.code_digest()
+    saved["options"][key] = "older"
+    out.write_text(json.dumps(saved), encoding="utf-8")
+    before = out.read_bytes()
+    with pytest.raises(OmnikickError, match=f"made by other omnikick code: {key} 'older'"):
+        stress.run_stress(5, seed=1, workers=1, out=out, progress=False)
+    assert out.read_bytes() == before
+
+
+def test_the_code_digest_follows_the_package_files(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The digest is of the files' names and bytes: a copy of the package gives the same one, an edit another."""
+    import shutil
+
+    package = Path(records.__file__).resolve().parents[1]
+    copy = tmp_path / "omnikick"
+    shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    (copy / "stray.nbi").write_bytes(b"not source")  # other files do not count
+
+    def digest_of(root: Path) -> str:
+        monkeypatch.setattr(records, "__file__", str(root / "runs" / "records.py"))
+        records.code_digest.cache_clear()
+        try:
+            return records.code_digest()
+        finally:
+            records.code_digest.cache_clear()
+
+    assert digest_of(copy) == digest_of(package)
+    engine = copy / "kick" / "engine.py"
+    engine.write_text(engine.read_text(encoding="utf-8") + "\n# an edit\n", encoding="utf-8")
+    assert digest_of(copy) != digest_of(package)
 
 
 @pytest.mark.parametrize(("change", "named"), [({"seed": 2}, "seed"), ({"level": 2.0}, "level")])
