@@ -12,6 +12,7 @@ and the stand before the kick lie between them.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -94,6 +95,14 @@ def test_cli_stand_and_kick(socket_path: str) -> None:
     assert values["stiffness_ramp_s"] == pytest.approx(1.0, abs=0.05)  # the robot's 0.5 → 1 within 1 s
     _check_wire(server)
     assert server["ball_distance_m"] > 2.0 and server["fell"] is False
+
+
+def test_serve_waits_for_its_client_as_long_as_asked(socket_path: str) -> None:
+    """`lola serve --wait S` with no client: it gives up after about S seconds, says so, and removes its socket."""
+    proc = serve(socket_path, "--wait", "0.5", "--no-ball")
+    server = served(proc)
+    assert server["end_reason"] == "no client within 0.5 s" and server["cycles"] == 0
+    assert not os.path.exists(socket_path)
 
 
 def _fault_run(runner: LolaRunner, path: str, fault: str) -> tuple[dict, object]:

@@ -101,7 +101,7 @@ def _lola_robot(env: dict[str, str]) -> subprocess.Popen[str]:
     if os.path.exists(LOLA_SOCKET):
         os.unlink(LOLA_SOCKET)  # a stale socket of an earlier run (nothing listens on a path we may bind)
     return subprocess.Popen([sys.executable, "-m", "omnikick.cli", "lola", "serve", "--socket", LOLA_SOCKET,
-                             "--json"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--wait", str(TIMEOUT_S), "--json"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def _run_sh(text: str, folder: Path, env: dict[str, str]) -> None:

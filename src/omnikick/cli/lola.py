@@ -13,7 +13,7 @@ from typing import IO, Any
 from omnikick.cli.argtypes import direction, float_within, int_within, positive_float, positive_int
 from omnikick.cli.options import MAX_BALL_M, add_json, add_params, add_seed, add_servo, compile_notice, load_params
 from omnikick.lola.faults import FAULT_NAMES
-from omnikick.lola.protocol import DEFAULT_SOCKET
+from omnikick.lola.protocol import DEFAULT_SOCKET, SERVE_ACCEPT_TIMEOUT_S
 
 #: The keys of ``lola stand`` / ``lola kick`` printed first.
 CLIENT_KEYS = ("exit_reason", "cycles", "replies", "missed_deadlines", "skipped_packets", "fell", "max_tilt_deg",
@@ -85,7 +85,7 @@ def _serve(args: argparse.Namespace, out: IO[str]) -> int:
         ball = (float(spot[0]), float(spot[1]))
     settings = ServeSettings(args.socket, realtime=args.realtime, seconds=args.seconds, ball_xy_m=ball,
                              faults=tuple(args.fault or ()), servo=args.servo, seed=args.seed,
-                             respawn_ball=args.respawn_ball)
+                             respawn_ball=args.respawn_ball, accept_timeout_s=args.wait)
     if not args.json:
         print(f"omnikick: serving a simulated NAO on {args.socket} ({'real time' if args.realtime else 'lock-step'})",
               file=sys.stderr)
@@ -109,6 +109,9 @@ def add_parser(sub: Any, name: str, help_text: str) -> None:
                        help="one packet every 12 ms of wall clock, as LoLA (default: lock-step, for tests)")
     serve.add_argument("--seconds", type=_seconds, default=None, metavar="S",
                        help="stop after S simulated seconds (default: when the client leaves)")
+    serve.add_argument("--wait", type=_seconds, default=SERVE_ACCEPT_TIMEOUT_S, metavar="S",
+                       help=f"wait up to S seconds for the client (default {SERVE_ACCEPT_TIMEOUT_S:.0f}: a client's first "
+                       "run on a machine compiles the engine's kernels before it connects)")
     ball = serve.add_mutually_exclusive_group()
     ball.add_argument("--ball", type=_ball, nargs=2, metavar=("X", "Y"),
                       help="ball on the floor, ground frame [m] (default: the planner's spot for a forward kick)")

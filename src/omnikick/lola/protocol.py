@@ -42,6 +42,9 @@ ACTUATOR_PACKET_BYTES = 786
 LOLA_CYCLE_S = 0.012
 #: Where LoLA listens on the robot.
 DEFAULT_SOCKET = "/tmp/robocup"
+#: How long ``omnikick lola serve`` (the simulated robot) waits for its client by default [s]: a client's
+#: first run on a machine compiles the engine's kernels (about 40 s, longer on a loaded machine) first.
+SERVE_ACCEPT_TIMEOUT_S = 300.0
 
 #: LoLA's 25 joints, in the order of every joint array of both packets.
 LOLA_JOINTS: tuple[str, ...] = (

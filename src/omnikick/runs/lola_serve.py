@@ -48,6 +48,7 @@ from omnikick.lola.protocol import (
     LOLA_CYCLE_S,
     LOLA_JOINTS,
     N_JOINTS,
+    SERVE_ACCEPT_TIMEOUT_S,
     ProtocolError,
     SensorPacket,
     decode_actuator_packet,
@@ -87,7 +88,7 @@ class ServeSettings:
     servo: str | ServoProfile = DEFAULT_SERVO
     seed: int = 0
     respawn_ball: bool = False  # put the ball back on its spot once it has stopped away from it (repeated kicks)
-    accept_timeout_s: float = 60.0
+    accept_timeout_s: float = SERVE_ACCEPT_TIMEOUT_S  # how long to wait for the client [s]
     reply_timeout_s: float = 10.0  # lock-step: a client silent this long is gone
 
     def __post_init__(self) -> None:
@@ -97,6 +98,8 @@ class ServeSettings:
         servo_profile(self.servo)  # an unknown name or a bad servo file: ParameterError
         if self.seconds is not None and not (math.isfinite(self.seconds) and 0 < self.seconds <= 24 * 3600):
             raise ParameterError(f"--seconds must be in (0, 86400], got {self.seconds}", field="seconds")
+        if not (math.isfinite(self.accept_timeout_s) and self.accept_timeout_s > 0):
+            raise ParameterError(f"the wait for a client must be > 0 s, got {self.accept_timeout_s}", field="wait")
         if len(self.socket_path.encode()) > 100:
             raise ParameterError(f"socket path too long for a Unix socket (100 bytes at most): {self.socket_path}",
                                  field="socket")
@@ -312,7 +315,7 @@ class LolaRobot:
             try:
                 conn, _ = server.accept()
             except TimeoutError:
-                self.report.end_reason = f"no client within {self.settings.accept_timeout_s:.0f} s"
+                self.report.end_reason = f"no client within {self.settings.accept_timeout_s:g} s"
                 return self.report
             with conn:
                 self.report.end_reason = self._session(conn)
