@@ -138,7 +138,10 @@ def test_backlog_the_client_keeps_the_robots_clock(runner: LolaRunner, socket_pa
     # cycles // 167 (a run that ends on a 167th packet has not had its next burst)
     bursts = (server["cycles"] - 1) // int(round(2.0 / LOLA_CYCLE_S))
     assert bursts >= 3 and report.skipped_packets == 6 * bursts
-    assert report.cycles == server["cycles"]  # the engine's clock is the robot's
+    # the engine's clock is the robot's: every packet the client read, answered or skipped, counted once; the
+    # robot may have written one more as the client was leaving after its last reply (written or not, depending
+    # on which process the machine ran first: seen on a loaded machine), which the client never read
+    assert server["cycles"] - report.cycles in (0, 1)
     error = abs((server["ball_direction_deg"] + 180.0) % 360.0 - 180.0)
     assert server["ball_distance_m"] > 0.3 and error < 10.0
 
