@@ -30,6 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from omnikick._jit import jit
 from omnikick.kinematics.forward import Kinematics
 from omnikick.kinematics.leg_ik import LegIK
 from omnikick.kinematics.transforms import rot_z
@@ -195,6 +196,82 @@ def inverse_dynamics(kin: Kinematics, side: Side, q: np.ndarray, qd: np.ndarray,
     return tau, tau_g
 
 
+@jit
+def _cross3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> tuple[float, float, float]:
+    """The cross product a × b of two 3-vectors given by their components."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@jit
+def _newton_euler(frames: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], mass: np.ndarray,
+                  gravity: np.ndarray, qd: np.ndarray, qdd: np.ndarray, armature: np.ndarray, tau: np.ndarray,
+                  tau_g: np.ndarray) -> None:
+    """:func:`inverse_dynamics`'s arithmetic as plain loops, one sample at a time, into ``tau`` and ``tau_g`` (n, 6).
+
+    ``frames``: :class:`LegFrames`' arrays (pos, axes, com, inertia); ``gravity`` (3,) [m/s²].
+    """
+    pos, axes, com, inertia = frames
+    force = np.empty((6, 3))
+    moment = np.empty((6, 3))
+    for k in range(pos.shape[0]):
+        w0 = w1 = w2 = 0.0  # link i's angular velocity, its angular acceleration, joint i's origin's acceleration
+        wd0 = wd1 = wd2 = 0.0
+        a0 = a1 = a2 = 0.0
+        for i in range(6):
+            if i > 0:  # the origin of joint i rides on link i − 1
+                r0, r1, r2 = pos[k, i, 0] - pos[k, i - 1, 0], pos[k, i, 1] - pos[k, i - 1, 1], pos[k, i, 2] - pos[k, i - 1, 2]
+                c0, c1, c2 = _cross3(wd0, wd1, wd2, r0, r1, r2)
+                e0, e1, e2 = _cross3(w0, w1, w2, r0, r1, r2)
+                f0, f1, f2 = _cross3(w0, w1, w2, e0, e1, e2)
+                a0, a1, a2 = a0 + c0 + f0, a1 + c1 + f1, a2 + c2 + f2
+            x0, x1, x2 = axes[k, i, 0], axes[k, i, 1], axes[k, i, 2]
+            c0, c1, c2 = _cross3(w0, w1, w2, x0 * qd[k, i], x1 * qd[k, i], x2 * qd[k, i])
+            wd0, wd1, wd2 = wd0 + x0 * qdd[k, i] + c0, wd1 + x1 * qdd[k, i] + c1, wd2 + x2 * qdd[k, i] + c2
+            w0, w1, w2 = w0 + x0 * qd[k, i], w1 + x1 * qd[k, i], w2 + x2 * qd[k, i]
+            r0, r1, r2 = com[k, i, 0] - pos[k, i, 0], com[k, i, 1] - pos[k, i, 1], com[k, i, 2] - pos[k, i, 2]
+            c0, c1, c2 = _cross3(wd0, wd1, wd2, r0, r1, r2)
+            e0, e1, e2 = _cross3(w0, w1, w2, r0, r1, r2)
+            f0, f1, f2 = _cross3(w0, w1, w2, e0, e1, e2)
+            force[i, 0] = mass[i] * (a0 + c0 + f0 - gravity[0])
+            force[i, 1] = mass[i] * (a1 + c1 + f1 - gravity[1])
+            force[i, 2] = mass[i] * (a2 + c2 + f2 - gravity[2])
+            m = inertia[k, i]
+            iw0 = m[0, 0] * w0 + m[0, 1] * w1 + m[0, 2] * w2
+            iw1 = m[1, 0] * w0 + m[1, 1] * w1 + m[1, 2] * w2
+            iw2 = m[2, 0] * w0 + m[2, 1] * w1 + m[2, 2] * w2
+            g0, g1, g2 = _cross3(w0, w1, w2, iw0, iw1, iw2)
+            moment[i, 0] = m[0, 0] * wd0 + m[0, 1] * wd1 + m[0, 2] * wd2 + g0
+            moment[i, 1] = m[1, 0] * wd0 + m[1, 1] * wd1 + m[1, 2] * wd2 + g1
+            moment[i, 2] = m[2, 0] * wd0 + m[2, 1] * wd1 + m[2, 2] * wd2 + g2
+        for j in range(6):
+            t0 = t1 = t2 = 0.0
+            s0 = s1 = s2 = 0.0
+            for i in range(j, 6):
+                l0, l1, l2 = com[k, i, 0] - pos[k, j, 0], com[k, i, 1] - pos[k, j, 1], com[k, i, 2] - pos[k, j, 2]
+                c0, c1, c2 = _cross3(l0, l1, l2, force[i, 0], force[i, 1], force[i, 2])
+                t0, t1, t2 = t0 + c0 + moment[i, 0], t1 + c1 + moment[i, 1], t2 + c2 + moment[i, 2]
+                e0, e1, e2 = _cross3(l0, l1, l2, -mass[i] * gravity[0], -mass[i] * gravity[1], -mass[i] * gravity[2])
+                s0, s1, s2 = s0 + e0, s1 + e1, s2 + e2
+            x0, x1, x2 = axes[k, j, 0], axes[k, j, 1], axes[k, j, 2]
+            tau[k, j] = x0 * t0 + x1 * t1 + x2 * t2 + armature[j] * qdd[k, j]
+            tau_g[k, j] = x0 * s0 + x1 * s1 + x2 * s2
+
+
+def inverse_dynamics_compiled(kin: Kinematics, side: Side, frames: LegFrames, qd: np.ndarray, qdd: np.ndarray,
+                              armature: np.ndarray, gravity_mps2: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`inverse_dynamics` along ``frames`` (:func:`leg_frames` of q) as one compiled call: the planner's.
+
+    The same equations; the NumPy function is its oracle (``tests/unit/kick/test_oracles.py``, to rounding).
+    """
+    n = frames.pos.shape[0]
+    tau, tau_g = np.empty((n, 6)), np.empty((n, 6))
+    mass = np.array([kin.robot.link(name).mass_kg for name in LEG_JOINTS[side]])
+    _newton_euler(tuple(np.ascontiguousarray(f, dtype=float) for f in frames), mass,
+                  np.array([0.0, 0.0, -gravity_mps2]), np.ascontiguousarray(qd, dtype=float),
+                  np.ascontiguousarray(qdd, dtype=float), np.ascontiguousarray(armature, dtype=float), tau, tau_g)
+    return tau, tau_g
+
+
 class StrikePath(NamedTuple):
     """The planned strike: kick-sole positions (n, 3) in G [m] along its path, at yaw ``sole_yaw_rad`` [rad]."""
 
@@ -213,7 +290,7 @@ def strike_joints(ik: LegIK, side: Side, path: StrikePath, torso: TorsoPose) -> 
     """The kick leg's joints (n, 6) [rad] along ``path`` with the sole flat, the torso fixed at ``torso``."""
     r_torso = rot_z(torso.yaw_rad)
     r_sole = r_torso.T @ rot_z(path.sole_yaw_rad)
-    return ik.solve_soles(side, r_sole, np.array([r_torso.T @ (p - torso.position) for p in path.sole_positions]))
+    return ik.solve_soles(side, r_sole, (np.asarray(path.sole_positions) - torso.position) @ r_torso)  # rows: Rᵀ(p − o)
 
 
 def joint_motion(kin: Kinematics, side: Side, q: np.ndarray, dt_s: float, armature: np.ndarray,

@@ -22,6 +22,7 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
+from omnikick._jit import jit
 from omnikick.errors import OutOfReachError, ParameterError
 from omnikick.kick.envelope import (
     EnvelopeReport,
@@ -104,6 +105,22 @@ class StandGeometry:
         mid = (soles["left"] + soles["right"]) / 2.0
         torso = -mid
         return cls({s: p - mid for s, p in soles.items()}, torso, kin.com_in_torso(q))
+
+
+@jit
+def _longest_run(flags: np.ndarray) -> tuple[int, int]:
+    """First and last index of the first longest run of True in ``flags`` (n,); (0, −1) if there is none."""
+    run_start, run_len, first, last = 0, 0, 0, -1
+    for i in range(flags.shape[0]):
+        if flags[i]:
+            if run_len == 0:
+                run_start = i
+            run_len += 1
+            if run_len > last - first + 1:
+                first, last = run_start, i
+        else:
+            run_len = 0
+    return first, last
 
 
 @dataclass(frozen=True)
@@ -500,18 +517,11 @@ class KickPlanner:
         normal = np.array([-path[1], path[0]])
         steps = np.arange(-0.25, 0.2501, _GRID_STEP_M)
         best: tuple[float, np.ndarray] | None = None
-        for w in np.arange(-0.08, 0.0801, _GRID_STEP_M):
-            inside = limits.contains_many(start[:2] + w * normal + steps[:, None] * path[:2])
-            run_start, run_len, best_run = 0, 0, (0, -1)
-            for i, ok in enumerate(inside):
-                if ok:
-                    if run_len == 0:
-                        run_start = i
-                    run_len += 1
-                    if run_len > best_run[1] - best_run[0] + 1:
-                        best_run = (run_start, i)
-                else:
-                    run_len = 0
+        offsets = np.arange(-0.08, 0.0801, _GRID_STEP_M)  # the lines' offsets across the path [m]
+        lines = start[:2] + offsets[:, None, None] * normal + steps[None, :, None] * path[:2]
+        inside = limits.contains_many(lines.reshape(-1, 2)).reshape(len(offsets), len(steps))
+        for row, w in enumerate(offsets):
+            best_run = _longest_run(inside[row])
             if best_run[1] < best_run[0]:
                 continue
             s_min, s_max = steps[best_run[0]], steps[best_run[1]]

@@ -45,7 +45,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from omnikick._jit import jit
-from omnikick.kick.envelope import LegRatings, inverse_dynamics, leg_frames
+from omnikick.kick.envelope import LegRatings, inverse_dynamics_compiled, leg_frames
 from omnikick.kinematics.forward import Kinematics
 from omnikick.robot.nao import Side
 
@@ -89,9 +89,9 @@ def path_dynamics(kin: Kinematics, side: Side, q: np.ndarray, armature: np.ndarr
     q2 = np.gradient(q1, s, axis=0)
     zero = np.zeros_like(q)
     frames = leg_frames(kin, side, q)  # the three motions share q
-    c, _ = inverse_dynamics(kin, side, q, zero, zero, armature, gravity_mps2, frames)
-    a = inverse_dynamics(kin, side, q, zero, q1, armature, gravity_mps2, frames)[0] - c
-    b = inverse_dynamics(kin, side, q, q1, q2, armature, gravity_mps2, frames)[0] - c
+    c, _ = inverse_dynamics_compiled(kin, side, frames, zero, zero, armature, gravity_mps2)
+    a = inverse_dynamics_compiled(kin, side, frames, zero, q1, armature, gravity_mps2)[0] - c
+    b = inverse_dynamics_compiled(kin, side, frames, q1, q2, armature, gravity_mps2)[0] - c
     return PathDynamics(s, q, q1, a, b, c)
 
 

@@ -107,6 +107,26 @@ def test_inverse_dynamics_on_shared_frames_is_the_same_and_cross_is_numpys() -> 
                                                                             np.cross(a[:, 0], a[:, 1]))
 
 
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_the_planners_compiled_inverse_dynamics_is_the_numpy_one_to_rounding(side: str) -> None:
+    """The compiled Newton–Euler pass (the planner's) against the readable NumPy one, torques and their gravity part."""
+    from omnikick.kick.envelope import inverse_dynamics, inverse_dynamics_compiled, leg_frames
+    from omnikick.kinematics.forward import Kinematics
+    from omnikick.robot.nao import nao_h25
+
+    kin = Kinematics(nao_h25())
+    rng = np.random.default_rng(11)
+    q, qd, qdd = rng.uniform(-1.0, 1.0, (3, 80, 6)) * np.array([1.0, 8.0, 60.0])[:, None, None]
+    armature = rng.uniform(0.0, 0.05, 6)
+    frames = leg_frames(kin, side, q)  # type: ignore[arg-type]
+    ref = inverse_dynamics(kin, side, q, qd, qdd, armature, 9.81, frames)  # type: ignore[arg-type]
+    ours = inverse_dynamics_compiled(kin, side, frames, qd, qdd, armature, 9.81)  # type: ignore[arg-type]
+    for a, b in zip(ours, ref, strict=True):
+        assert a.shape == b.shape == (80, 6)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * float(np.abs(b).max()))
+    assert float(np.abs(ref[0] - ref[1]).max()) > 0.1  # the motion's own torques are there, not gravity alone
+
+
 @pytest.mark.parametrize("shapes", [((3, 3), (3, 3)), ((4, 3), (3, 3)), ((13, 3), (3, 3)), ((3, 3), (3, 2))])
 def test_the_kernels_small_products_are_numpys_to_rounding(shapes: tuple[tuple[int, int], tuple[int, int]]) -> None:
     """``mm`` and ``mv`` (plain loops, no BLAS call) against NumPy's ``@``, transposed operands too."""
