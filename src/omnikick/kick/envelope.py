@@ -32,6 +32,7 @@ import numpy as np
 
 from omnikick._jit import jit
 from omnikick.kinematics.forward import Kinematics
+from omnikick.kinematics.kernels import chain_fk
 from omnikick.kinematics.leg_ik import LegIK
 from omnikick.kinematics.transforms import rot_z
 from omnikick.robot.nao import LEG_JOINTS, RobotModel, Side
@@ -135,6 +136,18 @@ class LegFrames(NamedTuple):
     inertia: np.ndarray  # (n, 6, 3, 3) link inertias about their CoMs [kg·m²]
 
 
+@jit
+def _chain_fk_each(q: np.ndarray, chain: tuple[np.ndarray, np.ndarray, np.ndarray], pos: np.ndarray,
+                   rot: np.ndarray) -> None:
+    """:meth:`Kinematics.leg_link_poses` of every row of ``q`` (n, 6) into ``pos`` (n, 6, 3), ``rot`` (n, 6, 3, 3).
+
+    ``chain``: the leg's joint offsets (6, 3) and axis matrices K, K² (6, 3, 3) (:func:`chain_fk`'s).
+    """
+    offsets, k_axis, k2_axis = chain
+    for s in range(q.shape[0]):
+        chain_fk(q[s], offsets, k_axis, k2_axis, pos[s], rot[s])
+
+
 def leg_frames(kin: Kinematics, side: Side, q: np.ndarray) -> LegFrames:
     """:class:`LegFrames` of the ``side`` leg along ``q`` (n, 6), by forward kinematics."""
     robot = kin.robot
@@ -149,8 +162,9 @@ def leg_frames(kin: Kinematics, side: Side, q: np.ndarray) -> LegFrames:
     axis_local /= np.linalg.norm(axis_local, axis=1, keepdims=True)
     n = len(q)
     pos, rot = np.empty((n, 6, 3)), np.empty((n, 6, 3, 3))
-    for k in range(n):
-        pos[k], rot[k] = kin.leg_link_poses(side, q[k])
+    _, offsets, k_axis, k2_axis = kin.stacked_leg_tables()[:4]
+    code = 0 if side == "left" else 1
+    _chain_fk_each(np.ascontiguousarray(q, dtype=float), (offsets[code], k_axis[code], k2_axis[code]), pos, rot)
     inertia = np.empty((n, 6, 3, 3))
     for i in range(6):
         inertia[:, i] = rot[:, i] @ inertia_local[i] @ np.swapaxes(rot[:, i], 1, 2)

@@ -74,13 +74,20 @@ class ZmpReferences:
         done = self._feedforwards[:first]
         self._feedforwards = np.vstack([done, np.zeros((m - len(done), 2))])
         self._has_feedforward = np.concatenate([self._has_feedforward[:first], np.zeros(m - len(done), dtype=bool)])
-        if self.finite:
-            preview = PreviewController(self.gains)
-            for k in range(len(done), m):
-                feedforward = self._feedforward(preview, k)
-                if feedforward is not None:
-                    self._feedforwards[k] = feedforward
-                    self._has_feedforward[k] = True
+        first = len(done)
+        if self.finite and m > first:
+            # Σ f_i p_ref(k + i) for every row at once, over the reference from k + 1 with its last row held;
+            # a row whose preview is constant takes f_sum · p_ref(k) (as the controller's step_constant)
+            n, f = self.gains.n_preview, self.gains.f
+            held = np.vstack([self.tracked, np.repeat(self.tracked[-1:], n, axis=0)])
+            windows = np.lib.stride_tricks.sliding_window_view(held[first + 1:], n, axis=0)  # (m − first, 2, n)
+            rows = windows @ f
+            constant = self.constant[first:]
+            rows[constant] = self.gains.f_sum * self.tracked[first:][constant]
+            self._feedforwards[first:] = rows
+            self._has_feedforward[first:] = True
+            if not constant[-1]:  # the last row previews nothing: the controller would reject its empty slice
+                self._has_feedforward[m - 1] = False
 
     @classmethod
     def empty(cls, gains: PreviewGains) -> ZmpReferences:
@@ -110,14 +117,6 @@ class ZmpReferences:
         None where the preview would reject the slice (empty).
         """
         return self._feedforwards[k] if self._has_feedforward[k] else None
-
-    def _feedforward(self, preview: PreviewController, k: int) -> np.ndarray | None:
-        if self.constant[k]:
-            return np.asarray(self.gains.f_sum * self.tracked[k])
-        ref = self.tracked[k + 1: k + 1 + self.gains.n_preview]
-        if not len(ref):
-            return None
-        return preview.feedforward(ref)
 
     def hold_for_step(self, k: int, ticks: tuple[int, int], middle: np.ndarray, dt: float, shift_s: float) -> None:
         """From row ``k``: hold while the kick foot steps, then move to ``middle`` (2,) [m].

@@ -141,3 +141,43 @@ def test_the_kernels_small_products_are_numpys_to_rounding(shapes: tuple[tuple[i
     np.testing.assert_allclose(mv(a, v), a @ v, rtol=1e-14, atol=1e-15)
     w = rng.normal(size=shapes[1][0])
     np.testing.assert_allclose(mv(b.T, w), w @ b, rtol=1e-14, atol=1e-15)  # a row vector times b
+
+
+@pytest.mark.parametrize("direction", [0.0, 135.0])
+def test_each_rows_feedforward_is_the_preview_controllers_own(direction: float) -> None:
+    """The references' feedforward per row (worked out at planning time, all rows at once) against the controller.
+
+    ``PreviewController.feedforward`` of the row's slice (its last row held where the slice is short), or
+    ``f_sum · p_ref(k)`` where the preview is constant; none for the last row. Also after ``hold_for_step``,
+    which works the rows out again from its row on.
+    """
+    from omnikick.balance.preview import PreviewController
+    from omnikick.kick.engine import KickEngine
+    from omnikick.kick.planner import KickRequest
+
+    engine = KickEngine()
+    engine.start(KickRequest(direction))
+    refs = engine.references
+    controller = PreviewController(refs.gains)
+
+    def check(first: int, least_moving: int) -> None:
+        m, n = len(refs.tracked), refs.gains.n_preview
+        moving = 0
+        for k in range(first, m):
+            got = refs.feedforward(k)
+            if refs.constant[k]:
+                want = refs.gains.f_sum * refs.tracked[k]
+            elif k + 1 >= m:
+                assert got is None
+                continue
+            else:
+                want = controller.feedforward(refs.tracked[k + 1:k + 1 + n])
+                moving += 1
+            assert got is not None
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+        assert moving >= least_moving and refs.constant[first:].any()
+
+    check(0, 100)
+    k = 150
+    refs.hold_for_step(k, (5, k + 40), refs.tracked[k] + 0.01, engine.dt, 0.2)
+    check(k, 20)
