@@ -83,7 +83,7 @@ def read_record(path: str | Path, kind: str, options: Mapping[str, Any]) -> dict
         raise OmnikickError(f"--out {file} exists but is not an omnikick {kind} record{hint}")
     theirs: dict[str, Any] = data["options"]
     differ = [f"{key} {theirs.get(key)!r} (now {value!r})" for key, value in options.items() if theirs.get(key) != value]
-    if any(key in ("omnikick", "code_digest") for key in options if theirs.get(key) != options[key]):
+    if any(key in options and theirs.get(key) != options[key] for key in ("omnikick", "code_digest")):
         raise OmnikickError(f"--out {file} holds a {kind} made by other omnikick code: {', '.join(differ)}; its "
                             f"kicks would not mix with this version's{hint}")
     if differ:
