@@ -14,7 +14,7 @@ from omnikick.kick.model import LegModel
 from omnikick.kick.parameters import FootParams
 from omnikick.kick.phases import Phase, PhaseTimeline, smoothstep
 from omnikick.kick.planner import KickPlan, StandGeometry
-from omnikick.kinematics import tick
+from omnikick.kick.stages.tracking import measured_kick_sole
 
 _LANDED_PHASES = (Phase.SHIFT_BACK, Phase.STAND)
 
@@ -108,11 +108,7 @@ class LandingAid:
         q = np.asarray(sensors.joint_positions_rad, dtype=float)
         if q.shape != self.model.lower.shape or not np.all(np.isfinite(q)):
             return np.zeros(2)
-        landed = np.empty(3)
-        tick.kick_sole_in_ground(np.ascontiguousarray(q), np.ascontiguousarray(q),
-                                 tick.LEFT if plan.kick_side == "left" else tick.RIGHT,
-                                 self.stand.sole_xyz[plan.support_side], self.model.packed, landed)
-        offset = landed[:2] - plan.kick_start_m[:2]
+        offset = measured_kick_sole(self.model, self.stand, plan, q)[:2] - plan.kick_start_m[:2]
         size = float(np.linalg.norm(offset))
         bound = self.foot.landing_max_offset_m
         return offset if size <= bound else offset * (bound / size)

@@ -134,9 +134,15 @@ class FootTracking:
         From the kick leg's joints in ``q`` (26,) and the support leg's in ``q_support`` (default ``q``):
         one compiled call (:func:`omnikick.kinematics.tick.kick_sole_in_ground`).
         """
-        q = np.ascontiguousarray(q, dtype=float)
-        out = np.empty(3)
-        tick.kick_sole_in_ground(q, q if q_support is None else np.ascontiguousarray(q_support, dtype=float),
-                                 tick.LEFT if plan.kick_side == "left" else tick.RIGHT,
-                                 self.stand.sole_xyz[plan.support_side], self.model.packed, out)
-        return out
+        return measured_kick_sole(self.model, self.stand, plan, q, q_support)
+
+
+def measured_kick_sole(model: LegModel, stand: StandGeometry, plan: KickPlan, q: np.ndarray,
+                       q_support: np.ndarray | None = None) -> np.ndarray:
+    """:meth:`FootTracking.measured_sole` for the legs' tables ``model`` and the stand ``stand`` (the landing's too)."""
+    q = np.ascontiguousarray(q, dtype=float)
+    out = np.empty(3)
+    tick.kick_sole_in_ground(q, q if q_support is None else np.ascontiguousarray(q_support, dtype=float),
+                             tick.LEFT if plan.kick_side == "left" else tick.RIGHT,
+                             stand.sole_xyz[plan.support_side], model.packed, out)
+    return out
